@@ -1,0 +1,1 @@
+"""Deployment: the fleet file, the Zenoh configurations and the supervisor."""

@@ -1,0 +1,1 @@
+"""The fabric: Zenoh sessions, typed publish/subscribe/query, liveliness and the action pattern."""

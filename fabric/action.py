@@ -1,0 +1,248 @@
+"""The ROS 2 action pattern over the fabric: one server and one client for every action.
+
+A goal is a query answered at once with accept or reject (and the reason); the server then runs it
+on its own thread, publishing feedback, status on every transition, and finally the result, which a
+late client can also fetch with a get_result query. A cancel is a query too.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+import uuid
+from collections import OrderedDict
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Generic, TypeVar
+
+from pydantic import BaseModel
+
+from fabric.node import Node, Rejected, RequestError
+from schemas.action import (
+    ActionFeedback,
+    ActionResult,
+    ActionStatus,
+    CancelRequest,
+    CancelResponse,
+    GoalInfo,
+    GoalRequest,
+    GoalResponse,
+    GoalStatus,
+    ResultRequest,
+)
+from schemas.keys import ActionKeys
+
+log = logging.getLogger(__name__)
+
+G = TypeVar("G", bound=BaseModel)
+F = TypeVar("F", bound=BaseModel)
+R = TypeVar("R", bound=BaseModel)
+
+_REMEMBERED_GOALS = 32
+
+
+class Aborted(Exception):
+    """Raised by an executor: the goal failed, for this reason."""
+
+
+@dataclass
+class ServerGoal(Generic[G, F]):
+    goal_id: str
+    goal: G
+    publish_feedback: Callable[[F], None]
+    cancel_requested: threading.Event = field(default_factory=threading.Event)
+
+
+Validator = Callable[[G], str | None]
+Executor = Callable[[ServerGoal[G, F]], R]
+
+
+class ActionServer(Generic[G, F, R]):
+    """Runs one goal at a time; a goal sent while another runs is rejected as busy."""
+
+    def __init__(self, node: Node, keys: ActionKeys, goal: type[G], feedback: type[F],
+                 result: type[R], execute: Executor, validate: Validator | None = None) -> None:
+        self._node, self._keys, self._execute = node, keys, execute
+        self._validate = validate or (lambda _: None)
+        self._feedback_model = ActionFeedback[feedback]  # type: ignore[valid-type]
+        self._result_model = ActionResult[result]  # type: ignore[valid-type]
+        self._lock = threading.Lock()
+        self._active: ServerGoal | None = None
+        self._statuses: OrderedDict[str, GoalStatus] = OrderedDict()
+        self._results: OrderedDict[str, BaseModel] = OrderedDict()
+        node.serve(keys.send_goal, GoalRequest[goal], self._on_goal)  # type: ignore[valid-type]
+        node.serve(keys.cancel_goal, CancelRequest, self._on_cancel)
+        node.serve(keys.get_result, ResultRequest, self._on_get_result)
+
+    def _on_goal(self, request: GoalRequest) -> GoalResponse:
+        reason = self._validate(request.goal)
+        with self._lock:
+            if reason is None and self._active is not None:
+                reason = f"busy with goal {self._active.goal_id}"
+            if reason is None and request.goal_id in self._statuses:
+                reason = f"goal id {request.goal_id} was already used"
+            if reason is not None:
+                log.info("rejected goal %s: %s", request.goal_id, reason)
+                return self._response(GoalResponse, request.goal_id, accepted=False, reason=reason)
+            handle = ServerGoal(request.goal_id, request.goal,
+                                lambda fb, gid=request.goal_id: self._publish_feedback(gid, fb))
+            self._active = handle
+        self._set_status(request.goal_id, GoalStatus.ACCEPTED)
+        threading.Thread(target=self._run, args=(handle,), name=f"goal:{handle.goal_id}",
+                         daemon=True).start()
+        return self._response(GoalResponse, request.goal_id, accepted=True)
+
+    def _run(self, handle: ServerGoal) -> None:
+        self._set_status(handle.goal_id, GoalStatus.EXECUTING)
+        result, reason = None, ""
+        try:
+            result = self._execute(handle)
+            status = GoalStatus.CANCELED if handle.cancel_requested.is_set() else GoalStatus.SUCCEEDED
+        except Aborted as exc:
+            status, reason = GoalStatus.ABORTED, str(exc)
+        except Exception as exc:
+            log.exception("goal %s failed", handle.goal_id)
+            status, reason = GoalStatus.ABORTED, f"internal error: {exc}"
+        if status is GoalStatus.ABORTED and handle.cancel_requested.is_set():
+            status = GoalStatus.CANCELED
+        message = self._node.publish(self._keys.result, self._result_model, goal_id=handle.goal_id,
+                                     status=status, result=result, reason=reason)
+        with self._lock:
+            self._results[handle.goal_id] = message
+            _trim(self._results)
+            self._active = None
+        self._set_status(handle.goal_id, status)
+
+    def _on_cancel(self, request: CancelRequest) -> CancelResponse:
+        with self._lock:
+            active = self._active
+            if active is None or active.goal_id != request.goal_id:
+                status = self._statuses.get(request.goal_id)
+                reason = f"goal is {status.value}" if status else "unknown goal"
+                return self._response(CancelResponse, request.goal_id, accepted=False,
+                                      reason=reason)
+            active.cancel_requested.set()
+        self._set_status(request.goal_id, GoalStatus.CANCELING)
+        return self._response(CancelResponse, request.goal_id, accepted=True)
+
+    def _on_get_result(self, request: ResultRequest) -> BaseModel:
+        with self._lock:
+            result = self._results.get(request.goal_id)
+            status = self._statuses.get(request.goal_id)
+        if result is None:
+            raise Rejected(f"goal {request.goal_id} is {status.value if status else 'unknown'}")
+        return result
+
+    def _publish_feedback(self, goal_id: str, feedback: BaseModel) -> None:
+        self._node.publish(self._keys.feedback, self._feedback_model, goal_id=goal_id,
+                           feedback=feedback)
+
+    def _set_status(self, goal_id: str, status: GoalStatus) -> None:
+        with self._lock:
+            self._statuses[goal_id] = status
+            self._statuses.move_to_end(goal_id)
+            _trim(self._statuses)
+            goals = [GoalInfo(goal_id=g, status=s) for g, s in self._statuses.items()]
+        self._node.publish(self._keys.status, ActionStatus, goals=goals)
+
+    def _response(self, model: type, goal_id: str, **fields: object) -> BaseModel:
+        return model(header=self._node.header(self._keys.send_goal), goal_id=goal_id, **fields)
+
+
+class GoalRejected(RuntimeError):
+    pass
+
+
+class ClientGoal(Generic[R]):
+    def __init__(self, client: ActionClient, goal_id: str) -> None:
+        self.goal_id = goal_id
+        self._client = client
+        self._done = threading.Event()
+        self._result: ActionResult | None = None
+
+    def _resolve(self, result: ActionResult) -> None:
+        self._result = result
+        self._done.set()
+
+    def result(self, timeout: float | None = None, poll: float = 1.0) -> ActionResult:
+        """Wait for the result; poll get_result too, in case the published one was missed."""
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while not self._done.wait(poll):
+            self._client._fetch_result(self)
+            if deadline is not None and time.monotonic() > deadline:
+                raise TimeoutError(f"goal {self.goal_id}: no result within {timeout} s")
+        assert self._result is not None
+        return self._result
+
+    def cancel(self, timeout: float = 5.0) -> CancelResponse:
+        return self._client._cancel(self.goal_id, timeout)
+
+
+class ActionClient(Generic[G, F, R]):
+    def __init__(self, node: Node, keys: ActionKeys, goal: type[G], feedback: type[F],
+                 result: type[R]) -> None:
+        self._node, self._keys = node, keys
+        self._goal_model = GoalRequest[goal]  # type: ignore[valid-type]
+        self._result_model = ActionResult[result]  # type: ignore[valid-type]
+        self._lock = threading.Lock()
+        self._pending: dict[str, ClientGoal] = {}
+        self._feedback: dict[str, Callable[[F], None]] = {}
+        node.subscribe(keys.result, self._result_model, self._on_result)
+        node.subscribe(keys.feedback, ActionFeedback[feedback],  # type: ignore[valid-type]
+                       self._on_feedback)
+
+    def send_goal(self, goal: G, on_feedback: Callable[[F], None] | None = None,
+                  timeout: float = 5.0) -> ClientGoal[R]:
+        goal_id = uuid.uuid4().hex
+        handle: ClientGoal[R] = ClientGoal(self, goal_id)
+        with self._lock:
+            self._pending[goal_id] = handle
+            if on_feedback is not None:
+                self._feedback[goal_id] = on_feedback
+        request = self._goal_model(header=self._node.header(self._keys.send_goal),
+                                   goal_id=goal_id, goal=goal)
+        try:
+            response = self._node.request(self._keys.send_goal, request, GoalResponse, timeout)
+        except RequestError as exc:
+            self._forget(goal_id)
+            raise GoalRejected(str(exc)) from exc
+        if not response.accepted:
+            self._forget(goal_id)
+            raise GoalRejected(response.reason)
+        return handle
+
+    def _on_result(self, message: ActionResult) -> None:
+        with self._lock:
+            handle = self._pending.pop(message.goal_id, None)
+            self._feedback.pop(message.goal_id, None)
+        if handle is not None:
+            handle._resolve(message)
+
+    def _on_feedback(self, message: ActionFeedback) -> None:
+        callback = self._feedback.get(message.goal_id)
+        if callback is not None:
+            callback(message.feedback)
+
+    def _fetch_result(self, handle: ClientGoal) -> None:
+        request = ResultRequest(header=self._node.header(self._keys.get_result),
+                                goal_id=handle.goal_id)
+        try:
+            message = self._node.request(self._keys.get_result, request, self._result_model, 2.0)
+        except RequestError:
+            return
+        self._on_result(message)
+
+    def _cancel(self, goal_id: str, timeout: float) -> CancelResponse:
+        request = CancelRequest(header=self._node.header(self._keys.cancel_goal), goal_id=goal_id)
+        return self._node.request(self._keys.cancel_goal, request, CancelResponse, timeout)
+
+    def _forget(self, goal_id: str) -> None:
+        with self._lock:
+            self._pending.pop(goal_id, None)
+            self._feedback.pop(goal_id, None)
+
+
+def _trim(table: OrderedDict) -> None:
+    while len(table) > _REMEMBERED_GOALS:
+        table.popitem(last=False)

@@ -1,0 +1,67 @@
+"""How every service process starts and stops: arguments, logging, session, token, signals."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import signal
+import sys
+from collections.abc import Callable
+from typing import TypeVar
+
+from pydantic import BaseModel, ValidationError
+
+from fabric.config import zenoh_config
+from fabric.node import Node
+from fabric.transport import ZenohTransport
+from schemas.world import describe_errors
+
+C = TypeVar("C", bound=BaseModel)
+log = logging.getLogger(__name__)
+
+
+def service_arguments(name: str) -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog=f"python -m services.{name}")
+    parser.add_argument("--robot", default="husky1", help="robot id: the key namespace")
+    parser.add_argument("--connect", action="append", default=None, metavar="ENDPOINT",
+                        help="Zenoh endpoint to connect to, e.g. tcp/127.0.0.1:7447")
+    parser.add_argument("--listen", action="append", default=None, metavar="ENDPOINT")
+    parser.add_argument("--config-json", default="{}", help="service configuration as JSON")
+    parser.add_argument("--log-level", default="INFO")
+    return parser
+
+
+def run_service(name: str, config_model: type[C], main: Callable[[Node, C], None],
+                argv: list[str] | None = None) -> int:
+    """Parse arguments, open the session, run `main(node, config)` until a signal stops it."""
+    args = service_arguments(name).parse_args(argv)
+    logging.basicConfig(level=args.log_level.upper(),
+                        format=f"%(asctime)s {name} %(levelname)s %(name)s: %(message)s")
+    try:
+        config = config_model.model_validate(json.loads(args.config_json))
+    except (ValidationError, json.JSONDecodeError) as exc:
+        detail = describe_errors(exc) if isinstance(exc, ValidationError) else str(exc)
+        print(f"{name}: invalid configuration\n{detail}", file=sys.stderr)
+        return 2
+    log.info("configuration: %s", config.model_dump_json())
+    transport = ZenohTransport(zenoh_config(connect=args.connect, listen=args.listen))
+    node = Node(name, args.robot, transport)
+    _stop_on_signals(node)
+    try:
+        main(node, config)
+    finally:
+        node.close()
+        transport.close()
+    return 0
+
+
+def _stop_on_signals(node: Node) -> None:
+    def handler(signum: int, _frame: object) -> None:
+        if node.shutdown.is_set():  # a second signal: the user means it
+            sys.exit(128 + signum)
+        log.info("signal %d: shutting down", signum)
+        node.shutdown.set()
+
+    signal.signal(signal.SIGINT, handler)
+    signal.signal(signal.SIGTERM, handler)

@@ -1,0 +1,140 @@
+"""The seam between Orchard and Zenoh: bytes in, bytes out, small enough to fake in unit tests."""
+
+from __future__ import annotations
+
+import logging
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Protocol
+
+import zenoh
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class Reply:
+    key: str
+    payload: bytes
+    ok: bool
+
+
+class Closeable(Protocol):
+    def close(self) -> None: ...
+
+
+SampleCallback = Callable[[str, bytes], None]
+QueryHandler = Callable[[str, bytes], Reply]
+LivelinessCallback = Callable[[str, bool], None]
+
+
+class Transport(Protocol):
+    def publish(self, key: str, payload: bytes) -> None: ...
+
+    def subscribe(self, key: str, callback: SampleCallback) -> Closeable: ...
+
+    def serve(self, key: str, handler: QueryHandler) -> Closeable: ...
+
+    def query(self, key: str, payload: bytes, timeout: float) -> list[Reply]: ...
+
+    def declare_token(self, key: str) -> Closeable: ...
+
+    def watch_liveliness(self, key: str, callback: LivelinessCallback) -> Closeable: ...
+
+    def close(self) -> None: ...
+
+
+class ZenohTransport:
+    """A Transport over one Zenoh session. Query handlers run on a worker thread per queryable,
+    never on Zenoh's own threads, so a slow handler (a camera render) blocks nobody else."""
+
+    def __init__(self, config: zenoh.Config) -> None:
+        self._session = zenoh.open(config)
+        self._closed = False
+
+    @property
+    def session(self) -> zenoh.Session:
+        return self._session
+
+    def publish(self, key: str, payload: bytes) -> None:
+        # BLOCK, not DROP: large payloads (images) were lost under DROP on loopback.
+        self._session.put(key, payload, congestion_control=zenoh.CongestionControl.BLOCK)
+
+    def subscribe(self, key: str, callback: SampleCallback) -> Closeable:
+        def on_sample(sample: zenoh.Sample) -> None:
+            try:
+                callback(str(sample.key_expr), sample.payload.to_bytes())
+            except Exception:  # a subscriber bug must not kill Zenoh's thread
+                log.exception("subscriber on %s failed", key)
+
+        return _Undeclare(self._session.declare_subscriber(key, on_sample))
+
+    def serve(self, key: str, handler: QueryHandler) -> Closeable:
+        return _QueryWorker(self._session, key, handler)
+
+    def query(self, key: str, payload: bytes, timeout: float) -> list[Reply]:
+        replies = []
+        for reply in self._session.get(key, payload=payload, timeout=timeout):
+            if reply.ok is not None:
+                s = reply.ok
+                replies.append(Reply(str(s.key_expr), s.payload.to_bytes(), ok=True))
+            else:
+                replies.append(Reply(key, reply.err.payload.to_bytes(), ok=False))
+        return replies
+
+    def declare_token(self, key: str) -> Closeable:
+        return _Undeclare(self._session.liveliness().declare_token(key))
+
+    def watch_liveliness(self, key: str, callback: LivelinessCallback) -> Closeable:
+        def on_sample(sample: zenoh.Sample) -> None:
+            callback(str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT)
+
+        return _Undeclare(
+            self._session.liveliness().declare_subscriber(key, on_sample, history=True))
+
+    def close(self) -> None:
+        if not self._closed:
+            self._closed = True
+            self._session.close()
+
+
+class _Undeclare:
+    def __init__(self, entity: zenoh.Subscriber | zenoh.LivelinessToken) -> None:
+        self._entity = entity
+
+    def close(self) -> None:
+        self._entity.undeclare()
+
+
+class _QueryWorker:
+    def __init__(self, session: zenoh.Session, key: str, handler: QueryHandler) -> None:
+        self._handler = handler
+        self._queryable = session.declare_queryable(key, zenoh.handlers.FifoChannel(64))
+        self._thread = threading.Thread(target=self._run, name=f"query:{key}", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        try:
+            for query in self._queryable:
+                with query:
+                    self._answer(query)
+        except Exception:  # the channel raises once the queryable is undeclared
+            log.debug("queryable worker stopped", exc_info=True)
+
+    def _answer(self, query: zenoh.Query) -> None:
+        payload = query.payload.to_bytes() if query.payload is not None else b""
+        key = str(query.key_expr)
+        try:
+            reply = self._handler(key, payload)
+        except Exception as exc:
+            log.exception("query handler on %s failed", key)
+            query.reply_err(f"internal error: {exc}".encode())
+            return
+        if reply.ok:
+            query.reply(reply.key, reply.payload)
+        else:
+            query.reply_err(reply.payload)
+
+    def close(self) -> None:
+        self._queryable.undeclare()

@@ -1,0 +1,1 @@
+"""The one contract every service imports: message models, the world file and the key expressions."""

@@ -1,0 +1,175 @@
+"""Every key expression of the fabric, in one place.
+
+Keys read `orchard/<robot>/<service>/<subject>`: namespaced by robot so several robots can share a
+fabric, and by the publishing service so anyone can tell who owns a key.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+PREFIX = "orchard"
+ALL = f"{PREFIX}/**"
+_NAME = re.compile(r"^[A-Za-z0-9_\-]+$")
+
+
+def check_name(kind: str, name: str) -> str:
+    if not _NAME.match(name):
+        raise ValueError(f"{kind} {name!r} must be letters, digits, '_' or '-'")
+    return name
+
+
+@dataclass(frozen=True)
+class ActionKeys:
+    """The keys of one action, after the zenoh-bridge-ros2dds layout."""
+
+    base: str
+
+    @property
+    def send_goal(self) -> str:
+        return f"{self.base}/_action/send_goal"
+
+    @property
+    def cancel_goal(self) -> str:
+        return f"{self.base}/_action/cancel_goal"
+
+    @property
+    def get_result(self) -> str:
+        return f"{self.base}/_action/get_result"
+
+    @property
+    def feedback(self) -> str:
+        return f"{self.base}/_action/feedback"
+
+    @property
+    def result(self) -> str:
+        return f"{self.base}/_action/result"
+
+    @property
+    def status(self) -> str:
+        return f"{self.base}/_action/status"
+
+    @property
+    def queryables(self) -> tuple[str, str, str]:
+        return (self.send_goal, self.cancel_goal, self.get_result)
+
+
+@dataclass(frozen=True)
+class Keys:
+    robot: str
+
+    def __post_init__(self) -> None:
+        check_name("robot id", self.robot)
+
+    def of(self, service: str, *subject: str) -> str:
+        return "/".join((PREFIX, self.robot, service, *subject))
+
+    def alive(self, service: str) -> str:
+        return self.of(service, "alive")
+
+    @property
+    def alive_any(self) -> str:
+        return self.of("*", "alive")
+
+    # sim
+    @property
+    def clock(self) -> str:
+        return self.of("sim", "clock")
+
+    @property
+    def base_state(self) -> str:
+        return self.of("sim", "base_state")
+
+    @property
+    def odom(self) -> str:
+        return self.of("sim", "odom")
+
+    @property
+    def joint_states(self) -> str:
+        return self.of("sim", "joint_states")
+
+    @property
+    def scan(self) -> str:
+        return self.of("sim", "scan")
+
+    @property
+    def tf(self) -> str:
+        return self.of("sim", "tf")
+
+    @property
+    def tf_static(self) -> str:
+        return self.of("sim", "tf_static")
+
+    @property
+    def contacts(self) -> str:
+        return self.of("sim", "contacts")
+
+    @property
+    def camera_capture(self) -> str:
+        """Queryable: a CameraRequest in, a CameraFrame out."""
+        return self.of("sim", "camera", "capture")
+
+    @property
+    def camera_image(self) -> str:
+        """Every capture's colour image again, as foxglove.CompressedImage."""
+        return self.of("sim", "camera", "color")
+
+    @property
+    def camera_depth(self) -> str:
+        return self.of("sim", "camera", "depth")
+
+    @property
+    def gripper(self) -> str:
+        """Queryable: a GripperRequest in, a GripperResponse out."""
+        return self.of("sim", "gripper")
+
+    @property
+    def arm(self) -> ActionKeys:
+        return ActionKeys(self.of("sim", "arm"))
+
+    @property
+    def ground_truth(self) -> str:
+        """Evaluation only: no planning service may read it."""
+        return self.of("sim", "evaluation", "ground_truth")
+
+    # navigation
+    @property
+    def cmd_vel(self) -> str:
+        return self.of("navigation", "cmd_vel")
+
+    @property
+    def navigate(self) -> ActionKeys:
+        return ActionKeys(self.of("navigation", "navigate"))
+
+    @property
+    def path(self) -> str:
+        return self.of("navigation", "path")
+
+    @property
+    def grid(self) -> str:
+        return self.of("navigation", "grid")
+
+    # control
+    @property
+    def mission(self) -> ActionKeys:
+        return ActionKeys(self.of("control", "mission"))
+
+    # supervisor
+    @property
+    def fleet_status(self) -> str:
+        """Queryable: the supervisor's FleetStatus."""
+        return self.of("supervisor", "status")
+
+    @property
+    def fleet_shutdown(self) -> str:
+        """Queryable: asks the supervisor to stop the fleet."""
+        return self.of("supervisor", "shutdown")
+
+
+def split(key: str) -> tuple[str, str, str] | None:
+    """(robot, service, subject) of a fabric key, or None for a key outside the fabric."""
+    parts = key.split("/", 3)
+    if len(parts) < 4 or parts[0] != PREFIX:
+        return None
+    return parts[1], parts[2], parts[3]

@@ -1,0 +1,49 @@
+"""The navigation action and what navigation publishes."""
+
+from __future__ import annotations
+
+import math
+
+from pydantic import Field
+
+from schemas.base import Message, Strict
+from schemas.geometry import Pose2D, Twist2D
+
+
+class NavigateGoal(Strict):
+    target: Pose2D
+    position_tolerance_m: float = Field(default=0.05, gt=0, le=1.0)
+    yaw_tolerance_rad: float = Field(default=math.radians(2.0), gt=0, le=math.pi)
+
+
+class NavigateFeedback(Strict):
+    pose: Pose2D
+    velocity: Twist2D
+    distance_remaining_m: float
+    phase: str
+
+
+class NavigateResult(Strict):
+    reached: bool
+    final_pose: Pose2D
+    position_error_m: float
+    yaw_error_deg: float
+    path_length_m: float
+    sim_seconds: float
+
+
+class Path(Message):
+    frame_id: str = "map"
+    poses: list[Pose2D]
+
+
+class OccupancyGrid(Message):
+    """Row-major uint8 cells (0 free, 100 occupied), base64; origin is the (0, 0) cell's corner."""
+
+    frame_id: str = "map"
+    resolution: float = Field(gt=0)
+    width: int = Field(gt=0)
+    height: int = Field(gt=0)
+    origin_x: float
+    origin_y: float
+    data: str = Field(json_schema_extra={"contentEncoding": "base64"})

@@ -1,0 +1,165 @@
+"""What the simulator publishes and serves: clock, robot state, sensors, gripper, ground truth."""
+
+from __future__ import annotations
+
+from enum import StrEnum
+from typing import Literal
+
+from pydantic import Field
+
+from schemas.base import Message, Strict, Time
+from schemas.geometry import FrameTransform, Pose, Pose2D, Twist2D, Vector3
+
+ARM_JOINTS = ("joint0", "joint1", "joint2", "joint3", "joint4", "joint5")
+
+
+class Clock(Message):
+    sim_time: float = Field(ge=0, description="Simulated seconds since the simulator started")
+    real_time_factor: float = Field(ge=0)
+
+
+class BaseState(Message):
+    """The localised pose of base_link in `map`, with its velocity in base_link."""
+
+    sim_time: float
+    pose: Pose2D
+    velocity: Twist2D
+
+
+class Odometry(Message):
+    """Wheel odometry: base_link in `odom`, which drifts from `map`."""
+
+    sim_time: float
+    pose: Pose2D
+    twist: Twist2D
+
+
+class JointState(Message):
+    sim_time: float
+    name: list[str]
+    position: list[float]
+    velocity: list[float]
+
+
+class LaserScan(Message):
+    sim_time: float
+    frame_id: str
+    angle_min: float
+    angle_max: float
+    angle_increment: float
+    range_min: float
+    range_max: float
+    ranges: list[float] = Field(description="Metres; range_max + 1 where nothing was hit")
+
+
+class FrameTransforms(Message):
+    """Field for field Foxglove's `foxglove.FrameTransforms`, plus our header."""
+
+    transforms: list[FrameTransform]
+
+
+class BaseCommand(Message):
+    """A velocity command for the differential-drive base (the ROS cmd_vel)."""
+
+    twist: Twist2D
+
+
+class CameraRequest(Strict):
+    include_depth: bool = True
+
+
+class CameraIntrinsics(Strict):
+    width: int = Field(gt=0)
+    height: int = Field(gt=0)
+    fx: float = Field(gt=0)
+    fy: float = Field(gt=0)
+    cx: float
+    cy: float
+
+
+class CameraFrame(Message):
+    """One RGB-D capture and the optical-frame pose (z forward) it was taken from, in `map`."""
+
+    sim_time: float
+    frame_id: str
+    intrinsics: CameraIntrinsics
+    camera_pose: Pose
+    color_jpeg: str = Field(description="base64 JPEG", json_schema_extra={"contentEncoding": "base64"})
+    depth_png: str | None = Field(
+        default=None,
+        description="base64 16-bit PNG, depth in millimetres along the optical axis",
+        json_schema_extra={"contentEncoding": "base64"},
+    )
+
+
+class CompressedImage(Message):
+    """Field for field Foxglove's `foxglove.CompressedImage`, plus our header."""
+
+    timestamp: Time
+    frame_id: str
+    data: str = Field(json_schema_extra={"contentEncoding": "base64"})
+    format: Literal["jpeg", "png"]
+
+
+class TrajectoryPoint(Strict):
+    positions: list[float] = Field(min_length=6, max_length=6)
+
+
+class ArmTrajectoryGoal(Strict):
+    """Joint waypoints for joint0..joint5; the simulator times them under the joint limits."""
+
+    points: list[TrajectoryPoint] = Field(min_length=1)
+
+
+class ArmTrajectoryFeedback(Strict):
+    positions: list[float]
+    progress: float = Field(ge=0, le=1)
+
+
+class ArmTrajectoryResult(Strict):
+    reached: bool
+    positions: list[float]
+    duration_s: float
+    reason: str = ""
+
+
+class GripperAction(StrEnum):
+    GRASP = "grasp"
+    RELEASE = "release"
+
+
+class GripperRequest(Strict):
+    action: GripperAction
+
+
+class GripperResponse(Message):
+    ok: bool
+    holding: str | None = Field(default=None, description="Id of the fruit in the gripper")
+    reason: str = ""
+
+
+class Contact(Strict):
+    body_a: str
+    body_b: str
+    position: Vector3
+    normal_force: float
+
+
+class Contacts(Message):
+    sim_time: float
+    contacts: list[Contact]
+
+
+class FruitTruth(Strict):
+    id: str
+    tree_id: str
+    position: Vector3
+    radius: float
+    state: Literal["on_tree", "in_gripper", "harvested", "dropped"]
+
+
+class GroundTruth(Message):
+    """Evaluation only: true fruit positions. No planning service may subscribe to this."""
+
+    sim_time: float
+    fruits: list[FruitTruth]
