@@ -14,6 +14,7 @@ import uuid
 from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import partial
 from typing import Generic, TypeVar
 
 from pydantic import BaseModel
@@ -38,8 +39,10 @@ log = logging.getLogger(__name__)
 G = TypeVar("G", bound=BaseModel)
 F = TypeVar("F", bound=BaseModel)
 R = TypeVar("R", bound=BaseModel)
+Resp = TypeVar("Resp", GoalResponse, CancelResponse)
 
 _REMEMBERED_GOALS = 32
+_FETCH_PERIOD_S = 2.0
 
 
 class Aborted(Exception):
@@ -85,8 +88,8 @@ class ActionServer(Generic[G, F, R]):
             if reason is not None:
                 log.info("rejected goal %s: %s", request.goal_id, reason)
                 return self._response(GoalResponse, request.goal_id, accepted=False, reason=reason)
-            handle = ServerGoal(request.goal_id, request.goal,
-                                lambda fb, gid=request.goal_id: self._publish_feedback(gid, fb))
+            handle: ServerGoal = ServerGoal(request.goal_id, request.goal,
+                                            partial(self._publish_feedback, request.goal_id))
             self._active = handle
         self._set_status(request.goal_id, GoalStatus.ACCEPTED)
         threading.Thread(target=self._run, args=(handle,), name=f"goal:{handle.goal_id}",
@@ -98,7 +101,8 @@ class ActionServer(Generic[G, F, R]):
         result, reason = None, ""
         try:
             result = self._execute(handle)
-            status = GoalStatus.CANCELED if handle.cancel_requested.is_set() else GoalStatus.SUCCEEDED
+            canceled = handle.cancel_requested.is_set()
+            status = GoalStatus.CANCELED if canceled else GoalStatus.SUCCEEDED
         except Aborted as exc:
             status, reason = GoalStatus.ABORTED, str(exc)
         except Exception as exc:
@@ -146,7 +150,7 @@ class ActionServer(Generic[G, F, R]):
             goals = [GoalInfo(goal_id=g, status=s) for g, s in self._statuses.items()]
         self._node.publish(self._keys.status, ActionStatus, goals=goals)
 
-    def _response(self, model: type, goal_id: str, **fields: object) -> BaseModel:
+    def _response(self, model: type[Resp], goal_id: str, **fields: object) -> Resp:
         return model(header=self._node.header(self._keys.send_goal), goal_id=goal_id, **fields)
 
 
@@ -160,16 +164,23 @@ class ClientGoal(Generic[R]):
         self._client = client
         self._done = threading.Event()
         self._result: ActionResult | None = None
+        self._fetched = time.monotonic()
 
     def _resolve(self, result: ActionResult) -> None:
         self._result = result
         self._done.set()
 
-    def result(self, timeout: float | None = None, poll: float = 1.0) -> ActionResult:
-        """Wait for the result; poll get_result too, in case the published one was missed."""
-        deadline = None if timeout is None else time.monotonic() + timeout
-        while not self._done.wait(poll):
+    def wait(self, timeout: float) -> bool:
+        """True once the result is in. Every few seconds it also asks get_result, in case the
+        published result was missed."""
+        if not self._done.wait(timeout) and time.monotonic() - self._fetched > _FETCH_PERIOD_S:
+            self._fetched = time.monotonic()
             self._client._fetch_result(self)
+        return self._done.is_set()
+
+    def result(self, timeout: float | None = None, poll: float = 0.25) -> ActionResult:
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while not self.wait(poll):
             if deadline is not None and time.monotonic() > deadline:
                 raise TimeoutError(f"goal {self.goal_id}: no result within {timeout} s")
         assert self._result is not None

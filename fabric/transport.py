@@ -79,7 +79,7 @@ class ZenohTransport:
             if reply.ok is not None:
                 s = reply.ok
                 replies.append(Reply(str(s.key_expr), s.payload.to_bytes(), ok=True))
-            else:
+            elif reply.err is not None:
                 replies.append(Reply(key, reply.err.payload.to_bytes(), ok=False))
         return replies
 

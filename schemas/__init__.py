@@ -1,1 +1,1 @@
-"""The one contract every service imports: message models, the world file and the key expressions."""
+"""The one contract every service imports: messages, the world file and the key expressions."""

@@ -13,7 +13,8 @@ from schemas.keys import ActionKeys, Keys, split
 _ROBOT = "_"
 
 
-def _action(keys: ActionKeys, goal: type, feedback: type, result: type) -> dict[str, type[BaseModel]]:
+def _action(keys: ActionKeys, goal: type, feedback: type,
+            result: type) -> dict[str, type[BaseModel]]:
     return {
         keys.send_goal: action.GoalRequest[goal],  # type: ignore[valid-type]
         keys.cancel_goal: action.CancelRequest,

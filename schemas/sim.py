@@ -84,7 +84,8 @@ class CameraFrame(Message):
     frame_id: str
     intrinsics: CameraIntrinsics
     camera_pose: Pose
-    color_jpeg: str = Field(description="base64 JPEG", json_schema_extra={"contentEncoding": "base64"})
+    color_jpeg: str = Field(description="base64 JPEG",
+                            json_schema_extra={"contentEncoding": "base64"})
     depth_png: str | None = Field(
         default=None,
         description="base64 16-bit PNG, depth in millimetres along the optical axis",

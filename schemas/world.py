@@ -7,7 +7,7 @@ simulator and the evaluation tools read them; no planning service may.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Self
+from typing import Annotated, Literal, Self
 
 from pydantic import Field, ValidationError, model_validator
 
@@ -63,6 +63,8 @@ class Fruit(Strict):
     tree_id: str
     position: Point3
     radius: PositiveFloat
+    placement: Literal["front", "behind", "high", "deep"] | None = Field(
+        default=None, description="How the generator placed it, for evaluation by category")
 
 
 class Obstacle(Strict):

@@ -1,0 +1,1 @@
+"""Mission control: the mission executor service and the `orchard` command line."""

@@ -1,0 +1,1 @@
+"""The PyBullet simulator: the orchard, the robot, its sensors and a clock."""

@@ -1,0 +1,130 @@
+"""The action pattern against the in-memory transport: accept, reject, feedback, cancel, result."""
+
+from __future__ import annotations
+
+import threading
+
+import pytest
+
+from fabric.action import Aborted, ActionClient, ActionServer, GoalRejected
+from fabric.codec import encode
+from fabric.memory import MemoryBus, MemoryTransport, key_matches
+from fabric.node import Node, error_text
+from schemas.action import ActionStatus, GoalStatus
+from schemas.geometry import Pose2D
+from schemas.mission import MissionFeedback, MissionGoal, MissionResult, StopReport
+
+
+@pytest.fixture
+def nodes() -> tuple[Node, Node]:
+    bus = MemoryBus()
+    return Node("server", "r1", MemoryTransport(bus)), Node("client", "r1", MemoryTransport(bus))
+
+
+def _result(stops: int = 1) -> MissionResult:
+    report = StopReport(tree_id="t1", target=Pose2D(x=0, y=0, yaw=0), reached=True,
+                        position_error_m=0.01, yaw_error_deg=0.5, sim_seconds=1.0)
+    return MissionResult(stops=[report] * stops, sim_seconds=1.0, wall_seconds=0.2)
+
+
+def _pair(nodes, execute, validate=None):
+    server_node, client_node = nodes
+    server = ActionServer(server_node, server_node.keys.mission, MissionGoal, MissionFeedback,
+                          MissionResult, execute, validate=validate)
+    client = ActionClient(client_node, client_node.keys.mission, MissionGoal, MissionFeedback,
+                          MissionResult)
+    return server, client
+
+
+def test_goal_succeeds_with_feedback_in_order(nodes) -> None:
+    def execute(goal):
+        for i in range(3):
+            goal.publish_feedback(MissionFeedback(stop_index=i, stop_count=3, tree_id="t1",
+                                                  phase="driving"))
+        return _result(3)
+
+    _, client = _pair(nodes, execute)
+    seen: list[int] = []
+    handle = client.send_goal(MissionGoal(), lambda fb: seen.append(fb.stop_index))
+    result = handle.result(timeout=5)
+    assert result.status is GoalStatus.SUCCEEDED and len(result.result.stops) == 3
+    assert seen == [0, 1, 2]
+
+
+def test_validator_rejects_with_reason(nodes) -> None:
+    _, client = _pair(nodes, lambda g: _result(), validate=lambda g: "no such tree")
+    with pytest.raises(GoalRejected, match="no such tree"):
+        client.send_goal(MissionGoal(tree_ids=["x"]))
+
+
+def test_second_goal_while_busy_is_rejected_and_cancel_is_honoured(nodes) -> None:
+    started, release = threading.Event(), threading.Event()
+
+    def execute(goal):
+        started.set()
+        release.wait(5)
+        return _result()
+
+    _, client = _pair(nodes, execute)
+    handle = client.send_goal(MissionGoal())
+    assert started.wait(5)
+    with pytest.raises(GoalRejected, match="busy"):
+        client.send_goal(MissionGoal())
+    assert handle.cancel().accepted
+    assert not client._cancel("unknown-goal", 1).accepted
+    release.set()
+    assert handle.result(timeout=5).status is GoalStatus.CANCELED
+
+
+def test_aborted_and_crashing_executors_report_the_reason(nodes) -> None:
+    def execute(goal):
+        if goal.goal.tree_ids == ["boom"]:
+            raise ZeroDivisionError("division by zero")
+        raise Aborted("navigation failed at tree2")
+
+    _, client = _pair(nodes, execute)
+    result = client.send_goal(MissionGoal()).result(timeout=5)
+    assert result.status is GoalStatus.ABORTED and "tree2" in result.reason
+    result = client.send_goal(MissionGoal(tree_ids=["boom"])).result(timeout=5)
+    assert result.status is GoalStatus.ABORTED and "internal error" in result.reason
+
+
+def test_status_is_published_on_every_transition(nodes) -> None:
+    _server_node, client_node = nodes
+    statuses: list[list[str]] = []
+    client_node.subscribe(client_node.keys.mission.status, ActionStatus,
+                          lambda m: statuses.append([g.status.value for g in m.goals]))
+    _, client = _pair(nodes, lambda g: _result())
+    client.send_goal(MissionGoal()).result(timeout=5)
+    assert [s[-1] for s in statuses] == ["accepted", "executing", "succeeded"]
+
+
+def test_late_client_fetches_result_by_query(nodes) -> None:
+    _server_node, client_node = nodes
+    _, client = _pair(nodes, lambda g: _result())
+    handle = client.send_goal(MissionGoal())
+    handle.result(timeout=5)
+    from schemas.action import ActionResult, ResultRequest
+
+    request = ResultRequest(header=client_node.header("x"), goal_id=handle.goal_id)
+    fetched = client_node.request(client_node.keys.mission.get_result, request,
+                                  ActionResult[MissionResult])
+    assert fetched.status is GoalStatus.SUCCEEDED
+
+
+@pytest.mark.parametrize("payload", [b"\x00\xff", b"[]", b'{"goal_id": ""}', b"{}"])
+def test_garbage_on_every_action_queryable_gets_an_error_reply(nodes, payload: bytes) -> None:
+    server_node, client_node = nodes
+    _pair(nodes, lambda g: _result())
+    for key in server_node.keys.mission.queryables:
+        replies = client_node.transport.query(key, payload, timeout=1)
+        assert len(replies) == 1 and not replies[0].ok
+        assert error_text(replies[0].payload)
+    assert server_node.bad_messages == 3
+
+
+def test_key_matching_follows_zenoh_wildcards() -> None:
+    assert key_matches("orchard/**", "orchard/r1/sim/clock")
+    assert key_matches("orchard/*/sim/clock", "orchard/r1/sim/clock")
+    assert not key_matches("orchard/*/sim", "orchard/r1/sim/clock")
+    assert encode(Pose2D(x=1, y=2, yaw=0)) == b'{"x":1.0,"y":2.0,"yaw":0.0}'
