@@ -68,3 +68,14 @@ def test_every_registered_key_has_a_json_schema_of_an_object() -> None:
     assert registry.schema_name(registry.model_for_key(keys.camera_image)) == \
         "foxglove.CompressedImage"
     assert registry.model_for_key("orchard/r1/nobody/nothing") is None
+
+
+def test_docs_schemas_are_in_step_with_the_models() -> None:
+    from pathlib import Path
+
+    from schemas.export import schema_files
+
+    folder = Path(__file__).resolve().parents[2] / "docs" / "schemas"
+    stale = [name for name, text in schema_files().items()
+             if not (folder / name).exists() or (folder / name).read_text() != text]
+    assert not stale, f"run `python -m schemas.export docs/schemas`: stale {stale}"

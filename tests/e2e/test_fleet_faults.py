@@ -1,0 +1,96 @@
+"""`orchard up` as a user runs it: status, bad input on every query key, kill -9, `orchard down`."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from fabric.config import zenoh_config
+from fabric.node import Node, error_text
+from fabric.transport import ZenohTransport
+from services.recorder.replay import summarize
+from tests.conftest import free_port
+from tests.e2e.conftest import last_json, orchard
+
+pytestmark = pytest.mark.e2e
+
+GARBAGE = (b"\xff\xfe\x00 not json", b'{"definitely": ["not", "this", "schema"]}')
+
+
+def _status(endpoint: str) -> dict | None:
+    run = orchard("status", "--json", "--endpoint", endpoint, timeout=30)
+    return last_json(run.stdout) if run.returncode == 0 else None
+
+
+def _wait_until(condition, timeout: float):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        value = condition()
+        if value:
+            return value
+        time.sleep(0.2)
+    raise AssertionError(f"condition not met within {timeout} s")
+
+
+def _pids(status: dict) -> dict[str, int]:
+    return {s["name"]: s["pid"] for s in status["services"] if s["alive"]}
+
+
+@pytest.fixture
+def fleet(tmp_path):
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    recording = tmp_path / "fleet.mcap"
+    process = subprocess.Popen(
+        [sys.executable, "-m", "services.control.cli", "up", "--endpoint", endpoint,
+         "--record", str(recording)], cwd=tmp_path, stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT, text=True)
+    try:
+        status = _wait_until(lambda: (s := _status(endpoint)) and len(_pids(s)) == 4 and s, 90)
+        yield endpoint, process, recording, status
+    finally:
+        if process.poll() is None:
+            process.send_signal(signal.SIGINT)
+            process.wait(30)
+
+
+def test_fleet_survives_bad_input_and_kill_9_and_stops_cleanly(fleet) -> None:
+    endpoint, process, recording, status = fleet
+    pids = _pids(status)
+    transport = ZenohTransport(zenoh_config(connect=[endpoint]))
+    node = Node("tester", status["robot"], transport)
+    keys = node.keys
+    query_keys = [keys.camera_capture, keys.gripper, *keys.arm.queryables,
+                  *keys.navigate.queryables, *keys.mission.queryables, keys.fleet_status,
+                  keys.fleet_shutdown]
+    try:
+        for key in query_keys:
+            for payload in GARBAGE:
+                replies = transport.query(key, payload, timeout=5)
+                assert len(replies) == 1, f"{key}: {len(replies)} replies"
+                assert not replies[0].ok, f"{key} accepted {payload!r}"
+                assert error_text(replies[0].payload), key
+    finally:
+        node.close()
+        transport.close()
+    assert _pids(_status(endpoint)) == pids, "a service died of bad input"
+
+    os.kill(pids["navigation"], signal.SIGKILL)
+    killed = time.monotonic()
+    back = _wait_until(lambda: (s := _status(endpoint)) and
+                       _pids(s).get("navigation") not in (None, pids["navigation"]) and s, 15)
+    assert time.monotonic() - killed < 5.0
+    assert next(s for s in back["services"] if s["name"] == "navigation")["restarts"] == 1
+
+    down = orchard("down", "--endpoint", endpoint, timeout=60)
+    assert down.returncode == 0, down.stderr
+    assert process.wait(30) == 0
+    for pid in pids.values():
+        with pytest.raises(ProcessLookupError):
+            os.kill(pid, 0)
+    summary = summarize(recording)
+    assert summary["complete"] and summary["message_count"] > 0
