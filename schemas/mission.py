@@ -48,6 +48,10 @@ class ServiceState(Strict):
     alive: bool
 
 
+class FleetRequest(Strict):
+    """The body of a status or shutdown query: nothing to say, and nothing else accepted."""
+
+
 class FleetStatus(Message):
     robot: str
     services: list[ServiceState]

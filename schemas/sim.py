@@ -144,6 +144,9 @@ class Contact(Strict):
     body_b: str
     position: Vector3
     normal_force: float
+    penetration_m: float = Field(default=0.0, ge=0,
+                                 description="How deep the bodies overlap (the kinematic "
+                                             "simulator computes no forces)")
 
 
 class Contacts(Message):

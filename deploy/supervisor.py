@@ -1,0 +1,492 @@
+"""The fleet supervisor: the fleet's Zenoh router and the parent of every service process.
+
+`orchard up` runs one. It opens the router session, starts the services in fleet order (each must
+declare its liveliness token before the next starts), restarts crashed ones by their policy with
+backoff, answers status and shutdown queries, and stops everything in reverse order, so the
+recorder, first to start, is last to stop and finishes its MCAP.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import itertools
+import json
+import logging
+import os
+import shlex
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import zenoh
+
+from deploy.fleet import Fleet, ServiceSpec
+from fabric.codec import DecodeError, decode, encode
+from fabric.config import ROUTER_CONFIG, zenoh_config
+from fabric.node import error_text
+from fabric.transport import Closeable, QueryHandler, Reply, ZenohTransport
+from schemas.base import ErrorReply, Header, Time
+from schemas.keys import Keys, split
+from schemas.mission import FleetRequest, FleetStatus, ServiceState
+
+log = logging.getLogger(__name__)
+
+PROJECT_ROOT = Path(__file__).resolve().parent.parent
+DEFAULT_LOG_DIR = Path("run/logs")
+MAX_BACKOFF_S = 10.0
+POLL_S = 0.1
+SOURCE = "supervisor"
+
+State = Literal["starting", "alive", "restarting", "stopped", "failed"]
+
+
+class FleetStartError(RuntimeError):
+    """The fleet could not start: names the service and where its log is."""
+
+
+class FleetStopping(FleetStartError):
+    """A service was to be started while the fleet is being stopped."""
+
+
+class SupervisorUnreachable(RuntimeError):
+    """No supervisor answered on the endpoint."""
+
+
+@dataclass(frozen=True)
+class Verdict:
+    state: Literal["restarting", "stopped", "failed"]
+    delay_s: float = 0.0
+
+
+def judge_exit(spec: ServiceSpec, exit_code: int, recent_restarts: int) -> Verdict:
+    """What to do when a service's process exits, given its restarts within the restart window."""
+    failed = exit_code != 0
+    wanted = spec.restart == "always" or (spec.restart == "on-failure" and failed)
+    if not wanted:
+        return Verdict("failed" if failed else "stopped")
+    if recent_restarts >= spec.max_restarts:
+        return Verdict("failed")
+    return Verdict("restarting", min(spec.backoff_s * 2**recent_restarts, MAX_BACKOFF_S))
+
+
+@dataclass
+class _Child:
+    name: str
+    spec: ServiceSpec
+    config: dict[str, Any]
+    state: State = "stopped"
+    process: subprocess.Popen | None = None
+    restarts: int = 0
+    alive: bool = False
+    # False until start() has seen it announce: a service that cannot start once fails the start
+    supervised: bool = False
+    started_at: float = 0.0
+    restart_at: float = 0.0
+    restart_times: deque[float] = field(default_factory=deque)
+    announced: threading.Event = field(default_factory=threading.Event)
+
+
+class Supervisor:
+    def __init__(self, fleet: Fleet, overrides: dict[str, dict] | None = None,
+                 endpoint: str | None = None, log_dir: Path | None = None) -> None:
+        overrides = overrides or {}
+        unknown = sorted(set(overrides) - set(fleet.services))
+        if unknown:
+            raise ValueError(f"configuration overrides for services not in the fleet: {unknown}")
+        self.fleet = fleet
+        self.endpoint = endpoint or fleet.router.listen
+        self.log_dir = Path(log_dir) if log_dir is not None else DEFAULT_LOG_DIR
+        self.keys = Keys(fleet.robot)
+        self._children = [_Child(name, spec, {**spec.config, **overrides.get(name, {})})
+                          for name, spec in fleet.enabled_services().items()]
+        self._by_name = {child.name: child for child in self._children}
+        self._lock = threading.Lock()  # guards the children's fields
+        self._spawn_lock = threading.Lock()  # no child may be spawned once stopping has begun
+        self._stopping = False
+        self._stopped = threading.Event()
+        self._shutdown = threading.Event()
+        self._force = threading.Event()
+        self._monitor_stop = threading.Event()
+        self._monitor: threading.Thread | None = None
+        self._transport: ZenohTransport | None = None
+        self._declared: list[Closeable] = []
+        self._sequence = itertools.count()
+
+    # lifecycle
+
+    def start(self) -> float:
+        """Open the router, start every service in order; returns the seconds it took."""
+        if self._monitor is not None or self._stopping:
+            raise RuntimeError("a supervisor starts only once")
+        began = time.monotonic()
+        self._open_router()
+        self._monitor = threading.Thread(target=self._monitor_loop, name="fleet-monitor",
+                                         daemon=True)
+        self._monitor.start()
+        try:
+            for child in self._children:
+                self._start_first(child)
+        except BaseException:
+            self.stop()
+            raise
+        elapsed = time.monotonic() - began
+        log.info("fleet of %d services up in %.2f s", len(self._children), elapsed)
+        return elapsed
+
+    def stop(self) -> None:
+        """Stop every service in reverse order, then close the router. Safe to call again."""
+        self._shutdown.set()
+        self._stop_children()
+        self._close_router()
+
+    def wait(self, timeout: float | None = None) -> bool:
+        """Block until a shutdown is requested (query, signal, `interrupt`); False on timeout."""
+        return self._shutdown.wait(timeout)
+
+    def interrupt(self) -> None:
+        """First call asks for a clean stop; a second one stops waiting for services to exit."""
+        if self._shutdown.is_set():
+            self._force.set()
+        self._shutdown.set()
+
+    def __enter__(self) -> Supervisor:
+        self.start()
+        return self
+
+    def __exit__(self, *_exc: object) -> None:
+        self.stop()
+
+    def status(self) -> FleetStatus:
+        with self._lock:
+            services = [ServiceState(name=c.name, state=c.state, restarts=c.restarts,
+                                     pid=c.process.pid if c.process else None, alive=c.alive)
+                        for c in self._children]
+        header = Header(stamp=Time.now(), source=SOURCE, sequence=next(self._sequence))
+        return FleetStatus(header=header, robot=self.fleet.robot, services=services)
+
+    def log_path(self, name: str) -> Path:
+        return self.log_dir / f"{name}.log"
+
+    # the router and its queryables
+
+    def _open_router(self) -> None:
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        try:
+            self._transport = ZenohTransport(zenoh_config(ROUTER_CONFIG, listen=[self.endpoint]))
+        except zenoh.ZError as exc:
+            raise FleetStartError(f"cannot open the fleet's router on {self.endpoint} "
+                                  f"(is another fleet running there?): {exc}") from exc
+        transport = self._transport
+        self._declared = [
+            transport.watch_liveliness(self.keys.alive_any, self._on_liveliness),
+            transport.serve(self.keys.fleet_status, self._on_status_query),
+            _ReplyThen(transport.session, self.keys.fleet_shutdown, self._on_shutdown_query,
+                       then=self._shutdown.set),
+        ]
+        log.info("fleet router listening on %s for robot %s", self.endpoint, self.fleet.robot)
+
+    def _close_router(self) -> None:
+        with self._spawn_lock:
+            transport, self._transport = self._transport, None
+            declared, self._declared = self._declared, []
+        if transport is None:
+            return
+        for item in reversed(declared):
+            try:
+                item.close()
+            except Exception:
+                log.debug("undeclare failed", exc_info=True)
+        transport.close()
+
+    def _on_liveliness(self, key: str, alive: bool) -> None:
+        parts = split(key)
+        child = self._by_name.get(parts[1]) if parts else None
+        if child is None:
+            return
+        with self._lock:
+            child.alive = alive
+            if alive and child.state == "starting":
+                child.state = "alive"
+                child.announced.set()
+
+    def _on_status_query(self, key: str, payload: bytes) -> Reply:
+        problem = _request_problem(payload)
+        if problem:
+            return _error_reply(key, problem)
+        return Reply(key, encode(self.status()), ok=True)
+
+    def _on_shutdown_query(self, key: str, payload: bytes) -> Reply:
+        problem = _request_problem(payload)
+        if problem:
+            return _error_reply(key, problem)
+        log.info("shutdown requested over Zenoh")
+        self._stop_children()
+        return Reply(key, encode(self.status()), ok=True)
+
+    # starting and restarting
+
+    def _start_first(self, child: _Child) -> None:
+        self._spawn(child)
+        assert child.process is not None
+        deadline = time.monotonic() + child.spec.start_timeout_s
+        while not child.announced.wait(POLL_S):
+            if self._shutdown.is_set() or self._stopping:
+                raise FleetStopping(f"start interrupted while waiting for {child.name}")
+            code = child.process.poll()
+            if code is not None:
+                raise FleetStartError(f"{child.name} exited with code {code} before it was "
+                                      f"alive; see {self.log_path(child.name)}")
+            if time.monotonic() > deadline:
+                raise FleetStartError(f"{child.name} was not alive within "
+                                      f"{child.spec.start_timeout_s:g} s; "
+                                      f"see {self.log_path(child.name)}")
+        with self._lock:
+            child.supervised = True
+        log.info("%s alive (pid %d)", child.name, child.process.pid)
+
+    def _spawn(self, child: _Child) -> None:
+        command = [sys.executable, "-m", child.spec.module, "--robot", self.fleet.robot,
+                   "--connect", self.endpoint, "--config-json", json.dumps(child.config)]
+        first = child.process is None and child.restarts == 0
+        with self._spawn_lock:
+            if self._stopping:
+                raise FleetStopping(f"not starting {child.name}: the fleet is stopping")
+            with self._lock:
+                child.state, child.alive = "starting", False
+                child.announced.clear()
+            with self.log_path(child.name).open("w" if first else "a") as log_file:
+                log_file.write(f"--- supervisor {time.strftime('%Y-%m-%d %H:%M:%S')}: "
+                               f"{shlex.join(command)}\n")
+                log_file.flush()
+                try:
+                    process = subprocess.Popen(command, stdin=subprocess.DEVNULL,
+                                               stdout=log_file, stderr=subprocess.STDOUT,
+                                               env=_child_env(), start_new_session=True)
+                except OSError as exc:
+                    with self._lock:
+                        child.state = "failed"
+                    raise FleetStartError(f"cannot start {child.name}: {exc}") from exc
+            with self._lock:
+                child.process, child.started_at = process, time.monotonic()
+        log.info("started %s (pid %d)", child.name, process.pid)
+
+    def _monitor_loop(self) -> None:
+        while not self._monitor_stop.wait(POLL_S):
+            for child in self._children:
+                try:
+                    self._check(child)
+                except FleetStopping:
+                    return
+                except Exception:  # the monitor must outlive any one service's trouble
+                    log.exception("supervising %s failed", child.name)
+
+    def _check(self, child: _Child) -> None:
+        now = time.monotonic()
+        with self._lock:
+            if not child.supervised:
+                return
+            state, process = child.state, child.process
+        if state in ("starting", "alive") and process is not None:
+            code = process.poll()
+            if code is not None:
+                self._on_exit(child, code, now)
+            elif state == "starting" and now - child.started_at > child.spec.start_timeout_s:
+                log.error("%s was not alive within %g s of its restart: killing it",
+                          child.name, child.spec.start_timeout_s)
+                _signal_group(process, signal.SIGKILL)
+        elif state == "restarting" and now >= child.restart_at:
+            with self._lock:
+                child.restarts += 1
+            self._spawn(child)
+
+    def _on_exit(self, child: _Child, code: int, now: float) -> None:
+        with self._lock:
+            window_start = now - child.spec.restart_window_s
+            while child.restart_times and child.restart_times[0] < window_start:
+                child.restart_times.popleft()
+            verdict = judge_exit(child.spec, code, len(child.restart_times))
+            child.state, child.process, child.alive = verdict.state, None, False
+            if verdict.state == "restarting":
+                child.restart_times.append(now)
+                child.restart_at = now + verdict.delay_s
+        if verdict.state == "restarting":
+            log.warning("%s exited with code %d: restarting in %.2f s", child.name, code,
+                        verdict.delay_s)
+        elif verdict.state == "failed":
+            log.error("%s exited with code %d and is failed (restart=%s, %d restarts); see %s",
+                      child.name, code, child.spec.restart, child.restarts,
+                      self.log_path(child.name))
+        else:
+            log.info("%s exited cleanly", child.name)
+
+    # stopping
+
+    def _stop_children(self) -> None:
+        with self._spawn_lock:
+            first, self._stopping = not self._stopping, True
+        if not first:
+            self._stopped.wait()
+            return
+        self._monitor_stop.set()
+        if self._monitor is not None and self._monitor is not threading.current_thread():
+            self._monitor.join()
+        for child in reversed(self._children):
+            self._stop_child(child)
+        self._stopped.set()
+        log.info("fleet stopped")
+
+    def _stop_child(self, child: _Child) -> None:
+        with self._lock:
+            process, child.supervised = child.process, False
+        if process is not None and process.poll() is None:
+            log.info("stopping %s (pid %d)", child.name, process.pid)
+            _signal_group(process, signal.SIGTERM)
+            deadline = time.monotonic() + child.spec.stop_timeout_s
+            while process.poll() is None and time.monotonic() < deadline:
+                if self._force.wait(0.02):
+                    break
+            if process.poll() is None:
+                log.warning("%s did not stop within %g s: killing it", child.name,
+                            child.spec.stop_timeout_s)
+                _signal_group(process, signal.SIGKILL)
+                process.wait()
+        with self._lock:
+            child.process, child.alive = None, False
+            if child.state != "failed":
+                child.state = "stopped"
+
+
+class _ReplyThen:
+    """A queryable that calls `then` once its reply is sent and the query dropped.
+
+    The shutdown reply must leave before the supervisor closes its session, or `orchard down`
+    would hear nothing; a handler given to `Transport.serve` returns before its reply is sent.
+    """
+
+    def __init__(self, session: zenoh.Session, key: str, handler: QueryHandler,
+                 then: Callable[[], None]) -> None:
+        self._key, self._handler, self._then = key, handler, then
+        self._queryable = session.declare_queryable(key, zenoh.handlers.FifoChannel(8))
+        self._thread = threading.Thread(target=self._run, name=f"query:{key}", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        try:
+            for query in self._queryable:
+                with query:
+                    answered = self._answer(query)
+                if answered:
+                    self._then()
+        except Exception:  # the channel raises once the queryable is undeclared
+            log.debug("queryable worker stopped", exc_info=True)
+
+    def _answer(self, query: zenoh.Query) -> bool:
+        payload = query.payload.to_bytes() if query.payload is not None else b""
+        try:
+            reply = self._handler(self._key, payload)
+        except Exception as exc:
+            log.exception("query handler on %s failed", self._key)
+            query.reply_err(f"internal error: {exc}".encode())
+            return False
+        if reply.ok:
+            query.reply(reply.key, reply.payload)
+        else:
+            query.reply_err(reply.payload)
+        return reply.ok
+
+    def close(self) -> None:
+        self._queryable.undeclare()
+
+
+def _request_problem(payload: bytes) -> str | None:
+    """Status and shutdown take no arguments: an empty body or `{}`."""
+    if not payload.strip():
+        return None
+    try:
+        decode(FleetRequest, payload)
+    except DecodeError as exc:
+        return str(exc)
+    return None
+
+
+def _error_reply(key: str, text: str) -> Reply:
+    return Reply(key, encode(ErrorReply(error=text, key=key)), ok=False)
+
+
+def _signal_group(process: subprocess.Popen, signum: int) -> None:
+    """Signal the service and anything it started: each child leads its own process group."""
+    with contextlib.suppress(ProcessLookupError):
+        os.killpg(process.pid, signum)
+
+
+def _child_env() -> dict[str, str]:
+    env = dict(os.environ)
+    # `python -m` must find the project's packages whatever the supervisor's working directory
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (str(PROJECT_ROOT), env.get("PYTHONPATH"))
+                                        if p)
+    env["PYTHONUNBUFFERED"] = "1"  # a crash's last lines reach its log
+    return env
+
+
+# helpers for the CLI
+
+
+def run_fleet(supervisor: Supervisor) -> int:
+    """`orchard up`: start the fleet, run until SIGINT/SIGTERM or a shutdown query, stop it."""
+
+    def on_signal(signum: int, _frame: object) -> None:
+        log.info("signal %d: stopping the fleet", signum)
+        supervisor.interrupt()
+
+    previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        supervisor.start()
+        supervisor.wait()
+    except FleetStartError as exc:
+        log.error("%s", exc)
+        return 1
+    finally:
+        supervisor.stop()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    return 0
+
+
+def query_status(endpoint: str, robot: str, timeout: float = 3.0) -> FleetStatus:
+    """The fleet's status, from the supervisor listening on `endpoint`."""
+    return _ask(endpoint, Keys(robot).fleet_status, timeout)
+
+
+def request_shutdown(endpoint: str, robot: str, timeout: float = 30.0) -> FleetStatus:
+    """Ask the supervisor to stop the fleet; returns its status once every service has stopped."""
+    return _ask(endpoint, Keys(robot).fleet_shutdown, timeout)
+
+
+def _ask(endpoint: str, key: str, timeout: float) -> FleetStatus:
+    deadline = time.monotonic() + timeout
+    transport = ZenohTransport(zenoh_config(connect=[endpoint]))
+    try:
+        while True:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                raise SupervisorUnreachable(f"no supervisor answered on {key} via {endpoint} "
+                                            f"within {timeout:g} s: is the fleet up?")
+            replies = transport.query(key, b"{}", remaining)
+            if replies:
+                return _fleet_status(key, replies[0])
+            time.sleep(min(POLL_S, max(deadline - time.monotonic(), 0)))  # no route yet
+    finally:
+        transport.close()
+
+
+def _fleet_status(key: str, reply: Reply) -> FleetStatus:
+    if not reply.ok:
+        raise SupervisorUnreachable(f"{key}: the supervisor refused: {error_text(reply.payload)}")
+    return decode(FleetStatus, reply.payload)

@@ -1,0 +1,26 @@
+"""The recorder's configuration."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from schemas.keys import ALL
+
+
+class RecorderConfig(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    path: str | None = Field(
+        default=None,
+        description="The MCAP file to write; None: recordings/<UTC start time>.mcap")
+    key: str = Field(default=ALL, min_length=1,
+                     description="Key expression to record; the default takes every robot")
+    flush_interval_s: float = Field(
+        default=1.0, gt=0, description="How often the open chunk is closed: what a crash loses")
+    chunk_size: int = Field(default=1024 * 1024, gt=0, description="Bytes before a chunk closes")
+    compression: Literal["zstd", "none"] = "zstd"
+    queue_capacity: int = Field(
+        default=10_000, gt=0,
+        description="Samples waiting for the writer; beyond it new ones are dropped and counted")

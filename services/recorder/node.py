@@ -1,0 +1,60 @@
+"""The recorder on the fabric: every sample under the key expression into one MCAP file."""
+
+from __future__ import annotations
+
+import logging
+from datetime import UTC, datetime
+from pathlib import Path
+
+from fabric.node import Node
+from services.recorder.config import RecorderConfig
+from services.recorder.recorder import Recorder
+from services.recorder.writer import RecordingWriter
+
+log = logging.getLogger(__name__)
+
+RECORDINGS_DIR = Path("recordings")
+_NAME_ATTEMPTS = 100
+
+
+def main(node: Node, config: RecorderConfig) -> None:
+    writer, path = open_recording(config)
+    recorder = Recorder(writer, config.flush_interval_s, config.queue_capacity)
+    try:
+        # Raw bytes, not node.subscribe: the recorder keeps what was sent, valid or not.
+        subscription = node.transport.subscribe(config.key, recorder.offer)
+        try:
+            node.announce()
+            log.info("recording %s to %s", config.key, path)
+            recorder.run(node.shutdown)
+        finally:
+            subscription.close()
+            recorder.drain()
+    finally:
+        writer.close()
+        log_counts(path, recorder)
+
+
+def open_recording(config: RecorderConfig) -> tuple[RecordingWriter, Path]:
+    """The configured file, or a new one named after the UTC start time; never an existing one."""
+    if config.path is not None:
+        return _create(Path(config.path), config), Path(config.path)
+    stem = datetime.now(UTC).strftime("%Y-%m-%dT%H-%M-%SZ")
+    for attempt in range(_NAME_ATTEMPTS):  # a restart within the same second needs a new name
+        path = RECORDINGS_DIR / f"{stem}{f'-{attempt}' if attempt else ''}.mcap"
+        try:
+            return _create(path, config), path
+        except FileExistsError:
+            continue
+    raise FileExistsError(f"{RECORDINGS_DIR}/{stem}*.mcap: {_NAME_ATTEMPTS} names already taken")
+
+
+def _create(path: Path, config: RecorderConfig) -> RecordingWriter:
+    return RecordingWriter.create(path, config.chunk_size, config.compression)
+
+
+def log_counts(path: Path, recorder: Recorder) -> None:
+    counts = recorder.writer.counts
+    per_key = "".join(f"\n  {n:8d}  {key}" for key, n in sorted(counts.by_key.items()))
+    log.info("wrote %d messages on %d keys to %s (skipped %d not JSON objects, dropped %d)%s",
+             counts.written, len(counts.by_key), path, counts.skipped, recorder.dropped, per_key)

@@ -1,0 +1,67 @@
+"""The supervisor as `orchard up` runs it: its own process, stopped with a signal."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+
+import pytest
+
+from deploy.supervisor import PROJECT_ROOT, SupervisorUnreachable, query_status
+from fabric.config import loopback
+from tests.conftest import free_port
+from tests.e2e.fleet_helpers import ROBOT, processes_mentioning, running, wait_for
+
+pytestmark = pytest.mark.e2e
+
+LAUNCHER = """
+import logging, sys
+from deploy.fleet import load_fleet
+from deploy.supervisor import Supervisor, run_fleet
+logging.basicConfig(level="INFO")
+fleet_file, endpoint, log_dir = sys.argv[1:]
+sys.exit(run_fleet(Supervisor(load_fleet(fleet_file), endpoint=endpoint, log_dir=log_dir)))
+"""
+
+FLEET = """
+robot = "{robot}"
+[services.first]
+module = "tests.fleet_services.heartbeat"
+config = {{ name = "first" }}
+[services.second]
+module = "tests.fleet_services.heartbeat"
+config = {{ name = "second" }}
+"""
+
+
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
+def test_signal_to_the_supervisor_stops_every_child(tmp_path, signum: int) -> None:
+    endpoint = loopback(free_port())
+    fleet_file = tmp_path / "fleet.toml"
+    fleet_file.write_text(FLEET.format(robot=ROBOT))
+    supervisor = subprocess.Popen(
+        [sys.executable, "-c", LAUNCHER, str(fleet_file), endpoint, str(tmp_path / "logs")],
+        cwd=PROJECT_ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        status = wait_for(lambda: _all_alive(endpoint), 20.0, "both heartbeats alive")
+        pids = [s.pid for s in status.services]
+        supervisor.send_signal(signum)
+        output, _ = supervisor.communicate(timeout=20)
+    finally:
+        if supervisor.poll() is None:
+            supervisor.kill()
+            supervisor.wait()
+    assert supervisor.returncode == 0, output
+    assert "stopping first" in output and output.index("stopping second") < output.index(
+        "stopping first")
+    assert not any(running(pid) for pid in pids)
+    assert processes_mentioning(endpoint) == []
+
+
+def _all_alive(endpoint: str):
+    try:
+        status = query_status(endpoint, ROBOT, timeout=0.5)
+    except SupervisorUnreachable:
+        return None
+    return status if all(s.state == "alive" for s in status.services) else None

@@ -1,0 +1,1 @@
+"""Tiny real services the supervisor tests run as separate processes."""

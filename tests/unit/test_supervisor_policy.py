@@ -1,0 +1,60 @@
+"""The restart policy, decided without processes."""
+
+from __future__ import annotations
+
+import pytest
+
+from deploy.fleet import Fleet, ServiceSpec
+from deploy.supervisor import MAX_BACKOFF_S, Supervisor, Verdict, judge_exit
+
+KILLED = -9
+
+
+@pytest.mark.parametrize(("policy", "code", "state"), [
+    ("on-failure", 0, "stopped"),
+    ("on-failure", 1, "restarting"),
+    ("on-failure", KILLED, "restarting"),
+    ("always", 0, "restarting"),
+    ("always", 3, "restarting"),
+    ("never", 0, "stopped"),
+    ("never", KILLED, "failed"),
+])
+def test_policy_decides_whether_to_restart(policy: str, code: int, state: str) -> None:
+    assert judge_exit(ServiceSpec(module="m", restart=policy), code, 0).state == state
+
+
+def test_backoff_doubles_then_caps() -> None:
+    spec = ServiceSpec(module="m", backoff_s=0.5, max_restarts=100)
+    delays = [judge_exit(spec, 1, n).delay_s for n in range(8)]
+    assert delays[:4] == [0.5, 1.0, 2.0, 4.0]
+    assert delays[-1] == MAX_BACKOFF_S
+
+
+def test_too_many_recent_restarts_fail_the_service() -> None:
+    spec = ServiceSpec(module="m", restart="always", max_restarts=2)
+    assert judge_exit(spec, 1, 1).state == "restarting"
+    assert judge_exit(spec, 1, 2) == Verdict("failed")
+    assert judge_exit(ServiceSpec(module="m", max_restarts=0), 1, 0) == Verdict("failed")
+
+
+def test_overrides_for_unknown_services_are_refused() -> None:
+    fleet = Fleet.model_validate({"services": {"a": {"module": "m"}}})
+    with pytest.raises(ValueError, match="not in the fleet: \\['b'\\]"):
+        Supervisor(fleet, overrides={"b": {"world": "x.json"}})
+
+
+def test_status_before_start_shows_every_enabled_service_stopped() -> None:
+    fleet = Fleet.model_validate({"robot": "r", "services": {
+        "a": {"module": "m"}, "b": {"module": "m", "enabled": False}, "c": {"module": "m"}}})
+    status = Supervisor(fleet).status()
+    assert status.robot == "r" and status.header.source == "supervisor"
+    assert [(s.name, s.state, s.pid, s.alive) for s in status.services] == [
+        ("a", "stopped", None, False), ("c", "stopped", None, False)]
+
+
+def test_a_stopped_supervisor_does_not_start_again() -> None:
+    supervisor = Supervisor(Fleet.model_validate({"services": {"a": {"module": "m"}}}))
+    supervisor.stop()
+    supervisor.stop()
+    with pytest.raises(RuntimeError, match="only once"):
+        supervisor.start()
