@@ -5,8 +5,10 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import os
 import signal
 import sys
+import threading
 from collections.abc import Callable
 from typing import TypeVar
 
@@ -48,12 +50,27 @@ def run_service(name: str, config_model: type[C], main: Callable[[Node, C], None
     transport = ZenohTransport(zenoh_config(connect=args.connect, listen=args.listen))
     node = Node(name, args.robot, transport)
     _stop_on_signals(node)
+    _stop_when_orphaned(node)
     try:
         main(node, config)
     finally:
         node.close()
         transport.close()
     return 0
+
+
+def _stop_when_orphaned(node: Node, period_s: float = 0.5) -> None:
+    """A service whose supervisor died (even by SIGKILL) stops too, rather than run unsupervised
+    and hold the fabric's keys."""
+    parent = os.getppid()
+
+    def watch() -> None:
+        while not node.shutdown.wait(period_s):
+            if os.getppid() != parent:
+                log.warning("parent process %d is gone: shutting down", parent)
+                node.shutdown.set()
+
+    threading.Thread(target=watch, name="orphan-watch", daemon=True).start()
 
 
 def _stop_on_signals(node: Node) -> None:
