@@ -65,3 +65,22 @@ def _all_alive(endpoint: str):
     except SupervisorUnreachable:
         return None
     return status if all(s.state == "alive" for s in status.services) else None
+
+
+def test_children_stop_when_the_supervisor_is_killed(tmp_path) -> None:
+    endpoint = loopback(free_port())
+    fleet_file = tmp_path / "fleet.toml"
+    fleet_file.write_text(FLEET.format(robot=ROBOT))
+    supervisor = subprocess.Popen(
+        [sys.executable, "-c", LAUNCHER, str(fleet_file), endpoint, str(tmp_path / "logs")],
+        cwd=PROJECT_ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        status = wait_for(lambda: _all_alive(endpoint), 20.0, "both heartbeats alive")
+        supervisor.kill()
+        supervisor.wait()
+        pids = [s.pid for s in status.services]
+        wait_for(lambda: not any(running(pid) for pid in pids), 10.0, "orphans gone")
+    finally:
+        if supervisor.poll() is None:
+            supervisor.kill()
+            supervisor.wait()
