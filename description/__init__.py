@@ -7,7 +7,12 @@ same file for the reachability map. The figures here are the Husky's published l
 
 from __future__ import annotations
 
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+from functools import cache
 from pathlib import Path
+
+from schemas.sim import ARM_JOINTS
 
 URDF_PATH = Path(__file__).resolve().parent / "indy7_husky.urdf"
 
@@ -31,5 +36,108 @@ MAX_ANGULAR_ACCEL = 6.0
 # Where link0 sits in base_link: on the top plate, 0.39 m forward, 0.38 m above the ground.
 ARM_MOUNT_XYZ = (0.39, 0.0, 0.248)
 
-# The arm folded over the base while driving (joint0..joint5, rad).
-STOW_JOINTS = (0.0, -0.3, -2.4, 0.0, -0.5, 0.0)
+# The arm folded back over the base while driving (joint0..joint5, rad): upper arm leaning back,
+# forearm folded forward above the bin, camera looking ahead. Its highest point is 0.94 m above
+# the ground and every non-adjacent pair of links is at least 6 cm apart.
+STOW_JOINTS = (0.0, 1.6, -2.6, 0.0, -0.6, 0.0)
+
+# The harvest bin: a link of the URDF whose collision box is the bin (see bin_box()).
+BIN_LINK = "fruit_bin"
+
+
+@dataclass(frozen=True)
+class UrdfJoint:
+    """One joint of the URDF, as written there (origin in the parent link's frame)."""
+
+    name: str
+    type: str
+    parent: str
+    child: str
+    xyz: tuple[float, float, float]
+    rpy: tuple[float, float, float]
+    axis: tuple[float, float, float]
+    lower: float | None
+    upper: float | None
+    velocity: float | None
+    effort: float | None
+
+
+@dataclass(frozen=True)
+class UrdfBox:
+    """A box collision element of a link: full edge lengths and its origin in the link frame."""
+
+    size: tuple[float, float, float]
+    xyz: tuple[float, float, float]
+
+
+def _floats(element: ET.Element, path: str, attribute: str, default: str) -> tuple[float, ...]:
+    """A space-separated float attribute of the child at `path`, or `default` where absent."""
+    child = element.find(path)
+    text = child.get(attribute) if child is not None else None
+    return tuple(float(x) for x in (text or default).split())
+
+
+def _limit(element: ET.Element, attribute: str) -> float | None:
+    value = _floats(element, "limit", attribute, "nan")[0]
+    return None if value != value else value  # NaN: the URDF does not give this limit
+
+
+def _link_name(element: ET.Element, path: str) -> str:
+    child = element.find(path)
+    return child.get("link", "") if child is not None else ""
+
+
+@cache
+def _urdf_root() -> ET.Element:
+    return ET.parse(URDF_PATH).getroot()
+
+
+@cache
+def urdf_joints() -> dict[str, UrdfJoint]:
+    """Every joint of the URDF by name, in file order."""
+    joints = {}
+    for element in _urdf_root().iter("joint"):
+        name = element.get("name", "")
+        joints[name] = UrdfJoint(
+            name=name,
+            type=element.get("type", ""),
+            parent=_link_name(element, "parent"),
+            child=_link_name(element, "child"),
+            xyz=_floats(element, "origin", "xyz", "0 0 0"),  # type: ignore[arg-type]
+            rpy=_floats(element, "origin", "rpy", "0 0 0"),  # type: ignore[arg-type]
+            axis=_floats(element, "axis", "xyz", "1 0 0"),  # type: ignore[arg-type]
+            lower=_limit(element, "lower"),
+            upper=_limit(element, "upper"),
+            velocity=_limit(element, "velocity"),
+            effort=_limit(element, "effort"),
+        )
+    return joints
+
+
+def arm_joint_limits() -> tuple[tuple[float, float], ...]:
+    """(lower, upper) in radians for joint0..joint5."""
+    joints = urdf_joints()
+    return tuple((joints[n].lower or 0.0, joints[n].upper or 0.0) for n in ARM_JOINTS)
+
+
+def arm_max_velocities() -> tuple[float, ...]:
+    """The URDF velocity limit of joint0..joint5 (rad/s)."""
+    joints = urdf_joints()
+    return tuple(joints[n].velocity or 0.0 for n in ARM_JOINTS)
+
+
+def collision_box(link: str) -> UrdfBox:
+    """The first box collision element of `link`."""
+    for element in _urdf_root().iter("link"):
+        if element.get("name") != link:
+            continue
+        for collision in element.iter("collision"):
+            if collision.find("geometry/box") is not None:
+                return UrdfBox(size=_floats(collision, "geometry/box", "size", ""),  # type: ignore[arg-type]
+                               xyz=_floats(collision, "origin", "xyz", "0 0 0"))  # type: ignore[arg-type]
+    raise KeyError(f"link {link!r} has no box collision in {URDF_PATH.name}")
+
+
+def bin_box() -> UrdfBox:
+    """The harvest bin in the fruit_bin link's frame."""
+    return collision_box(BIN_LINK)

@@ -1,0 +1,5 @@
+from fabric.service import run_service
+from services.sim.config import SimConfig
+from services.sim.node import main
+
+raise SystemExit(run_service("sim", SimConfig, main))

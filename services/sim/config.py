@@ -1,0 +1,67 @@
+"""The simulator's configuration: one validated model, defaults for a quick run."""
+
+from __future__ import annotations
+
+import math
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+
+class _Config(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class CameraConfig(_Config):
+    """The D435i colour stream at 640x480 (ROBOT.md), with a depth range for the z-buffer."""
+
+    width: int = Field(default=640, gt=0)
+    height: int = Field(default=480, gt=0)
+    fx: float = Field(default=610.0, gt=0)
+    fy: float = Field(default=610.0, gt=0)
+    cx: float = 320.0
+    cy: float = 240.0
+    near_m: float = Field(default=0.05, gt=0, description="Render clipping plane")
+    far_m: float = Field(default=10.0, gt=0, description="Beyond this there is no depth")
+    min_depth_m: float = Field(default=0.1, ge=0, description="Closer than this reads 0")
+    jpeg_quality: int = Field(default=90, ge=1, le=100)
+
+    @model_validator(mode="after")
+    def _range(self) -> CameraConfig:
+        if not self.near_m < self.far_m:
+            raise ValueError("camera near_m must be less than far_m")
+        if self.far_m * 1000 > 65535:
+            raise ValueError("camera far_m must fit a 16-bit depth in millimetres (<= 65.535 m)")
+        return self
+
+
+class LidarConfig(_Config):
+    """A 270-degree 2D scanner (as a Hokuyo UST or SICK TiM would be)."""
+
+    angle_min: float = Field(default=-math.radians(135), ge=-math.pi, le=0)
+    angle_max: float = Field(default=math.radians(135), ge=0, le=math.pi)
+    beams: int = Field(default=271, ge=2, le=4096, description="271: one degree apart")
+    range_min: float = Field(default=0.05, ge=0)
+    range_max: float = Field(default=20.0, gt=0)
+
+
+class SimConfig(_Config):
+    world: str = Field(description="Path of the world file (schemas.world)")
+    real_time_factor: float = Field(default=5.0, description="<= 0: as fast as possible")
+    physics_step_s: float = Field(default=0.01, gt=0, le=0.1)
+    state_rate_hz: float = Field(default=25.0, gt=0)
+    scan_rate_hz: float = Field(default=10.0, gt=0)
+    truth_rate_hz: float = Field(default=1.0, gt=0)
+    tf_static_period_s: float = Field(default=1.0, gt=0)
+    cmd_timeout_s: float = Field(default=0.5, gt=0, description="Sim seconds; then the base stops")
+    odom_noise: float = Field(default=0.01, ge=0,
+                              description="Relative wheel-speed noise (1 sigma)")
+    localization_noise_m: float = Field(default=0.0, ge=0)
+    localization_noise_rad: float = Field(default=0.0, ge=0)
+    seed: int = 0
+    gui: bool = False
+    camera: CameraConfig = CameraConfig()
+    lidar: LidarConfig = LidarConfig()
+    grasp_radius_m: float = Field(default=0.03, gt=0)
+    arm_accel_limit: float = Field(default=4.0, gt=0, description="rad/s^2, every joint")
+    request_timeout_s: float = Field(default=10.0, gt=0,
+                                     description="Wall seconds a query waits for the sim loop")

@@ -1,0 +1,71 @@
+"""Work that other threads hand to the sim loop, which alone may touch PyBullet."""
+
+from __future__ import annotations
+
+import logging
+import queue
+from collections.abc import Callable
+from concurrent.futures import Future
+from typing import TypeVar
+
+log = logging.getLogger(__name__)
+T = TypeVar("T")
+
+
+class InboxClosed(RuntimeError):
+    pass
+
+
+class Inbox:
+    def __init__(self) -> None:
+        self._queue: queue.SimpleQueue[tuple[Callable[[], object], Future | None]] = (
+            queue.SimpleQueue())
+        self._closed = False
+
+    def post(self, work: Callable[[], object]) -> None:
+        """Run `work` on the loop's thread soon; nobody waits for it."""
+        if not self._closed:
+            self._queue.put((work, None))
+
+    def call(self, work: Callable[[], T], timeout: float) -> T:
+        """Run `work` on the loop's thread and return its result (or raise its exception)."""
+        if self._closed:
+            raise InboxClosed("the simulator is shutting down")
+        future: Future = Future()
+        self._queue.put((work, future))
+        return future.result(timeout)
+
+    def run_pending(self) -> None:
+        """Called by the loop: run everything handed in so far."""
+        while True:
+            try:
+                work, future = self._queue.get_nowait()
+            except queue.Empty:
+                return
+            self._run(work, future)
+
+    def close(self) -> None:
+        """Refuse new work and fail what is still waiting, so no caller waits for a timeout."""
+        self._closed = True
+        while True:
+            try:
+                _, future = self._queue.get_nowait()
+            except queue.Empty:
+                return
+            if future is not None:
+                future.set_exception(InboxClosed("the simulator is shutting down"))
+
+    @staticmethod
+    def _run(work: Callable[[], object], future: Future | None) -> None:
+        if future is None:
+            try:
+                work()
+            except Exception:
+                log.exception("posted work failed")
+            return
+        if not future.set_running_or_notify_cancel():
+            return
+        try:
+            future.set_result(work())
+        except Exception as exc:
+            future.set_exception(exc)

@@ -1,0 +1,73 @@
+"""The simulator's state as message fields: what node.py publishes, built without the bus."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import description
+from schemas.base import Time
+from schemas.geometry import FrameTransform, Pose2D, Quaternion, Vector3
+from schemas.sim import ARM_JOINTS, FruitTruth
+from services.sim.frames import Transform, joint_origin, joint_transform
+from services.sim.lidar import Scan
+from services.sim.simulator import Simulator
+
+MAP, ODOM = "map", "odom"
+
+
+def frame_transform(parent: str, child: str, transform: Transform, stamp: Time) -> FrameTransform:
+    t, q = transform.translation, transform.quaternion
+    return FrameTransform(timestamp=stamp, parent_frame_id=parent, child_frame_id=child,
+                          translation=Vector3(x=t[0], y=t[1], z=t[2]),
+                          rotation=Quaternion(x=q[0], y=q[1], z=q[2], w=q[3]))
+
+
+def static_transforms(stamp: Time) -> list[FrameTransform]:
+    """Every fixed joint of the URDF (tf_static, as robot_state_publisher would send it)."""
+    return [frame_transform(j.parent, j.child, joint_origin(j), stamp)
+            for j in description.urdf_joints().values() if j.type == "fixed"]
+
+
+def dynamic_transforms(sim: Simulator, localized: Pose2D, stamp: Time) -> list[FrameTransform]:
+    """map -> odom (from the localised pose), odom -> base_link, and each arm joint."""
+    height = description.BASE_LINK_HEIGHT
+    odom_to_base = Transform.planar(sim.odometry.pose, height)
+    map_to_odom = Transform.planar(localized, height) * odom_to_base.inverse()
+    out = [frame_transform(MAP, ODOM, map_to_odom, stamp),
+           frame_transform(ODOM, description.BASE_FRAME, odom_to_base, stamp)]
+    joints = description.urdf_joints()
+    for name, position in zip(ARM_JOINTS, sim.robot.arm_positions(), strict=True):
+        joint = joints[name]
+        out.append(frame_transform(joint.parent, joint.child, joint_transform(joint, position),
+                                   stamp))
+    return out
+
+
+def base_state(sim: Simulator, localized: Pose2D) -> dict[str, Any]:
+    return {"sim_time": sim.time, "pose": localized, "velocity": sim.drive.twist}
+
+
+def odometry(sim: Simulator) -> dict[str, Any]:
+    return {"sim_time": sim.time, "pose": sim.odometry.pose, "twist": sim.odometry.twist}
+
+
+def joint_state(sim: Simulator) -> dict[str, Any]:
+    return {"sim_time": sim.time, "name": list(ARM_JOINTS),
+            "position": sim.robot.arm_positions().tolist(),
+            "velocity": sim.arm_velocities.tolist()}
+
+
+def laser_scan(sim: Simulator, scan: Scan) -> dict[str, Any]:
+    lidar = sim.config.lidar
+    return {"sim_time": sim.time, "frame_id": description.LIDAR_FRAME,
+            "angle_min": float(scan.angles[0]), "angle_max": float(scan.angles[-1]),
+            "angle_increment": scan.increment, "range_min": lidar.range_min,
+            "range_max": lidar.range_max, "ranges": scan.ranges.round(4).tolist()}
+
+
+def ground_truth(sim: Simulator) -> dict[str, Any]:
+    fruits = [FruitTruth(id=f.fruit.id, tree_id=f.fruit.tree_id,
+                         position=Vector3(x=f.position[0], y=f.position[1], z=f.position[2]),
+                         radius=f.fruit.radius, state=f.state)  # type: ignore[arg-type]
+              for f in sim.fruits.items.values()]
+    return {"sim_time": sim.time, "fruits": fruits}

@@ -1,0 +1,39 @@
+"""Keeping simulated time at a fixed multiple of wall time, without drift.
+
+Every step has a wall-clock deadline computed from the start (not from the previous step), so
+sleeping late once does not shift every later step. A loop that falls far behind (a long render)
+restarts the reference instead of racing to catch up.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+
+class Pacer:
+    def __init__(self, real_time_factor: float, max_lag_s: float = 0.5,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        self.factor = real_time_factor
+        self.max_lag_s = max_lag_s
+        self._clock = clock
+        self._wall0 = clock()
+        self._sim0 = 0.0
+        self.resyncs = 0
+
+    def delay(self, sim_time: float) -> float:
+        """Wall seconds to wait before simulating past `sim_time` (0 when as fast as possible)."""
+        if self.factor <= 0:
+            return 0.0
+        now = self._clock()
+        due = self._wall0 + (sim_time - self._sim0) / self.factor
+        if now - due > self.max_lag_s:
+            self._wall0, self._sim0 = now, sim_time
+            self.resyncs += 1
+            return 0.0
+        return max(0.0, due - now)
+
+    def achieved_factor(self, sim_time: float) -> float:
+        """Sim seconds per wall second since the reference was last set."""
+        wall = self._clock() - self._wall0
+        return (sim_time - self._sim0) / wall if wall > 0 else 0.0

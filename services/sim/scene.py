@@ -1,0 +1,137 @@
+"""Building a schemas.world.World in PyBullet: ground, trees, fruits and obstacles.
+
+Everything is static (mass 0) and nothing is ever stepped by the physics engine: the robot is
+moved kinematically and collisions are only detected. Collision groups decide who meets whom:
+trunks, branches and obstacles stop the robot; foliage and fruits are seen by the camera and the
+lidar but let the arm pass; the ground touches nothing (the wheels would always touch it).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pybullet
+from pybullet_utils.bullet_client import BulletClient
+from scipy.spatial.transform import Rotation
+
+from schemas.world import Branch, Fruit, Obstacle, Tree, World
+
+# Collision filter bits. A PyBullet ray belongs to group SOLID, so anything a ray must hit has
+# SOLID in its mask.
+SOLID, SOFT, ROBOT, GROUND = 1, 2, 4, 8
+MASKS = {SOLID: SOLID | ROBOT, SOFT: SOLID, ROBOT: SOLID | ROBOT, GROUND: 0}
+
+BARK = (0.40, 0.26, 0.13, 1.0)
+LEAF = (0.18, 0.50, 0.16, 1.0)
+FRUIT = (0.85, 0.08, 0.06, 1.0)
+OBSTACLE = (0.55, 0.55, 0.55, 1.0)
+SOIL = (0.45, 0.38, 0.28, 1.0)
+GROUND_MARGIN_M = 5.0
+GROUND_THICKNESS_M = 0.02
+
+
+@dataclass
+class Scene:
+    """What was built: PyBullet body ids by what they are, and a name for each."""
+
+    names: dict[int, str] = field(default_factory=dict)
+    solids: set[int] = field(default_factory=set)
+    fruits: dict[str, int] = field(default_factory=dict)
+    ground: int = -1
+
+
+def set_group(client: BulletClient, body: int, group: int, link: int = -1) -> None:
+    client.setCollisionFilterGroupMask(body, link, group, MASKS[group])
+
+
+def _body(client: BulletClient, shape: int, visual: int, position, orientation=(0, 0, 0, 1)) -> int:
+    return client.createMultiBody(baseMass=0, baseCollisionShapeIndex=shape,
+                                  baseVisualShapeIndex=visual, basePosition=list(position),
+                                  baseOrientation=list(orientation))
+
+
+def _sphere(client: BulletClient, center, radius: float, rgba) -> int:
+    shape = client.createCollisionShape(pybullet.GEOM_SPHERE, radius=radius)
+    visual = client.createVisualShape(pybullet.GEOM_SPHERE, radius=radius, rgbaColor=rgba)
+    return _body(client, shape, visual, center)
+
+
+def _cylinder(client: BulletClient, center, radius: float, length: float, orientation,
+              rgba) -> int:
+    shape = client.createCollisionShape(pybullet.GEOM_CYLINDER, radius=radius, height=length)
+    visual = client.createVisualShape(pybullet.GEOM_CYLINDER, radius=radius, length=length,
+                                      rgbaColor=rgba)
+    return _body(client, shape, visual, center, orientation)
+
+
+def _box(client: BulletClient, center, size, yaw: float, rgba) -> int:
+    half = [s / 2 for s in size]
+    shape = client.createCollisionShape(pybullet.GEOM_BOX, halfExtents=half)
+    visual = client.createVisualShape(pybullet.GEOM_BOX, halfExtents=half, rgbaColor=rgba)
+    return _body(client, shape, visual, center, Rotation.from_euler("z", yaw).as_quat())
+
+
+def z_to(direction: np.ndarray) -> np.ndarray:
+    """A quaternion (xyzw) turning +z onto `direction`."""
+    rotation, _ = Rotation.align_vectors([direction], [[0.0, 0.0, 1.0]])
+    return rotation.as_quat()
+
+
+class SceneBuilder:
+    def __init__(self, client: BulletClient) -> None:
+        self.client = client
+        self.scene = Scene()
+
+    def build(self, world: World) -> Scene:
+        self._ground(world)
+        for tree in world.trees:
+            self._tree(tree)
+        for fruit in world.fruits:
+            self._fruit(fruit)
+        for obstacle in world.obstacles:
+            self._obstacle(obstacle)
+        return self.scene
+
+    def _add(self, body: int, name: str, group: int) -> int:
+        set_group(self.client, body, group)
+        self.scene.names[body] = name
+        if group == SOLID:
+            self.scene.solids.add(body)
+        return body
+
+    def _ground(self, world: World) -> None:
+        b = world.bounds
+        size = (b.x_max - b.x_min + 2 * GROUND_MARGIN_M, b.y_max - b.y_min + 2 * GROUND_MARGIN_M,
+                GROUND_THICKNESS_M)
+        center = ((b.x_min + b.x_max) / 2, (b.y_min + b.y_max) / 2, -GROUND_THICKNESS_M / 2)
+        self.scene.ground = self._add(_box(self.client, center, size, 0.0, SOIL), "ground",
+                                      GROUND)
+
+    def _tree(self, tree: Tree) -> None:
+        t = tree.trunk
+        trunk = _cylinder(self.client, (*t.position, t.height / 2), t.radius, t.height,
+                          (0, 0, 0, 1), BARK)
+        self._add(trunk, f"{tree.id}/trunk", SOLID)
+        for i, branch in enumerate(tree.branches):
+            self._branch(branch, f"{tree.id}/branch_{i}")
+        for i, leaf in enumerate(tree.foliage):
+            self._add(_sphere(self.client, leaf.center, leaf.radius, LEAF),
+                      f"{tree.id}/leaf_{i}", SOFT)
+
+    def _branch(self, branch: Branch, name: str) -> None:
+        start, end = np.asarray(branch.start), np.asarray(branch.end)
+        axis = end - start
+        length = float(np.linalg.norm(axis))
+        if length < 1e-6:
+            return
+        body = _cylinder(self.client, (start + end) / 2, branch.radius, length, z_to(axis), BARK)
+        self._add(body, name, SOLID)
+
+    def _fruit(self, fruit: Fruit) -> None:
+        body = self._add(_sphere(self.client, fruit.position, fruit.radius, FRUIT), fruit.id, SOFT)
+        self.scene.fruits[fruit.id] = body
+
+    def _obstacle(self, obstacle: Obstacle) -> None:
+        body = _box(self.client, obstacle.center, obstacle.size, obstacle.yaw, OBSTACLE)
+        self._add(body, obstacle.id, SOLID)

@@ -1,0 +1,239 @@
+"""The simulator over real Zenoh: its main() in a thread, driven by a client node."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import description
+from fabric.action import ActionClient, GoalRejected
+from fabric.node import Node, RequestError
+from schemas.action import GoalStatus
+from schemas.geometry import Twist2D
+from schemas.sim import (
+    ArmTrajectoryFeedback,
+    ArmTrajectoryGoal,
+    ArmTrajectoryResult,
+    BaseCommand,
+    BaseState,
+    CameraFrame,
+    CameraRequest,
+    Clock,
+    CompressedImage,
+    FrameTransforms,
+    GripperRequest,
+    GripperResponse,
+    TrajectoryPoint,
+)
+from services.sim.camera import decode_depth_png, decode_jpeg
+from services.sim.config import SimConfig
+from services.sim.node import main
+from tests.sim_worlds import one_tree_world
+
+pytestmark = pytest.mark.integration
+
+
+class Latest:
+    """The newest message on a key, and how many came."""
+
+    def __init__(self, node: Node, key: str, model: type) -> None:
+        self.message = None
+        self.count = 0
+        self._arrived = threading.Condition()
+        node.subscribe(key, model, self._on)
+
+    def _on(self, message) -> None:
+        with self._arrived:
+            self.message, self.count = message, self.count + 1
+            self._arrived.notify_all()
+
+    def wait_for(self, predicate: Callable, timeout: float = 10.0):
+        deadline = time.monotonic() + timeout
+        with self._arrived:
+            while self.message is None or not predicate(self.message):
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    raise AssertionError(f"condition not met within {timeout} s: {self.message}")
+                self._arrived.wait(left)
+            return self.message
+
+
+@pytest.fixture
+def sim_client(make_node, tmp_path):
+    """Starts the simulator (real-time factor 5) and returns a client node beside it."""
+    world_file = tmp_path / "world.json"
+    world_file.write_text(one_tree_world().model_dump_json())
+    sim_node, client = make_node("sim"), make_node("client")
+    config = SimConfig(world=str(world_file), real_time_factor=5.0)
+    thread = threading.Thread(target=main, args=(sim_node, config), name="sim-main")
+    clock = Latest(client, client.keys.clock, Clock)
+    thread.start()
+    clock.wait_for(lambda m: True)
+    yield client, clock
+    sim_node.shutdown.set()
+    thread.join(10)
+    assert not thread.is_alive()
+
+
+def test_clock_runs_at_the_configured_factor(sim_client) -> None:
+    _, clock = sim_client
+    first = clock.wait_for(lambda m: True)
+    wall0 = time.monotonic()
+    last = clock.wait_for(lambda m: m.sim_time >= first.sim_time + 5.0)
+    factor = (last.sim_time - first.sim_time) / (time.monotonic() - wall0)
+    assert 4.0 < factor < 6.0
+    assert last.real_time_factor == pytest.approx(5.0, rel=0.2)
+
+
+def test_cmd_vel_moves_the_base_and_silence_stops_it(sim_client) -> None:
+    client, _ = sim_client
+    state = Latest(client, client.keys.base_state, BaseState)
+    start = state.wait_for(lambda m: True).pose
+    deadline = time.monotonic() + 10
+    while state.message.pose.x < start.x + 0.5 and time.monotonic() < deadline:
+        client.publish(client.keys.cmd_vel, BaseCommand, twist=Twist2D(linear=0.8, angular=0.0))
+        time.sleep(0.01)  # 20 commands per sim second: well inside the 0.5 s watchdog
+    assert state.message.pose.x >= start.x + 0.5
+    stopped = state.wait_for(lambda m: m.velocity.linear == 0.0)
+    assert stopped.pose.y == pytest.approx(start.y, abs=1e-6)
+
+
+def test_tf_carries_the_arm_chain_and_tf_static_the_fixed_joints(sim_client) -> None:
+    client, _ = sim_client
+    tf = Latest(client, client.keys.tf, FrameTransforms)
+    tf_static = Latest(client, client.keys.tf_static, FrameTransforms)
+    dynamic = {(t.parent_frame_id, t.child_frame_id)
+               for t in tf.wait_for(lambda m: True).transforms}
+    assert {("map", "odom"), ("odom", "base_link"), ("link5", "link6")} <= dynamic
+    fixed = {(t.parent_frame_id, t.child_frame_id)
+             for t in tf_static.wait_for(lambda m: True).transforms}
+    assert {("base_link", "link0"), ("link6", "tcp"), ("link6", "camera_link"),
+            ("camera_link", description.CAMERA_OPTICAL_FRAME), ("base_link", "laser")} <= fixed
+
+
+def test_camera_capture_returns_decodable_images(sim_client) -> None:
+    client, _ = sim_client
+    published = Latest(client, client.keys.camera_image, CompressedImage)
+    _wait_for_queryable(client, client.keys.camera_capture)
+    frame = client.request(client.keys.camera_capture, CameraRequest(), CameraFrame, timeout=10)
+    assert decode_jpeg(frame.color_jpeg).shape == (480, 640, 3)
+    assert frame.depth_png is not None
+    depth = decode_depth_png(frame.depth_png)
+    assert depth.shape == (480, 640) and depth.max() > 0.5  # the ground is in view
+    assert frame.intrinsics.fx == 610.0 and frame.frame_id == description.CAMERA_OPTICAL_FRAME
+    assert published.wait_for(lambda m: m.format == "jpeg").frame_id == frame.frame_id
+
+
+def test_arm_goal_executes_and_a_cancel_stops_it(sim_client) -> None:
+    client, _ = sim_client
+    arm = ActionClient(client, client.keys.arm, ArmTrajectoryGoal, ArmTrajectoryFeedback,
+                       ArmTrajectoryResult)
+    _wait_for_queryable(client, client.keys.arm.send_goal)
+    with pytest.raises(GoalRejected, match="joint5"):
+        arm.send_goal(_goal([0, 0, 0, 0, 0, 4.0]))
+
+    done = arm.send_goal(_goal([0.0] * 6)).result(timeout=10)
+    assert done.status is GoalStatus.SUCCEEDED and done.result.reached
+    np.testing.assert_allclose(done.result.positions, 0.0, atol=1e-9)
+
+    feedback: list[ArmTrajectoryFeedback] = []
+    got_feedback = threading.Event()
+    swing = _goal([3.0, 0, 0, 0, 0, 0], [-3.0, 0, 0, 0, 0, 0], [3.0, 0, 0, 0, 0, 0])
+    handle = arm.send_goal(swing, lambda fb: (feedback.append(fb), got_feedback.set()))
+    assert got_feedback.wait(5)
+    assert handle.cancel().accepted
+    canceled = handle.result(timeout=10)
+    assert canceled.status is GoalStatus.CANCELED and not canceled.result.reached
+    assert -3.0 < canceled.result.positions[0] < 3.0
+    assert feedback[-1].progress < 1.0
+
+
+def test_gripper_without_a_fruit_in_reach_says_how_far(sim_client) -> None:
+    client, _ = sim_client
+    _wait_for_queryable(client, client.keys.gripper)
+    response = client.request(client.keys.gripper, GripperRequest(action="grasp"),
+                              GripperResponse)
+    assert not response.ok and "fruit1" in response.reason and " m from the tcp" in response.reason
+
+
+def test_bad_requests_get_error_replies_and_the_clock_keeps_running(sim_client) -> None:
+    client, clock = sim_client
+    bad_json = {
+        client.keys.camera_capture: '{"include_depth": "maybe"}',
+        client.keys.gripper: '{"action": "squeeze"}',
+        client.keys.arm.send_goal: '{"goal_id": "g1", "goal": {"points": []}}',
+        client.keys.arm.cancel_goal: '{"goal_id": 5}',
+        client.keys.arm.get_result: '[]',
+    }
+    for key, text in bad_json.items():
+        _wait_for_queryable(client, key)
+        for payload in (b"\xff\x00garbage", text.encode()):
+            replies = client.transport.query(key, payload, timeout=5.0)
+            assert len(replies) == 1 and not replies[0].ok, (key, payload)
+    with pytest.raises(RequestError, match="include_depth"):
+        client.request(client.keys.camera_capture, _Raw(bad_json[client.keys.camera_capture]),
+                       CameraFrame)
+    now = clock.wait_for(lambda m: True).sim_time
+    clock.wait_for(lambda m: m.sim_time > now + 1.0)
+
+
+def test_the_service_process_announces_publishes_and_stops_on_sigint(make_node, zenoh_endpoint,
+                                                                    tmp_path) -> None:
+    world_file = tmp_path / "world.json"
+    world_file.write_text(one_tree_world().model_dump_json())
+    client = make_node("client")
+    clock = Latest(client, client.keys.clock, Clock)
+    alive = threading.Event()
+    client.transport.watch_liveliness(client.keys.alive("sim"), lambda _, up: up and alive.set())
+    process = _start_service(zenoh_endpoint, {"world": str(world_file), "real_time_factor": 5})
+    try:
+        assert alive.wait(30)
+        clock.wait_for(lambda m: m.sim_time > 1.0, timeout=30)
+    finally:
+        process.send_signal(signal.SIGINT)
+        code = process.wait(30)
+    assert code == 0
+
+
+def test_the_service_process_refuses_a_missing_world(zenoh_endpoint, tmp_path) -> None:
+    process = _start_service(zenoh_endpoint, {"world": str(tmp_path / "missing.json")})
+    _, err = process.communicate(timeout=30)
+    assert process.returncode == 2 and "missing.json" in err
+
+
+def _start_service(endpoint: str, config: dict) -> subprocess.Popen:
+    return subprocess.Popen(
+        [sys.executable, "-m", "services.sim", "--robot", "test", "--connect", endpoint,
+         "--config-json", json.dumps(config)],
+        cwd=Path(__file__).resolve().parents[2], stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE, text=True)
+
+
+def _goal(*points: list[float]) -> ArmTrajectoryGoal:
+    return ArmTrajectoryGoal(points=[TrajectoryPoint(positions=list(p)) for p in points])
+
+
+class _Raw:
+    def __init__(self, text: str) -> None:
+        self.text = text
+
+    def model_dump_json(self) -> str:
+        return self.text
+
+
+def _wait_for_queryable(node: Node, key: str) -> None:
+    for _ in range(50):
+        if node.transport.query(key, b"", timeout=0.2):
+            return
+    raise AssertionError(f"no queryable on {key}")
+
+
