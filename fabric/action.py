@@ -19,6 +19,7 @@ from typing import Generic, TypeVar
 
 from pydantic import BaseModel
 
+from fabric.codec import encode
 from fabric.node import Node, Rejected, RequestError
 from schemas.action import (
     ActionFeedback,
@@ -110,13 +111,17 @@ class ActionServer(Generic[G, F, R]):
             status, reason = GoalStatus.ABORTED, f"internal error: {exc}"
         if status is GoalStatus.ABORTED and handle.cancel_requested.is_set():
             status = GoalStatus.CANCELED
-        message = self._node.publish(self._keys.result, self._result_model, goal_id=handle.goal_id,
-                                     status=status, result=result, reason=reason)
+        message = self._result_model(header=self._node.header(self._keys.result),
+                                     goal_id=handle.goal_id, status=status, result=result,
+                                     reason=reason)
+        # Free the server before anyone hears the result: a client that sends its next goal the
+        # moment this one ends must not be told the server is busy.
         with self._lock:
             self._results[handle.goal_id] = message
             _trim(self._results)
             self._active = None
         self._set_status(handle.goal_id, status)
+        self._node.transport.publish(self._keys.result, encode(message))
 
     def _on_cancel(self, request: CancelRequest) -> CancelResponse:
         with self._lock:

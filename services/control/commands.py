@@ -8,7 +8,13 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from deploy.supervisor import Supervisor, query_status, request_shutdown, run_fleet
+from deploy.supervisor import (
+    FleetStartError,
+    Supervisor,
+    query_status,
+    request_shutdown,
+    run_fleet,
+)
 from rich.console import Console
 from rich.table import Table
 
@@ -48,6 +54,9 @@ def supervisor_for(launch: Launch, endpoint: str | None = None) -> tuple[Supervi
     world = str(launch.world or _default_world(launch.default_seed))
     overrides: dict[str, dict] = {name: {"world": world} for name in ("sim", "navigation",
                                                                      "control")}
+    if launch.record is not None and launch.record.exists():
+        raise InputError(f"{launch.record} exists: a recording is never overwritten; "
+                         "remove it or choose another --record")
     record = launch.record or (RECORDINGS_DIR / time.strftime("%Y-%m-%dT%H-%M-%SZ.mcap",
                                                               time.gmtime())).resolve()
     overrides["recorder"] = {"path": str(record)}
@@ -107,10 +116,14 @@ def demo(launch: Launch, tree_ids: list[str] | None, console: Console) -> dict:
     """up + run + down in one process; picks a free port unless an endpoint is given."""
     supervisor, record = supervisor_for(launch, endpoint=launch.endpoint or _free_endpoint())
     started = time.monotonic()
-    with supervisor:
+    try:
         startup = supervisor.start()
         console.print(f"fleet up in {startup:.1f} s")
         result = mission(supervisor.endpoint, supervisor.fleet.robot, tree_ids, console)
+    except FleetStartError as exc:
+        raise FleetError(str(exc)) from exc
+    finally:
+        supervisor.stop()
     report = tour_report(result)
     report["fleet_startup_seconds"] = round(startup, 2)
     report["fleet_seconds"] = round(time.monotonic() - started, 2)

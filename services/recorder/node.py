@@ -36,17 +36,20 @@ def main(node: Node, config: RecorderConfig) -> None:
 
 
 def open_recording(config: RecorderConfig) -> tuple[RecordingWriter, Path]:
-    """The configured file, or a new one named after the UTC start time; never an existing one."""
-    if config.path is not None:
-        return _create(Path(config.path), config), Path(config.path)
-    stem = datetime.now(UTC).strftime("%Y-%m-%dT%H-%M-%SZ")
-    for attempt in range(_NAME_ATTEMPTS):  # a restart within the same second needs a new name
-        path = RECORDINGS_DIR / f"{stem}{f'-{attempt}' if attempt else ''}.mcap"
+    """The configured file, or one named after the UTC start time; never an existing one. A
+    recorder restarted after a crash finds its first file there and goes on in `<name>-1.mcap`."""
+    wanted = Path(config.path) if config.path is not None else \
+        RECORDINGS_DIR / datetime.now(UTC).strftime("%Y-%m-%dT%H-%M-%SZ.mcap")
+    for attempt in range(_NAME_ATTEMPTS):
+        path = wanted.with_name(f"{wanted.stem}-{attempt}{wanted.suffix}") if attempt else wanted
         try:
-            return _create(path, config), path
+            writer = _create(path, config)
         except FileExistsError:
             continue
-    raise FileExistsError(f"{RECORDINGS_DIR}/{stem}*.mcap: {_NAME_ATTEMPTS} names already taken")
+        if attempt:
+            log.warning("%s exists: recording to %s instead", wanted, path)
+        return writer, path
+    raise FileExistsError(f"{wanted}: {_NAME_ATTEMPTS} names already taken")
 
 
 def _create(path: Path, config: RecorderConfig) -> RecordingWriter:

@@ -128,3 +128,10 @@ def test_key_matching_follows_zenoh_wildcards() -> None:
     assert key_matches("orchard/*/sim/clock", "orchard/r1/sim/clock")
     assert not key_matches("orchard/*/sim", "orchard/r1/sim/clock")
     assert encode(Pose2D(x=1, y=2, yaw=0)) == b'{"x":1.0,"y":2.0,"yaw":0.0}'
+
+
+def test_next_goal_sent_from_the_result_callback_is_accepted(nodes) -> None:
+    """A client that chains goals must never be told the server is still busy."""
+    _, client = _pair(nodes, lambda g: _result())
+    for _ in range(20):
+        assert client.send_goal(MissionGoal()).result(timeout=5).status is GoalStatus.SUCCEEDED

@@ -57,12 +57,13 @@ def test_default_path_is_named_after_the_utc_start_and_never_reused(
     assert all(summarize(p)["complete"] for p in (first_path, second_path))
 
 
-def test_a_configured_path_that_exists_is_refused(tmp_path: Path) -> None:
+def test_a_configured_path_that_exists_is_kept_and_the_next_name_used(tmp_path: Path) -> None:
     path = tmp_path / "run.mcap"
-    path.write_bytes(b"someone else's file")
-    with pytest.raises(FileExistsError, match="never overwrites"):
-        recorder_node.open_recording(RecorderConfig(path=str(path)))
-    assert path.read_bytes() == b"someone else's file"
+    path.write_bytes(b"the first file, before a crash")
+    writer, used = recorder_node.open_recording(RecorderConfig(path=str(path)))
+    writer.close()
+    assert used == tmp_path / "run-1.mcap" and used.exists()
+    assert path.read_bytes() == b"the first file, before a crash"
 
 
 @pytest.mark.parametrize("fields", [{"flush_interval_s": 0}, {"compression": "gzip"},
