@@ -70,7 +70,8 @@ def test_fleet_survives_bad_input_and_kill_9_and_stops_cleanly(fleet) -> None:
     try:
         for key in query_keys:
             for payload in GARBAGE:
-                replies = transport.query(key, payload, timeout=5)
+                # a new session needs a moment before its first query finds a route
+                replies = _wait_until(lambda k=key, p=payload: transport.query(k, p, 2), 10)
                 assert len(replies) == 1, f"{key}: {len(replies)} replies"
                 assert not replies[0].ok, f"{key} accepted {payload!r}"
                 assert error_text(replies[0].payload), key
