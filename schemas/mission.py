@@ -31,6 +31,7 @@ class StopReport(Strict):
     position_error_m: float
     yaw_error_deg: float
     sim_seconds: float
+    camera_frame: bool = Field(default=False, description="A camera frame was taken there")
     reason: str = ""
 
 

@@ -177,7 +177,12 @@ def _trees(args: argparse.Namespace) -> list[str] | None:
 
 
 def _finish(args: argparse.Namespace, console: Console, report: dict) -> int:
-    _emit(args, console, report, None)
+    closing = f"{report['reached']}/{len(report['stops'])} stops reached"
+    if "recording" in report:
+        closing += (f"; fleet up in {report['fleet_startup_seconds']:.1f} s, "
+                    f"{report['total_wall_seconds']:.1f} s in all; recording {report['recording']}"
+                    f" (orchard replay {report['recording']} --summary)")
+    _emit(args, console, report, closing)
     return 0 if all(stop["reached"] for stop in report["stops"]) else 1
 
 

@@ -13,3 +13,6 @@ class ControlConfig(Strict):
         default=0.10, gt=0, description="A stop counts as reached within this of its target")
     accept_yaw_error_deg: float = Field(default=5.0, gt=0)
     navigate_timeout_s: float = Field(default=120.0, gt=0, description="Wall seconds per stop")
+    look_at_stops: bool = Field(
+        default=True, description="Take a camera frame at each reached stop, so the recording "
+        "shows what the robot saw at every tree")

@@ -8,12 +8,13 @@ import threading
 import time
 
 from fabric.action import ActionClient, ActionServer, GoalRejected, ServerGoal
-from fabric.node import Node
+from fabric.codec import DecodeError
+from fabric.node import Node, RequestError
 from schemas.action import GoalStatus
 from schemas.geometry import Pose2D
 from schemas.mission import MissionFeedback, MissionGoal, MissionResult, StopReport
 from schemas.navigation import NavigateFeedback, NavigateGoal, NavigateResult
-from schemas.sim import BaseState, Clock
+from schemas.sim import BaseState, CameraFrame, CameraRequest, Clock
 from schemas.world import load_world
 from services.control.config import ControlConfig
 from services.control.tour import Stop, plan_tour, stop_errors
@@ -75,10 +76,22 @@ class MissionExecutor:
         reached = (status is GoalStatus.SUCCEEDED
                    and position_error <= self._config.accept_position_error_m
                    and yaw_error <= self._config.accept_yaw_error_deg)
+        looked = reached and self._config.look_at_stops and self._look()
         return StopReport(tree_id=stop.tree_id, target=stop.target, reached=reached,
                           position_error_m=round(position_error, 4),
                           yaw_error_deg=round(yaw_error, 3),
-                          sim_seconds=round(self._sim_time - started, 3), reason=reason)
+                          sim_seconds=round(self._sim_time - started, 3), camera_frame=looked,
+                          reason=reason)
+
+    def _look(self) -> bool:
+        """One RGB-D frame of the tree; the simulator also publishes it for the recording."""
+        try:
+            self._node.request(self._node.keys.camera_capture, CameraRequest(), CameraFrame,
+                               timeout=10.0)
+        except (RequestError, DecodeError) as exc:
+            log.warning("no camera frame: %s", exc)
+            return False
+        return True
 
     def _drive(self, goal: ServerGoal, stop: Stop, relay) -> tuple[GoalStatus, str]:
         request = NavigateGoal(
