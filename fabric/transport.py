@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 import threading
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
@@ -56,6 +57,15 @@ class ZenohTransport:
     @property
     def session(self) -> zenoh.Session:
         return self._session
+
+    def wait_for_router(self, timeout: float) -> bool:
+        """True once this session is connected to a router, so publications have a route."""
+        deadline = time.monotonic() + timeout
+        while not list(self._session.info.routers_zid()):
+            if time.monotonic() > deadline:
+                return False
+            time.sleep(0.02)
+        return True
 
     def publish(self, key: str, payload: bytes) -> None:
         # BLOCK, not DROP: large payloads (images) were lost under DROP on loopback.

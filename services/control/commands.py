@@ -206,7 +206,11 @@ def replay_recording(path: Path, speed: float, fleet_file: Path | None, endpoint
                      console: Console) -> int:
     summarize_recording(path)  # a bad file is an input error before anything is published
     fleet = load(fleet_file, None)
-    transport = ZenohTransport(zenoh_config(connect=[endpoint or fleet.router.listen]))
+    endpoint = endpoint or fleet.router.listen
+    transport = ZenohTransport(zenoh_config(connect=[endpoint]))
+    if not transport.wait_for_router(timeout=5.0):
+        transport.close()
+        raise FleetError(f"no Zenoh router on {endpoint}: start the fleet or give --endpoint")
     stop = threading.Event()
     previous = signal.signal(signal.SIGINT, lambda *_: stop.set())
     try:
