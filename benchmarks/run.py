@@ -13,18 +13,14 @@ import argparse
 import json
 import socket
 import statistics
-import sys
 import threading
 import time
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-
-from fabric.config import ROUTER_CONFIG, loopback, zenoh_config  # noqa: E402
-from fabric.node import Node  # noqa: E402
-from fabric.transport import Reply, ZenohTransport  # noqa: E402
-from schemas.geometry import Pose2D, Twist2D  # noqa: E402
-from schemas.sim import BaseState, CameraRequest  # noqa: E402
+from fabric.config import ROUTER_CONFIG, loopback, zenoh_config
+from fabric.node import Node
+from fabric.transport import Reply, ZenohTransport
+from schemas.geometry import Pose2D, Twist2D
+from schemas.sim import BaseState, CameraRequest
 
 
 def _free_endpoint() -> str:
