@@ -8,6 +8,10 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from rich.console import Console
+from rich.table import Table
+
+from deploy.fleet import Fleet, default_fleet_path, load_fleet
 from deploy.supervisor import (
     FleetStartError,
     Supervisor,
@@ -15,10 +19,6 @@ from deploy.supervisor import (
     request_shutdown,
     run_fleet,
 )
-from rich.console import Console
-from rich.table import Table
-
-from deploy.fleet import Fleet, default_fleet_path, load_fleet
 from fabric.action import ActionClient, GoalRejected
 from fabric.config import zenoh_config
 from fabric.node import Node
