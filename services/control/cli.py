@@ -63,6 +63,8 @@ def _parser() -> argparse.ArgumentParser:
                         help=f"world file (default: generated with seed {DEFAULT_WORLD_SEED})")
     launch.add_argument("--record", type=Path, default=None,
                         help="MCAP file to record to (default: recordings/<start time>.mcap)")
+    launch.add_argument("--gui", action="store_true",
+                        help="open the PyBullet window (needs a display); default headless")
 
     tour = argparse.ArgumentParser(add_help=False)
     tour.add_argument("--tour", action="store_true", required=True,
@@ -127,7 +129,7 @@ def _launch_options(args: argparse.Namespace):
         load_world(world)  # reject a bad world before anything starts
     return _commands().Launch(fleet_file=args.fleet, endpoint=args.endpoint, robot=args.robot,
                            world=world, record=args.record.resolve() if args.record else None,
-                           default_seed=DEFAULT_WORLD_SEED)
+                           default_seed=DEFAULT_WORLD_SEED, gui=args.gui)
 
 
 def _up(args: argparse.Namespace, console: Console) -> int:

@@ -41,6 +41,7 @@ class Launch:
     world: Path | None
     record: Path | None
     default_seed: int
+    gui: bool = False
 
 
 def load(fleet_file: Path | None, robot: str | None) -> Fleet:
@@ -60,6 +61,8 @@ def supervisor_for(launch: Launch, endpoint: str | None = None) -> tuple[Supervi
     record = launch.record or (RECORDINGS_DIR / time.strftime("%Y-%m-%dT%H-%M-%SZ.mcap",
                                                               time.gmtime())).resolve()
     overrides["recorder"] = {"path": str(record)}
+    if launch.gui:
+        overrides["sim"]["gui"] = True
     supervisor = Supervisor(fleet, overrides=overrides, endpoint=endpoint or launch.endpoint,
                             log_dir=RUN_DIR / "logs")
     return supervisor, record
