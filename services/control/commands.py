@@ -140,6 +140,8 @@ def mission(endpoint: str, robot: str, tree_ids: list[str] | None,
     transport = ZenohTransport(zenoh_config(connect=[endpoint]))
     node = Node("cli", robot, transport)
     try:
+        if not transport.wait_for_router(timeout=5.0):
+            raise FleetError(f"no fleet on {endpoint}: start one with `orchard up`")
         client = ActionClient(node, node.keys.mission, MissionGoal, MissionFeedback,
                               MissionResult)
         with TourDisplay(console) as display:
