@@ -20,7 +20,6 @@ import sys
 import threading
 import time
 from collections import deque
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -31,7 +30,7 @@ from deploy.fleet import Fleet, ServiceSpec
 from fabric.codec import DecodeError, decode, encode
 from fabric.config import ROUTER_CONFIG, zenoh_config
 from fabric.node import error_text
-from fabric.transport import Closeable, QueryHandler, Reply, ZenohTransport
+from fabric.transport import Closeable, Reply, ZenohTransport
 from schemas.base import ErrorReply, Header, Time
 from schemas.keys import Keys, split
 from schemas.mission import FleetRequest, FleetStatus, ServiceState
@@ -187,8 +186,10 @@ class Supervisor:
         self._declared = [
             transport.watch_liveliness(self.keys.alive_any, self._on_liveliness),
             transport.serve(self.keys.fleet_status, self._on_status_query),
-            _ReplyThen(transport.session, self.keys.fleet_shutdown, self._on_shutdown_query,
-                       then=self._shutdown.set),
+            # the shutdown reply must leave before the router closes, or `orchard down`
+            # would hear nothing: stop only once it is sent
+            transport.serve(self.keys.fleet_shutdown, self._on_shutdown_query,
+                            after_reply=self._shutdown.set),
         ]
         log.info("fleet router listening on %s for robot %s", self.endpoint, self.fleet.robot)
 
@@ -361,48 +362,6 @@ class Supervisor:
             child.process, child.alive = None, False
             if child.state != "failed":
                 child.state = "stopped"
-
-
-class _ReplyThen:
-    """A queryable that calls `then` once its reply is sent and the query dropped.
-
-    The shutdown reply must leave before the supervisor closes its session, or `orchard down`
-    would hear nothing; a handler given to `Transport.serve` returns before its reply is sent.
-    """
-
-    def __init__(self, session: zenoh.Session, key: str, handler: QueryHandler,
-                 then: Callable[[], None]) -> None:
-        self._key, self._handler, self._then = key, handler, then
-        self._queryable = session.declare_queryable(key, zenoh.handlers.FifoChannel(8))
-        self._thread = threading.Thread(target=self._run, name=f"query:{key}", daemon=True)
-        self._thread.start()
-
-    def _run(self) -> None:
-        try:
-            for query in self._queryable:
-                with query:
-                    answered = self._answer(query)
-                if answered:
-                    self._then()
-        except Exception:  # the channel raises once the queryable is undeclared
-            log.debug("queryable worker stopped", exc_info=True)
-
-    def _answer(self, query: zenoh.Query) -> bool:
-        payload = query.payload.to_bytes() if query.payload is not None else b""
-        try:
-            reply = self._handler(self._key, payload)
-        except Exception as exc:
-            log.exception("query handler on %s failed", self._key)
-            query.reply_err(f"internal error: {exc}".encode())
-            return False
-        if reply.ok:
-            query.reply(reply.key, reply.payload)
-        else:
-            query.reply_err(reply.payload)
-        return reply.ok
-
-    def close(self) -> None:
-        self._queryable.undeclare()
 
 
 def _request_problem(payload: bytes) -> str | None:

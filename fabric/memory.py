@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import threading
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from fabric.transport import LivelinessCallback, QueryHandler, Reply, SampleCallback
@@ -59,8 +60,16 @@ class MemoryTransport:
     def subscribe(self, key: str, callback: SampleCallback) -> _Handle:
         return self._register(self.bus.subscribers, (key, callback))
 
-    def serve(self, key: str, handler: QueryHandler) -> _Handle:
-        return self._register(self.bus.queryables, (key, handler))
+    def serve(self, key: str, handler: QueryHandler,
+              after_reply: Callable[[], None] | None = None) -> _Handle:
+        def answer(served_key: str, payload: bytes) -> Reply:
+            reply = handler(served_key, payload)
+            if reply.ok and after_reply is not None:
+                # In-process there is no send to wait for; run it after the caller has the reply.
+                threading.Timer(0, after_reply).start()
+            return reply
+
+        return self._register(self.bus.queryables, (key, answer))
 
     def query(self, key: str, payload: bytes, timeout: float) -> list[Reply]:
         with self.bus.lock:

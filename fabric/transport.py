@@ -35,7 +35,8 @@ class Transport(Protocol):
 
     def subscribe(self, key: str, callback: SampleCallback) -> Closeable: ...
 
-    def serve(self, key: str, handler: QueryHandler) -> Closeable: ...
+    def serve(self, key: str, handler: QueryHandler,
+              after_reply: Callable[[], None] | None = None) -> Closeable: ...
 
     def query(self, key: str, payload: bytes, timeout: float) -> list[Reply]: ...
 
@@ -80,8 +81,10 @@ class ZenohTransport:
 
         return _Undeclare(self._session.declare_subscriber(key, on_sample))
 
-    def serve(self, key: str, handler: QueryHandler) -> Closeable:
-        return _QueryWorker(self._session, key, handler)
+    def serve(self, key: str, handler: QueryHandler,
+              after_reply: Callable[[], None] | None = None) -> Closeable:
+        """Answer queries on `key`; `after_reply` runs once an ok reply has left."""
+        return _QueryWorker(self._session, key, handler, after_reply)
 
     def query(self, key: str, payload: bytes, timeout: float) -> list[Reply]:
         replies = []
@@ -118,8 +121,9 @@ class _Undeclare:
 
 
 class _QueryWorker:
-    def __init__(self, session: zenoh.Session, key: str, handler: QueryHandler) -> None:
-        self._handler = handler
+    def __init__(self, session: zenoh.Session, key: str, handler: QueryHandler,
+                 after_reply: Callable[[], None] | None) -> None:
+        self._handler, self._after_reply = handler, after_reply
         self._queryable = session.declare_queryable(key, zenoh.handlers.FifoChannel(64))
         self._thread = threading.Thread(target=self._run, name=f"query:{key}", daemon=True)
         self._thread.start()
@@ -127,12 +131,14 @@ class _QueryWorker:
     def _run(self) -> None:
         try:
             for query in self._queryable:
-                with query:
-                    self._answer(query)
+                with query:  # leaving it sends the reply and ends the caller's wait
+                    answered = self._answer(query)
+                if answered and self._after_reply is not None:
+                    self._after_reply()
         except Exception:  # the channel raises once the queryable is undeclared
             log.debug("queryable worker stopped", exc_info=True)
 
-    def _answer(self, query: zenoh.Query) -> None:
+    def _answer(self, query: zenoh.Query) -> bool:
         payload = query.payload.to_bytes() if query.payload is not None else b""
         key = str(query.key_expr)
         try:
@@ -140,11 +146,12 @@ class _QueryWorker:
         except Exception as exc:
             log.exception("query handler on %s failed", key)
             query.reply_err(f"internal error: {exc}".encode())
-            return
+            return False
         if reply.ok:
             query.reply(reply.key, reply.payload)
         else:
             query.reply_err(reply.payload)
+        return reply.ok
 
     def close(self) -> None:
         self._queryable.undeclare()
