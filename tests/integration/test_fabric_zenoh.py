@@ -7,11 +7,12 @@ import threading
 import pytest
 
 from fabric.action import ActionClient, ActionServer, GoalRejected
-from fabric.node import Node, RequestError
+from fabric.node import RequestError
 from schemas.action import GoalStatus
 from schemas.geometry import Pose2D, Twist2D
 from schemas.navigation import NavigateFeedback, NavigateGoal, NavigateResult
 from schemas.sim import BaseCommand, CameraRequest, GripperResponse
+from tests.integration.probes import RawRequest, wait_for_queryable
 
 pytestmark = pytest.mark.integration
 
@@ -33,11 +34,11 @@ def test_query_garbage_gets_error_reply_and_server_survives(make_node) -> None:
     key = server.keys.gripper
     server.serve(key, CameraRequest, lambda req: GripperResponse(
         header=server.header(key), ok=True))
-    _wait_for_queryable(client, key)
+    wait_for_queryable(client, key)
     replies = client.transport.query(key, b"\xff\x00garbage", timeout=2.0)
     assert len(replies) == 1 and not replies[0].ok
     with pytest.raises(RequestError, match="include_depth"):
-        client.request(key, _Raw('{"include_depth": "maybe"}'), GripperResponse)
+        client.request(key, RawRequest('{"include_depth": "maybe"}'), GripperResponse)
     ok = client.request(key, CameraRequest(), GripperResponse)
     assert ok.ok
 
@@ -59,7 +60,7 @@ def test_action_round_trip_with_feedback_and_cancel(make_node) -> None:
                  validate=lambda g: "off the map" if g.target.x > 100 else None)
     client = ActionClient(client_node, client_node.keys.navigate, NavigateGoal,
                           NavigateFeedback, NavigateResult)
-    _wait_for_queryable(client_node, client_node.keys.navigate.send_goal)
+    wait_for_queryable(client_node, client_node.keys.navigate.send_goal)
 
     with pytest.raises(GoalRejected, match="off the map"):
         client.send_goal(NavigateGoal(target=Pose2D(x=500, y=0, yaw=0)))
@@ -73,20 +74,3 @@ def test_action_round_trip_with_feedback_and_cancel(make_node) -> None:
     result = handle.result(timeout=5)
     assert result.status is GoalStatus.CANCELED
     assert result.result is not None and not result.result.reached
-
-
-class _Raw:
-    """A request whose JSON is given verbatim, to send what no model would produce."""
-
-    def __init__(self, text: str) -> None:
-        self.text = text
-
-    def model_dump_json(self) -> str:
-        return self.text
-
-
-def _wait_for_queryable(node: Node, key: str) -> None:
-    for _ in range(50):
-        if node.transport.query(key, b"", timeout=0.2):
-            return
-    raise AssertionError(f"no queryable on {key}")

@@ -20,6 +20,7 @@ from schemas.sim import BaseCommand, BaseState
 from schemas.world import Bounds, Obstacle, World
 from services.navigation.config import NavigationConfig
 from services.navigation.node import main
+from tests.integration.probes import RawRequest
 from tests.unit.test_navigation_follower import integrate
 from tests.unit.test_navigation_grid import tree
 
@@ -175,7 +176,8 @@ def test_bad_queries_get_error_replies_and_the_service_keeps_answering(rig: Rig,
     replies = node.transport.query(key, b"\xff\x00garbage", timeout=2.0)
     assert len(replies) == 1 and not replies[0].ok
     with pytest.raises(RequestError, match="goal_id"):
-        node.request(key, _Raw('{"goal_id": 5, "header": "nope"}'), NavigateResult, timeout=2.0)
+        node.request(key, RawRequest('{"goal_id": 5, "header": "nope"}'), NavigateResult,
+                     timeout=2.0)
     with pytest.raises(GoalRejected, match="off the map"):
         rig.client.send_goal(NavigateGoal(target=Pose2D(x=-50.0, y=0.0, yaw=0.0)))
 
@@ -188,14 +190,6 @@ def _rejection(client: ActionClient, target: Pose2D) -> str:
     return "accepted"
 
 
-class _Raw:
-    """A request whose JSON is given verbatim, to send what no model would produce."""
-
-    def __init__(self, text: str) -> None:
-        self.text = text
-
-    def model_dump_json(self) -> str:
-        return self.text
 
 
 def _wait_for(condition: Callable[[], object], what: str, timeout: float = 10.0) -> None:

@@ -37,6 +37,7 @@ from schemas.sim import (
 from services.sim.camera import decode_depth_png, decode_jpeg
 from services.sim.config import SimConfig
 from services.sim.node import main
+from tests.integration.probes import RawRequest, wait_for_queryable
 from tests.sim_worlds import one_tree_world
 
 pytestmark = pytest.mark.integration
@@ -123,7 +124,7 @@ def test_tf_carries_the_arm_chain_and_tf_static_the_fixed_joints(sim_client) -> 
 def test_camera_capture_returns_decodable_images(sim_client) -> None:
     client, _ = sim_client
     published = Latest(client, client.keys.camera_image, CompressedImage)
-    _wait_for_queryable(client, client.keys.camera_capture)
+    wait_for_queryable(client, client.keys.camera_capture)
     frame = client.request(client.keys.camera_capture, CameraRequest(), CameraFrame, timeout=10)
     assert decode_jpeg(frame.color_jpeg).shape == (480, 640, 3)
     assert frame.depth_png is not None
@@ -137,7 +138,7 @@ def test_arm_goal_executes_and_a_cancel_stops_it(sim_client) -> None:
     client, _ = sim_client
     arm = ActionClient(client, client.keys.arm, ArmTrajectoryGoal, ArmTrajectoryFeedback,
                        ArmTrajectoryResult)
-    _wait_for_queryable(client, client.keys.arm.send_goal)
+    wait_for_queryable(client, client.keys.arm.send_goal)
     with pytest.raises(GoalRejected, match="joint5"):
         arm.send_goal(_goal([0, 0, 0, 0, 0, 4.0]))
 
@@ -159,7 +160,7 @@ def test_arm_goal_executes_and_a_cancel_stops_it(sim_client) -> None:
 
 def test_gripper_without_a_fruit_in_reach_says_how_far(sim_client) -> None:
     client, _ = sim_client
-    _wait_for_queryable(client, client.keys.gripper)
+    wait_for_queryable(client, client.keys.gripper)
     response = client.request(client.keys.gripper, GripperRequest(action="grasp"),
                               GripperResponse)
     assert not response.ok and "fruit1" in response.reason and " m from the tcp" in response.reason
@@ -175,12 +176,12 @@ def test_bad_requests_get_error_replies_and_the_clock_keeps_running(sim_client) 
         client.keys.arm.get_result: '[]',
     }
     for key, text in bad_json.items():
-        _wait_for_queryable(client, key)
+        wait_for_queryable(client, key)
         for payload in (b"\xff\x00garbage", text.encode()):
             replies = client.transport.query(key, payload, timeout=5.0)
             assert len(replies) == 1 and not replies[0].ok, (key, payload)
     with pytest.raises(RequestError, match="include_depth"):
-        client.request(client.keys.camera_capture, _Raw(bad_json[client.keys.camera_capture]),
+        client.request(client.keys.camera_capture, RawRequest(bad_json[client.keys.camera_capture]),
                        CameraFrame)
     now = clock.wait_for(lambda m: True).sim_time
     clock.wait_for(lambda m: m.sim_time > now + 1.0)
@@ -220,20 +221,3 @@ def _start_service(endpoint: str, config: dict) -> subprocess.Popen:
 
 def _goal(*points: list[float]) -> ArmTrajectoryGoal:
     return ArmTrajectoryGoal(points=[TrajectoryPoint(positions=list(p)) for p in points])
-
-
-class _Raw:
-    def __init__(self, text: str) -> None:
-        self.text = text
-
-    def model_dump_json(self) -> str:
-        return self.text
-
-
-def _wait_for_queryable(node: Node, key: str) -> None:
-    for _ in range(50):
-        if node.transport.query(key, b"", timeout=0.2):
-            return
-    raise AssertionError(f"no queryable on {key}")
-
-
