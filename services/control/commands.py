@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import signal
 import threading
 import time
@@ -9,6 +10,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from rich.console import Console
+from rich.logging import RichHandler
 from rich.table import Table
 
 from deploy.fleet import Fleet, default_fleet_path, load_fleet
@@ -78,6 +80,9 @@ def _default_world(seed: int) -> Path:
 
 def up(launch: Launch, console: Console) -> int:
     supervisor, record = supervisor_for(launch)
+    # The supervisor reports starts, restarts and stops through logging: show them.
+    logging.basicConfig(level=logging.INFO, format="%(message)s", datefmt="[%X]",
+                        handlers=[RichHandler(console=console, show_path=False)])
     console.print(f"starting fleet {supervisor.fleet.robot} on {supervisor.endpoint}, "
                   f"recording to {record}")
     return run_fleet(supervisor)
