@@ -27,9 +27,9 @@ from typing import Any, Literal
 import zenoh
 
 from deploy.fleet import Fleet, ServiceSpec
+from deploy.policy import judge_exit
 from fabric.codec import DecodeError, decode, encode
 from fabric.config import ROUTER_CONFIG, zenoh_config
-from fabric.node import error_text
 from fabric.transport import Closeable, Reply, ZenohTransport
 from schemas.base import ErrorReply, Header, Time
 from schemas.keys import Keys, split
@@ -39,7 +39,6 @@ log = logging.getLogger(__name__)
 
 PROJECT_ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_LOG_DIR = Path("run/logs")
-MAX_BACKOFF_S = 10.0
 POLL_S = 0.1
 SOURCE = "supervisor"
 
@@ -52,27 +51,6 @@ class FleetStartError(RuntimeError):
 
 class FleetStopping(FleetStartError):
     """A service was to be started while the fleet is being stopped."""
-
-
-class SupervisorUnreachable(RuntimeError):
-    """No supervisor answered on the endpoint."""
-
-
-@dataclass(frozen=True)
-class Verdict:
-    state: Literal["restarting", "stopped", "failed"]
-    delay_s: float = 0.0
-
-
-def judge_exit(spec: ServiceSpec, exit_code: int, recent_restarts: int) -> Verdict:
-    """What to do when a service's process exits, given its restarts within the restart window."""
-    failed = exit_code != 0
-    wanted = spec.restart == "always" or (spec.restart == "on-failure" and failed)
-    if not wanted:
-        return Verdict("failed" if failed else "stopped")
-    if recent_restarts >= spec.max_restarts:
-        return Verdict("failed")
-    return Verdict("restarting", min(spec.backoff_s * 2**recent_restarts, MAX_BACKOFF_S))
 
 
 @dataclass
@@ -416,36 +394,3 @@ def run_fleet(supervisor: Supervisor) -> int:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
     return 0
-
-
-def query_status(endpoint: str, robot: str, timeout: float = 3.0) -> FleetStatus:
-    """The fleet's status, from the supervisor listening on `endpoint`."""
-    return _ask(endpoint, Keys(robot).fleet_status, timeout)
-
-
-def request_shutdown(endpoint: str, robot: str, timeout: float = 30.0) -> FleetStatus:
-    """Ask the supervisor to stop the fleet; returns its status once every service has stopped."""
-    return _ask(endpoint, Keys(robot).fleet_shutdown, timeout)
-
-
-def _ask(endpoint: str, key: str, timeout: float) -> FleetStatus:
-    deadline = time.monotonic() + timeout
-    transport = ZenohTransport(zenoh_config(connect=[endpoint]))
-    try:
-        while True:
-            remaining = deadline - time.monotonic()
-            if remaining <= 0:
-                raise SupervisorUnreachable(f"no supervisor answered on {key} via {endpoint} "
-                                            f"within {timeout:g} s: is the fleet up?")
-            replies = transport.query(key, b"{}", remaining)
-            if replies:
-                return _fleet_status(key, replies[0])
-            time.sleep(min(POLL_S, max(deadline - time.monotonic(), 0)))  # no route yet
-    finally:
-        transport.close()
-
-
-def _fleet_status(key: str, reply: Reply) -> FleetStatus:
-    if not reply.ok:
-        raise SupervisorUnreachable(f"{key}: the supervisor refused: {error_text(reply.payload)}")
-    return decode(FleetStatus, reply.payload)

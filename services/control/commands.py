@@ -13,14 +13,9 @@ from rich.console import Console
 from rich.logging import RichHandler
 from rich.table import Table
 
+from deploy.client import query_status, request_shutdown
 from deploy.fleet import Fleet, default_fleet_path, load_fleet
-from deploy.supervisor import (
-    FleetStartError,
-    Supervisor,
-    query_status,
-    request_shutdown,
-    run_fleet,
-)
+from deploy.supervisor import FleetStartError, Supervisor, run_fleet
 from fabric.action import ActionClient, GoalRejected
 from fabric.config import zenoh_config
 from fabric.node import Node

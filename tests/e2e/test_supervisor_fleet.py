@@ -9,13 +9,8 @@ from collections.abc import Iterator
 
 import pytest
 
-from deploy.supervisor import (
-    FleetStartError,
-    Supervisor,
-    SupervisorUnreachable,
-    query_status,
-    request_shutdown,
-)
+from deploy.client import SupervisorUnreachable, query_status, request_shutdown
+from deploy.supervisor import FleetStartError, Supervisor
 from fabric.config import loopback, zenoh_config
 from fabric.transport import ZenohTransport
 from tests.conftest import free_port

@@ -8,7 +8,8 @@ import sys
 
 import pytest
 
-from deploy.supervisor import PROJECT_ROOT, SupervisorUnreachable, query_status
+from deploy.client import SupervisorUnreachable, query_status
+from deploy.supervisor import PROJECT_ROOT
 from fabric.config import loopback
 from tests.conftest import free_port
 from tests.e2e.fleet_helpers import ROBOT, processes_mentioning, running, wait_for

@@ -5,7 +5,8 @@ from __future__ import annotations
 import pytest
 
 from deploy.fleet import Fleet, ServiceSpec
-from deploy.supervisor import MAX_BACKOFF_S, Supervisor, Verdict, judge_exit
+from deploy.policy import MAX_BACKOFF_S, Verdict, judge_exit
+from deploy.supervisor import Supervisor
 
 KILLED = -9
 
