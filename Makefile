@@ -25,6 +25,7 @@ typecheck: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) benchmarks/run.py
+	$(PY) benchmarks/reachability.py
 
 clean:
 	rm -rf $(VENV) recordings run

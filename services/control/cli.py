@@ -15,7 +15,9 @@ from pathlib import Path
 from rich.console import Console
 
 from schemas.world import WorldFileError, load_world
+from services.control.argtypes import positive_float
 from services.control.errors import FleetError, InputError
+from services.harvest.map_cli import add_map_parser
 
 DEFAULT_WORLD_SEED = 11
 
@@ -81,9 +83,11 @@ def _parser() -> argparse.ArgumentParser:
     sub.add_parser("demo", parents=[fleet, launch, tour], help="up + run + down, headless"
                    ).set_defaults(handler=_demo)
 
+    add_map_parser(sub)
+
     replay = sub.add_parser("replay", parents=[fleet], help="replay or summarise a recording")
     replay.add_argument("file", type=Path)
-    replay.add_argument("--speed", type=_positive_float, default=1.0)
+    replay.add_argument("--speed", type=positive_float, default=1.0)
     replay.add_argument("--summary", action="store_true", help="print channels and counts only")
     replay.set_defaults(handler=_replay)
     return parser
@@ -94,16 +98,6 @@ def _commands():
     from services.control import commands
 
     return commands
-
-
-def _positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
-    return value
 
 
 def _world_generate(args: argparse.Namespace, console: Console) -> int:

@@ -118,6 +118,7 @@ def run_tour(fleet_file: Path | None, endpoint: str | None, robot: str | None,
 def demo(launch: Launch, tree_ids: list[str] | None, console: Console) -> dict:
     """up + run + down in one process; picks a free port unless an endpoint is given."""
     supervisor, record = supervisor_for(launch, endpoint=launch.endpoint or _free_endpoint())
+    map_seconds = ensure_map(console)
     started = time.monotonic()
     try:
         startup = supervisor.start()
@@ -128,10 +129,23 @@ def demo(launch: Launch, tree_ids: list[str] | None, console: Console) -> dict:
     finally:
         supervisor.stop()
     report = tour_report(result)
+    report["map_seconds"] = round(map_seconds, 2)
     report["fleet_startup_seconds"] = round(startup, 2)
     report["fleet_seconds"] = round(time.monotonic() - started, 2)
     report["recording"] = str(record)
     return report
+
+
+def ensure_map(console: Console) -> float:
+    """Load the reachability map, building it first if there is none for this URDF (the cache is
+    keyed by the URDF's sha256); returns the seconds it took."""
+    from services.harvest.rmap import DEFAULT_MAP_PATH, load_or_build_map
+
+    started = time.monotonic()
+    with console.status(f"reachability map {DEFAULT_MAP_PATH.name}: loading, or building "
+                        "once for this URDF"):
+        load_or_build_map()
+    return time.monotonic() - started
 
 
 def mission(endpoint: str, robot: str, tree_ids: list[str] | None,
