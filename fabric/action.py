@@ -203,7 +203,9 @@ class ActionClient(Generic[G, F, R]):
         self._result_model = ActionResult[result]  # type: ignore[valid-type]
         self._lock = threading.Lock()
         self._pending: dict[str, ClientGoal] = {}
-        self._feedback: dict[str, Callable[[F], None]] = {}
+        # Kept past the result: feedback and result travel on different keys and their
+        # callbacks run on different Zenoh threads, so the last feedback may land after it.
+        self._feedback: OrderedDict[str, Callable[[F], None]] = OrderedDict()
         node.subscribe(keys.result, self._result_model, self._on_result)
         node.subscribe(keys.feedback, ActionFeedback[feedback],  # type: ignore[valid-type]
                        self._on_feedback)
@@ -216,6 +218,7 @@ class ActionClient(Generic[G, F, R]):
             self._pending[goal_id] = handle
             if on_feedback is not None:
                 self._feedback[goal_id] = on_feedback
+                _trim(self._feedback)
         request = self._goal_model(header=self._node.header(self._keys.send_goal),
                                    goal_id=goal_id, goal=goal)
         try:
@@ -231,7 +234,6 @@ class ActionClient(Generic[G, F, R]):
     def _on_result(self, message: ActionResult) -> None:
         with self._lock:
             handle = self._pending.pop(message.goal_id, None)
-            self._feedback.pop(message.goal_id, None)
         if handle is not None:
             handle._resolve(message)
 
