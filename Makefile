@@ -2,6 +2,10 @@
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
+CORE_MATH := services/harvest/kinematics.py services/harvest/ik.py services/harvest/indices.py \
+	services/harvest/workspace.py services/harvest/reachability.py services/harvest/rmap.py \
+	services/navigation/planner.py services/navigation/follower.py services/navigation/grid.py \
+	services/sim/drive.py services/sim/trajectory.py
 
 .PHONY: demo test lint typecheck bench clean
 
@@ -21,7 +25,7 @@ lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 
 typecheck: $(STAMP)
-	$(VENV)/bin/mypy schemas fabric
+	$(VENV)/bin/mypy schemas fabric $(CORE_MATH)
 
 bench: $(STAMP)
 	$(PY) benchmarks/run.py

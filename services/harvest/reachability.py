@@ -163,7 +163,7 @@ def _neighbour_restarts(solver: _Solver, grid: VoxelGrid, orientations: int) -> 
 
 def _clear_wrapped(shifted: np.ndarray, axis: int, shift: int) -> None:
     """np.roll wraps around; the slab that came from the opposite face has no real neighbour."""
-    index = [slice(None)] * shifted.ndim
+    index: list[slice | int] = [slice(None)] * shifted.ndim
     index[axis] = 0 if shift > 0 else -1
     shifted[tuple(index)] = False
 

@@ -149,7 +149,8 @@ class ReachabilityMap:
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         with path.open("wb") as handle:
-            np.savez(handle, meta=np.array(json.dumps(self.meta)), **self.arrays)
+            arrays: dict[str, Any] = {"meta": np.array(json.dumps(self.meta)), **self.arrays}
+            np.savez(handle, **arrays)
         return path
 
     def to_json(self) -> dict:

@@ -15,6 +15,7 @@ from dataclasses import dataclass, replace
 from functools import cached_property
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy import ndimage
 
 from schemas.geometry import Pose2D
@@ -53,7 +54,7 @@ class Grid:
         """Metres from each cell centre to the nearest occupied cell centre (0 where occupied)."""
         return ndimage.distance_transform_edt(~self.occupied, sampling=self.resolution)
 
-    def cell_of(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def cell_of(self, x: ArrayLike, y: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Row and column of each point, and whether it lies on the grid."""
         col = np.floor((np.asarray(x) - self.origin_x) / self.resolution).astype(np.int64)
         row = np.floor((np.asarray(y) - self.origin_y) / self.resolution).astype(np.int64)
