@@ -8,6 +8,7 @@ late client can also fetch with a get_result query. A cancel is a query too.
 from __future__ import annotations
 
 import logging
+import queue
 import threading
 import time
 import uuid
@@ -44,6 +45,7 @@ Resp = TypeVar("Resp", GoalResponse, CancelResponse)
 
 _REMEMBERED_GOALS = 32
 _FETCH_PERIOD_S = 2.0
+_LOST_AFTER_FETCHES = 3
 
 
 class Aborted(Exception):
@@ -136,12 +138,16 @@ class ActionServer(Generic[G, F, R]):
         return self._response(CancelResponse, request.goal_id, accepted=True)
 
     def _on_get_result(self, request: ResultRequest) -> BaseModel:
+        """The result of a finished goal; for one still running, its status and no result."""
         with self._lock:
             result = self._results.get(request.goal_id)
             status = self._statuses.get(request.goal_id)
-        if result is None:
-            raise Rejected(f"goal {request.goal_id} is {status.value if status else 'unknown'}")
-        return result
+        if result is not None:
+            return result
+        if status is None:
+            raise Rejected(f"unknown goal {request.goal_id}")
+        return self._result_model(header=self._node.header(self._keys.get_result),
+                                  goal_id=request.goal_id, status=status)
 
     def _publish_feedback(self, goal_id: str, feedback: BaseModel) -> None:
         self._node.publish(self._keys.feedback, self._feedback_model, goal_id=goal_id,
@@ -170,6 +176,7 @@ class ClientGoal(Generic[R]):
         self._done = threading.Event()
         self._result: ActionResult | None = None
         self._fetched = time.monotonic()
+        self._unanswered = 0  # get_result queries in a row that failed
 
     def _resolve(self, result: ActionResult) -> None:
         self._result = result
@@ -206,7 +213,12 @@ class ActionClient(Generic[G, F, R]):
         # Kept past the result: feedback and result travel on different keys and their
         # callbacks run on different Zenoh threads, so the last feedback may land after it.
         self._feedback: OrderedDict[str, Callable[[F], None]] = OrderedDict()
-        node.subscribe(keys.result, self._result_model, self._on_result)
+        # Feedback callbacks may publish (control relays navigation's feedback): they run on
+        # this client's own thread, never on Zenoh's; results queue behind earlier feedback.
+        self._deliveries: queue.Queue[Callable[[], None]] = queue.Queue()
+        threading.Thread(target=self._deliver, name=f"feedback:{keys.base}", daemon=True).start()
+        node.subscribe(keys.result, self._result_model,
+                       lambda message: self._deliveries.put(partial(self._on_result, message)))
         node.subscribe(keys.feedback, ActionFeedback[feedback],  # type: ignore[valid-type]
                        self._on_feedback)
 
@@ -240,16 +252,36 @@ class ActionClient(Generic[G, F, R]):
     def _on_feedback(self, message: ActionFeedback) -> None:
         callback = self._feedback.get(message.goal_id)
         if callback is not None:
-            callback(message.feedback)
+            self._deliveries.put(partial(callback, message.feedback))
+
+    def _deliver(self) -> None:
+        while not self._node.shutdown.is_set():
+            try:
+                delivery = self._deliveries.get(timeout=0.5)
+            except queue.Empty:
+                continue
+            try:
+                delivery()
+            except Exception:
+                log.exception("feedback callback failed")
 
     def _fetch_result(self, handle: ClientGoal) -> None:
+        """Ask for the result; a server that stops answering or forgets the goal (it died, or
+        restarted) ends the goal as aborted instead of leaving the caller waiting forever."""
         request = ResultRequest(header=self._node.header(self._keys.get_result),
                                 goal_id=handle.goal_id)
         try:
             message = self._node.request(self._keys.get_result, request, self._result_model, 2.0)
-        except RequestError:
+        except RequestError as exc:
+            handle._unanswered += 1
+            if handle._unanswered >= _LOST_AFTER_FETCHES:
+                self._on_result(self._result_model(
+                    header=self._node.header(self._keys.result), goal_id=handle.goal_id,
+                    status=GoalStatus.ABORTED, reason=f"lost the action server: {exc}"))
             return
-        self._on_result(message)
+        handle._unanswered = 0
+        if message.status.terminal:
+            self._on_result(message)
 
     def _cancel(self, goal_id: str, timeout: float) -> CancelResponse:
         request = CancelRequest(header=self._node.header(self._keys.cancel_goal), goal_id=goal_id)

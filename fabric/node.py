@@ -82,7 +82,10 @@ class Node:
         reply = replies[0]
         if not reply.ok:
             raise RequestError(f"{key}: {error_text(reply.payload)}")
-        return decode(model, reply.payload)
+        try:
+            return decode(model, reply.payload)
+        except DecodeError as exc:
+            raise RequestError(f"{key}: bad reply: {exc}") from exc
 
     def announce(self) -> None:
         """Declare this service alive with a liveliness token."""

@@ -8,7 +8,6 @@ import threading
 import time
 
 from fabric.action import ActionClient, ActionServer, GoalRejected, ServerGoal
-from fabric.codec import DecodeError
 from fabric.node import Node, RequestError
 from schemas.action import GoalStatus
 from schemas.geometry import Pose2D
@@ -88,7 +87,7 @@ class MissionExecutor:
         try:
             self._node.request(self._node.keys.camera_capture, CameraRequest(), CameraFrame,
                                timeout=10.0)
-        except (RequestError, DecodeError) as exc:
+        except RequestError as exc:
             log.warning("no camera frame: %s", exc)
             return False
         return True

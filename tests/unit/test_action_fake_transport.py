@@ -135,3 +135,18 @@ def test_next_goal_sent_from_the_result_callback_is_accepted(nodes) -> None:
     _, client = _pair(nodes, lambda g: _result())
     for _ in range(20):
         assert client.send_goal(MissionGoal()).result(timeout=5).status is GoalStatus.SUCCEEDED
+
+
+def test_a_goal_whose_server_dies_ends_aborted_instead_of_hanging(nodes, monkeypatch) -> None:
+    import fabric.action
+
+    monkeypatch.setattr(fabric.action, "_FETCH_PERIOD_S", 0.01)
+    server_node, _ = nodes
+    release = threading.Event()
+    _, client = _pair(nodes, lambda g: (release.wait(5), _result())[1])
+    handle = client.send_goal(MissionGoal())
+    assert not handle.wait(0.05)  # still running: get_result says so, and the wait goes on
+    server_node.close()  # the server's process died: nothing answers any more
+    result = handle.result(timeout=5, poll=0.02)
+    release.set()
+    assert result.status is GoalStatus.ABORTED and "lost the action server" in result.reason
