@@ -18,6 +18,7 @@ from schemas.world import WorldFileError, load_world
 from services.control.argtypes import positive_float
 from services.control.errors import FleetError, InputError
 from services.harvest.map_cli import add_map_parser
+from services.harvest.plan_cli import add_plan_parser
 
 DEFAULT_WORLD_SEED = 11
 
@@ -84,6 +85,7 @@ def _parser() -> argparse.ArgumentParser:
                    ).set_defaults(handler=_demo)
 
     add_map_parser(sub)
+    add_plan_parser(sub)
 
     replay = sub.add_parser("replay", parents=[fleet], help="replay or summarise a recording")
     replay.add_argument("file", type=Path)

@@ -207,6 +207,11 @@ def _pose_rotations(targets: PoseTargets, solved: np.ndarray,
     return rotations, quaternions
 
 
+def highest_reach(kinematics: ArmKinematics) -> float:
+    """The tcp's height in link0 with the arm straight up (q = 0), the top of its workspace."""
+    return float(kinematics.tool_pose(np.zeros((1, 6)))[0][0, 2])
+
+
 def build_map(config: MapConfig | None = None, urdf_path: Path = URDF_PATH,
               progress: Progress | None = None) -> ReachabilityMap:
     """Build the map of `urdf_path` (takes seconds at the default resolution)."""
@@ -215,7 +220,8 @@ def build_map(config: MapConfig | None = None, urdf_path: Path = URDF_PATH,
     started = time.perf_counter()
     urdf_path = Path(urdf_path)
     kinematics, checker = arm_kinematics(urdf_path), collision_checker(urdf_path)
-    grid = VoxelGrid.around_arm(config.resolution, ground_height_in_arm_base(urdf_path))
+    grid = VoxelGrid.around_arm(config.resolution, ground_height_in_arm_base(urdf_path),
+                                highest_reach(kinematics))
     targets = PoseTargets.build(grid, config.orientations)
     v, k = targets.positions.shape[:2]
     axes = np.broadcast_to(targets.approach, (v, k, 3)).reshape(-1, 3)

@@ -1,10 +1,11 @@
 """The voxel grid around the arm base and the poses sampled in each voxel (paper 3.4.1-3.4.2).
 
 Grid: 33 x 33 x 18 voxels of 0.08 m (19,602, the paper's count), centred on the arm's vertical
-axis in x and y (±1.32 m, well past the arm's ~1.0 m horizontal reach) and stacked from the
-ground up to 1.44 m above it: nothing below the ground can be reached, and the only reachable
-space above the top layer is a thin cap where the arm stands nearly straight up (MI near 0).
-Other resolutions keep the same extent. Poses: N points on a Fibonacci sphere of the voxel's
+axis in x and y (±1.32 m, well past the arm's ~1.0 m horizontal reach). Its 1.44 m of height
+hang down from the arm's highest reach (the tcp with the arm straight up), so fruit high in the
+canopy is on the map; the 0.27 m just above the ground, under the Husky's deck height, is what
+is left out (the grid stops at the ground if the reach is lower). Other resolutions keep the
+same extent. Poses: N points on a Fibonacci sphere of the voxel's
 radius around its centre, the tool axis pointing from the point to the centre.
 """
 
@@ -17,7 +18,7 @@ import numpy as np
 DEFAULT_RESOLUTION = 0.08
 DEFAULT_ORIENTATIONS = 50
 HALF_WIDTH_M = 1.32  # 16.5 voxels of 0.08 m either side of the arm axis
-HEIGHT_M = 1.44  # 18 layers of 0.08 m from the ground up
+HEIGHT_M = 1.44  # 18 layers of 0.08 m down from the arm's highest reach
 GOLDEN_ANGLE = np.pi * (3.0 - np.sqrt(5.0))
 
 
@@ -30,13 +31,15 @@ class VoxelGrid:
     origin: tuple[float, float, float]  # centre of voxel (0, 0, 0), link0 frame
 
     @classmethod
-    def around_arm(cls, resolution: float, ground_z: float) -> VoxelGrid:
+    def around_arm(cls, resolution: float, ground_z: float, reach_top_z: float) -> VoxelGrid:
+        """The grid for an arm whose tcp reaches `reach_top_z` at most, above `ground_z`."""
         if not resolution > 0:
             raise ValueError(f"resolution must be > 0, got {resolution}")
         half = max(0, round(HALF_WIDTH_M / resolution - 0.5))
         layers = max(1, round(HEIGHT_M / resolution))
+        bottom = max(ground_z, reach_top_z - layers * resolution)
         return cls(resolution, (2 * half + 1, 2 * half + 1, layers),
-                   (-half * resolution, -half * resolution, ground_z + resolution / 2))
+                   (-half * resolution, -half * resolution, bottom + resolution / 2))
 
     @property
     def count(self) -> int:

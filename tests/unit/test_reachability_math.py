@@ -12,6 +12,7 @@ from services.harvest import ik
 from services.harvest.collision import collision_checker, ground_height_in_arm_base
 from services.harvest.indices import manipulability_and_isotropy, singular_values
 from services.harvest.kinematics import arm_kinematics, translational_jacobian
+from services.harvest.reachability import highest_reach
 from services.harvest.workspace import (
     PoseTargets,
     VoxelGrid,
@@ -113,12 +114,15 @@ def test_fibonacci_points_are_uniform(count):
 
 
 def test_default_grid_has_the_papers_counts():
-    grid = VoxelGrid.around_arm(0.08, ground_height_in_arm_base())
+    top = highest_reach(arm_kinematics())
+    grid = VoxelGrid.around_arm(0.08, ground_height_in_arm_base(), top)
     assert grid.shape == (33, 33, 18) and grid.count == 19_602
+    assert top == pytest.approx(1.2675 + 0.06)  # ROBOT.md: flange at 1.2675 m, tcp 0.06 beyond
     targets = PoseTargets.build(grid, 50)
     assert targets.positions.shape == (19_602, 50, 3)
     assert targets.positions.shape[0] * targets.positions.shape[1] == 980_100
-    assert np.isclose(grid.origin[2], ground_height_in_arm_base() + 0.04)
+    assert np.isclose(grid.origin[2] + 17 * 0.08 + 0.04, top)  # the top face at the reach
+    assert grid.origin[2] - 0.04 > ground_height_in_arm_base()
     # every pose points at its voxel centre from the voxel's sphere
     offsets = targets.positions - targets.centers[:, None, :]
     assert np.allclose(np.linalg.norm(offsets, axis=2), 0.04)
@@ -126,7 +130,7 @@ def test_default_grid_has_the_papers_counts():
 
 
 def test_voxel_lookup_round_trips():
-    grid = VoxelGrid.around_arm(0.08, -0.38)
+    grid = VoxelGrid.around_arm(0.08, -0.38, 1.33)
     centers = grid.centers()
     picks = np.random.default_rng(3).choice(len(centers), 100)
     jitter = np.random.default_rng(4).uniform(-0.039, 0.039, (100, 3))

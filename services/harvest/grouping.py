@@ -1,0 +1,178 @@
+"""The paper's multi-fruit grouping (3.6): clusters of candidate base positions, their overlaps,
+and one base pose per overlap.
+
+1. K-Means++ over every fruit's candidate base positions, k = the number of fruits (3.6.1: each
+   fruit is one cluster; Figure 25 draws their hulls).
+2. Delaunay triangulation of all positions; an edge joins two positions closer than the density
+   radius on the same side of the row whose yaws differ by at most two yaw steps (one base pose
+   could stand for both). A position lies in an overlap when its Delaunay neighbourhood holds
+   candidates of two or more fruits; its density (eq. 31) is the number of positions within the
+   density radius (kept in Grouping.density).
+3. Overlap positions joined by edges form regions; a region is valid with at least
+   `density_min_positions` positions and a convex hull of at least `min_hull_area_m2`.
+4. A region's group is the fruit set its positions share most often (at most
+   `max_fruits_per_station`, those with most support first); its base position is the best
+   scoring position supporting the whole group, its yaw the principal eigenvector of the
+   covariance of those positions' yaw quaternions (3.6.3). A region yields groups until no
+   position has two fruits not yet taken near it.
+5. Regions are taken largest first, each fruit once; every fruit left gets its own best pose.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import ConvexHull, Delaunay, QhullError, cKDTree
+from sklearn.cluster import KMeans
+
+from services.harvest.plan_config import BasePlanConfig
+from services.harvest.stations import Proposal
+
+
+@dataclass(frozen=True)
+class CandidateCloud:
+    """Every fruit's candidates in one set of arrays."""
+
+    xy: np.ndarray  # (N, 2)
+    yaw: np.ndarray
+    side: np.ndarray
+    fruit: np.ndarray  # fruit index of each position
+    score: np.ndarray  # estimated total score
+    facing: np.ndarray  # yaw that faces the row on the position's side
+
+
+@dataclass(frozen=True)
+class Region:
+    points: np.ndarray  # rows of the cloud
+    fruits: tuple[int, ...]
+    hull_area: float
+    support: np.ndarray  # (len(points), F) bool: which fruits each position's neighbourhood has
+
+
+@dataclass(frozen=True)
+class Grouping:
+    cloud: CandidateCloud
+    clusters: np.ndarray  # (N,) K-Means label of each position
+    density: np.ndarray  # (N,)
+    regions: list[Region]
+    proposals: list[Proposal]
+
+
+def principal_yaw(yaws: np.ndarray) -> float:
+    """Yaw of the principal eigenvector of the covariance of the yaw quaternions (3.6.3)."""
+    q = np.stack((np.zeros_like(yaws), np.zeros_like(yaws), np.sin(yaws / 2), np.cos(yaws / 2)),
+                 axis=1)
+    _, vectors = np.linalg.eigh(q.T @ q / len(q))
+    principal = vectors[:, -1]
+    return float(2.0 * np.arctan2(principal[2], principal[3]))
+
+
+def _edges(cloud: CandidateCloud, config: BasePlanConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Delaunay edges short enough, same side, similar yaw (both directions listed)."""
+    if len(cloud.xy) < 3:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    try:
+        triangles = Delaunay(cloud.xy).simplices
+    except QhullError:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    a = np.concatenate((triangles[:, 0], triangles[:, 1], triangles[:, 2]))
+    b = np.concatenate((triangles[:, 1], triangles[:, 2], triangles[:, 0]))
+    keep = (np.hypot(*(cloud.xy[a] - cloud.xy[b]).T) <= config.density_radius_m) \
+        & (cloud.side[a] == cloud.side[b]) \
+        & (np.abs(np.angle(np.exp(1j * (cloud.yaw[a] - cloud.yaw[b]))))
+           <= 2 * np.deg2rad(config.yaw_step_deg) + 1e-9)
+    a, b = a[keep], b[keep]
+    return np.concatenate((a, b)), np.concatenate((b, a))
+
+
+def _neighbour_fruits(cloud: CandidateCloud, a: np.ndarray, b: np.ndarray,
+                      fruit_count: int) -> np.ndarray:
+    """(N, F) bool: fruit f has a candidate at or next to position i."""
+    n = len(cloud.xy)
+    rows = np.concatenate((np.arange(n), a))
+    cols = np.concatenate((cloud.fruit, cloud.fruit[b]))
+    return coo_matrix((np.ones(len(rows), dtype=bool), (rows, cols)),
+                      shape=(n, fruit_count)).toarray()
+
+
+def _hull_area(xy: np.ndarray) -> float:
+    try:
+        return float(ConvexHull(xy).volume) if len(xy) >= 3 else 0.0
+    except QhullError:
+        return 0.0
+
+
+def find_regions(cloud: CandidateCloud, config: BasePlanConfig,
+                 fruit_count: int) -> tuple[np.ndarray, list[Region]]:
+    a, b = _edges(cloud, config)
+    density = cKDTree(cloud.xy).query_ball_point(cloud.xy, config.density_radius_m,
+                                                 return_length=True)
+    near = _neighbour_fruits(cloud, a, b, fruit_count)
+    overlap = near.sum(axis=1) >= 2
+    inner = overlap[a] & overlap[b]
+    graph = coo_matrix((np.ones(int(inner.sum())), (a[inner], b[inner])),
+                       shape=(len(cloud.xy),) * 2)
+    _, label = connected_components(graph, directed=False)
+    regions = []
+    for component in np.unique(label[overlap]):
+        points = np.flatnonzero(overlap & (label == component))
+        area = _hull_area(cloud.xy[points])
+        if len(points) < config.density_min_positions or area < config.min_hull_area_m2:
+            continue
+        shared = Counter(tuple(np.flatnonzero(near[p])) for p in points).most_common(1)[0][0]
+        support = near[points][:, list(shared)].sum(axis=0)
+        fruits = tuple(int(shared[i]) for i in np.argsort(-support, kind="stable"))
+        regions.append(Region(points, fruits[:config.max_fruits_per_station], area, near[points]))
+    return density, regions
+
+
+def group(cloud: CandidateCloud, config: BasePlanConfig, fruit_count: int,
+          singles: dict[int, Proposal]) -> Grouping:
+    """The paper's grouping; `singles` holds each fruit's own best pose, used for what is left."""
+    clusters = np.zeros(len(cloud.xy), dtype=np.int64)
+    k = len(np.unique(cloud.fruit))
+    if k >= 2 and len(cloud.xy) > k:
+        clusters = KMeans(n_clusters=k, init="k-means++", n_init=1,
+                          random_state=config.seed).fit_predict(cloud.xy)
+    density, regions = find_regions(cloud, config, fruit_count)
+    regions.sort(key=lambda r: (-len(r.fruits), -len(r.points)))
+    taken = np.zeros(fruit_count, dtype=bool)
+    proposals = []
+    for region in regions:
+        while (fruits := _next_group(region, taken, config.max_fruits_per_station)):
+            proposal = _region_pose(cloud, region, fruits)
+            if proposal is None:
+                break
+            proposals.append(proposal)
+            taken[list(fruits)] = True
+    proposals += [p for f, p in sorted(singles.items()) if not taken[f]]
+    return Grouping(cloud, clusters, density, regions, proposals)
+
+
+def _next_group(region: Region, taken: np.ndarray, cap: int) -> tuple[int, ...]:
+    """The fruit set (of fruits not yet taken) the region's positions share most often, up to
+    `cap` fruits, most supported first; () when no position has two such fruits near."""
+    open_support = region.support & ~taken[None, :]
+    rows = np.flatnonzero(open_support.sum(axis=1) >= 2)
+    if len(rows) == 0:
+        return ()
+    shared = Counter(tuple(np.flatnonzero(open_support[r])) for r in rows).most_common(1)[0][0]
+    support = open_support[rows][:, list(shared)].sum(axis=0)
+    return tuple(int(shared[i]) for i in np.argsort(-support, kind="stable"))[:cap]
+
+
+def _region_pose(cloud: CandidateCloud, region: Region,
+                 fruits: tuple[int, ...]) -> Proposal | None:
+    """Best scoring region position whose neighbourhood holds all `fruits`; PCA yaw."""
+    members = region.points[region.support[:, list(fruits)].all(axis=1)]
+    if len(members) == 0:
+        return None
+    best = members[np.argmax(cloud.score[members])]
+    same_side = members[cloud.side[members] == cloud.side[best]]
+    yaw = principal_yaw(cloud.yaw[same_side])
+    return Proposal((float(cloud.xy[best, 0]), float(cloud.xy[best, 1]), yaw),
+                    float(cloud.facing[best]), fruits)
