@@ -11,22 +11,15 @@ from __future__ import annotations
 
 import argparse
 import json
-import socket
 import statistics
 import threading
 import time
 
-from fabric.config import ROUTER_CONFIG, loopback, zenoh_config
+from fabric.config import ROUTER_CONFIG, free_endpoint, zenoh_config
 from fabric.node import Node
 from fabric.transport import Reply, ZenohTransport
 from schemas.geometry import Pose2D, Twist2D
 from schemas.sim import BaseState, CameraRequest
-
-
-def _free_endpoint() -> str:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return loopback(s.getsockname()[1])
 
 
 def pubsub_rate(sender: Node, receiver: Node, count: int, typed: bool) -> float:
@@ -82,7 +75,7 @@ def main() -> int:
     parser.add_argument("--queries", type=int, default=300)
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
-    endpoint = _free_endpoint()
+    endpoint = free_endpoint()
     router = ZenohTransport(zenoh_config(ROUTER_CONFIG, listen=[endpoint]))
     transports = [ZenohTransport(zenoh_config(connect=[endpoint])) for _ in range(2)]
     a, b = (Node(n, "bench", t) for n, t in zip(("a", "b"), transports, strict=True))

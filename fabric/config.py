@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import socket
 from pathlib import Path
 
 import zenoh
@@ -24,3 +25,14 @@ def zenoh_config(base: Path = PEER_CONFIG, *, connect: list[str] | None = None,
 
 def loopback(port: int) -> str:
     return f"tcp/127.0.0.1:{port}"
+
+
+def free_port() -> int:
+    """A loopback TCP port free right now, for a router that must not collide with another."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def free_endpoint() -> str:
+    return loopback(free_port())

@@ -17,7 +17,7 @@ from pydantic import BaseModel, ValidationError
 from fabric.config import zenoh_config
 from fabric.node import Node
 from fabric.transport import ZenohTransport
-from schemas.world import describe_errors
+from schemas.world import WorldFileError, describe_errors
 
 C = TypeVar("C", bound=BaseModel)
 log = logging.getLogger(__name__)
@@ -53,6 +53,9 @@ def run_service(name: str, config_model: type[C], main: Callable[[Node, C], None
     _stop_when_orphaned(node)
     try:
         main(node, config)
+    except WorldFileError as exc:  # every service that reads the world says so the same way
+        log.error("%s", exc)
+        return 2
     finally:
         node.close()
         transport.close()

@@ -123,7 +123,7 @@ class _Undeclare:
 class _QueryWorker:
     def __init__(self, session: zenoh.Session, key: str, handler: QueryHandler,
                  after_reply: Callable[[], None] | None) -> None:
-        self._handler, self._after_reply = handler, after_reply
+        self._key, self._handler, self._after_reply = key, handler, after_reply
         self._queryable = session.declare_queryable(key, zenoh.handlers.FifoChannel(64))
         self._thread = threading.Thread(target=self._run, name=f"query:{key}", daemon=True)
         self._thread.start()
@@ -131,10 +131,13 @@ class _QueryWorker:
     def _run(self) -> None:
         try:
             for query in self._queryable:
-                with query:  # leaving it sends the reply and ends the caller's wait
-                    answered = self._answer(query)
-                if answered and self._after_reply is not None:
-                    self._after_reply()
+                try:
+                    with query:  # leaving it sends the reply and ends the caller's wait
+                        answered = self._answer(query)
+                    if answered and self._after_reply is not None:
+                        self._after_reply()
+                except Exception:  # one failed reply must not silence the key for good
+                    log.exception("answering a query on %s failed", self._key)
         except Exception:  # the channel raises once the queryable is undeclared
             log.debug("queryable worker stopped", exc_info=True)
 

@@ -2,20 +2,13 @@
 
 from __future__ import annotations
 
-import socket
 from collections.abc import Iterator
 
 import pytest
 
-from fabric.config import ROUTER_CONFIG, loopback, zenoh_config
+from fabric.config import ROUTER_CONFIG, free_port, loopback, zenoh_config
 from fabric.node import Node
 from fabric.transport import ZenohTransport
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @pytest.fixture

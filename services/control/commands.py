@@ -9,18 +9,20 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from pydantic import ValidationError
 from rich.console import Console
 from rich.logging import RichHandler
 from rich.table import Table
 
 from deploy.client import query_status, request_shutdown
-from deploy.fleet import Fleet, default_fleet_path, load_fleet
+from deploy.fleet import Fleet, FleetFileError, default_fleet_path, load_fleet
 from deploy.supervisor import FleetStartError, Supervisor, run_fleet
 from fabric.action import ActionClient, GoalRejected
-from fabric.config import zenoh_config
-from fabric.node import Node
+from fabric.config import free_endpoint, zenoh_config
+from fabric.node import Node, RequestError
 from fabric.transport import ZenohTransport
 from schemas.mission import FleetStatus, MissionFeedback, MissionGoal, MissionResult
+from schemas.world import describe_errors
 from services.control.display import TourDisplay, report_table
 from services.control.errors import FleetError, InputError
 from services.recorder import replay as recording
@@ -42,8 +44,16 @@ class Launch:
 
 
 def load(fleet_file: Path | None, robot: str | None) -> Fleet:
-    fleet = load_fleet(fleet_file or default_fleet_path())
-    return fleet.model_copy(update={"robot": robot}) if robot else fleet
+    """The fleet file, with the robot id from the command line if one was given."""
+    try:
+        fleet = load_fleet(fleet_file or default_fleet_path())
+        if robot is None:
+            return fleet
+        return Fleet.model_validate({**fleet.model_dump(), "robot": robot})
+    except FleetFileError as exc:
+        raise InputError(str(exc)) from exc
+    except ValidationError as exc:
+        raise InputError(f"--robot {robot!r}:\n{describe_errors(exc)}") from exc
 
 
 def supervisor_for(launch: Launch, endpoint: str | None = None) -> tuple[Supervisor, Path]:
@@ -117,7 +127,7 @@ def run_tour(fleet_file: Path | None, endpoint: str | None, robot: str | None,
 
 def demo(launch: Launch, tree_ids: list[str] | None, console: Console) -> dict:
     """up + run + down in one process; picks a free port unless an endpoint is given."""
-    supervisor, record = supervisor_for(launch, endpoint=launch.endpoint or _free_endpoint())
+    supervisor, record = supervisor_for(launch, endpoint=launch.endpoint or free_endpoint())
     map_seconds = ensure_map(console)
     started = time.monotonic()
     try:
@@ -188,8 +198,11 @@ def _follow(handle):
     try:
         while not handle.wait(0.2):
             if interrupted.is_set():
-                handle.cancel()
                 interrupted.clear()
+                try:
+                    handle.cancel()
+                except RequestError as exc:
+                    raise FleetError(f"could not cancel the mission: {exc}") from exc
         return handle.result(timeout=5.0)
     finally:
         signal.signal(signal.SIGINT, previous)
@@ -238,11 +251,3 @@ def replay_recording(path: Path, speed: float, fleet_file: Path | None, endpoint
     finally:
         signal.signal(signal.SIGINT, previous)
         transport.close()
-
-
-def _free_endpoint() -> str:
-    import socket
-
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return f"tcp/127.0.0.1:{s.getsockname()[1]}"

@@ -7,7 +7,7 @@ import math
 import threading
 import time
 
-from fabric.action import ActionClient, ActionServer, GoalRejected, ServerGoal
+from fabric.action import ActionClient, ActionServer, ClientGoal, GoalRejected, ServerGoal
 from fabric.node import Node, RequestError
 from schemas.action import GoalStatus
 from schemas.geometry import Pose2D
@@ -70,8 +70,8 @@ class MissionExecutor:
         started = self._sim_time
         log.info("stop %d/%d: %s at %s", index + 1, count, stop.tree_id, stop.target)
         status, reason = self._drive(goal, stop, relay)
-        pose = self._pose or stop.target
-        position_error, yaw_error = stop_errors(pose, stop.target)
+        assert self._pose is not None  # the goal was validated only once a pose had come
+        position_error, yaw_error = stop_errors(self._pose, stop.target)
         reached = (status is GoalStatus.SUCCEEDED
                    and position_error <= self._config.accept_position_error_m
                    and yaw_error <= self._config.accept_yaw_error_deg)
@@ -104,12 +104,20 @@ class MissionExecutor:
         deadline = time.monotonic() + self._config.navigate_timeout_s
         while not handle.wait(0.25):
             if goal.cancel_requested.is_set() or time.monotonic() > deadline:
-                handle.cancel()
-                handle.wait(5.0)
+                _cancel_quietly(handle)
                 return GoalStatus.CANCELED, "mission canceled" if goal.cancel_requested.is_set() \
                     else "navigation timed out"
         result = handle.result(timeout=1.0)
         return result.status, result.reason
+
+
+def _cancel_quietly(handle: ClientGoal) -> None:
+    """Cancel, and give it a moment; a navigation that is gone cannot be canceled, nor need be."""
+    try:
+        handle.cancel()
+    except RequestError as exc:
+        log.warning("cancel not delivered: %s", exc)
+    handle.wait(5.0)
 
 
 def main(node: Node, config: ControlConfig) -> None:

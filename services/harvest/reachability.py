@@ -6,7 +6,8 @@ retry from the nearest sample of each other elbow/shoulder/wrist branch, nearest
 branch has a sample near; (3) poses next to a solved pose of the same orientation retry from its
 solution (warm starts spread into corners the sample misses). A solve only counts once its roll
 is set (fixed roll, or in free mode the first of eight rolls that is collision-free) and Pinocchio
-finds no collision. The result is then re-verified pose by pose (`honest_mask`).
+finds no collision. `honest_mask` states that acceptance test on its own: `orchard map verify`
+and the tests re-check stored solutions with it.
 """
 
 from __future__ import annotations

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
+import zipfile
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -148,9 +150,12 @@ class ReachabilityMap:
     def save(self, path: Path) -> Path:
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        with path.open("wb") as handle:
+        # A map half written (Ctrl-C, two builds at once) must never be mistaken for one.
+        partial = path.with_name(f".{path.name}.{os.getpid()}.partial")
+        with partial.open("wb") as handle:
             arrays: dict[str, Any] = {"meta": np.array(json.dumps(self.meta)), **self.arrays}
             np.savez(handle, **arrays)
+        os.replace(partial, path)
         return path
 
     def to_json(self) -> dict:
@@ -187,7 +192,7 @@ def load_map(path: Path, urdf_path: Path = URDF_PATH) -> ReachabilityMap:
         with np.load(path, allow_pickle=False) as data:
             meta = json.loads(str(data["meta"]))
             arrays = {name: data[name] for name in ARRAYS}
-    except (OSError, KeyError, ValueError) as exc:
+    except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as exc:
         raise MapFileError(f"{path} is not a reachability map: {exc}") from None
     expected = urdf_sha256(urdf_path)
     if meta.get("urdf_sha256") != expected:

@@ -25,7 +25,7 @@ from schemas.navigation import (
     Path,
 )
 from schemas.sim import BaseCommand, BaseState, FrameTransforms, LaserScan
-from schemas.world import World, WorldFileError, load_world
+from schemas.world import World, load_world
 from services.navigation.config import NavigationConfig
 from services.navigation.follower import Command, PathFollower, Phase, Tolerances
 from services.navigation.footprint import Footprint
@@ -231,10 +231,7 @@ def compose(a: Pose2D, b: Pose2D) -> Pose2D:
 
 
 def main(node: Node, config: NavigationConfig) -> None:
-    try:
-        world = load_world(config.world)
-    except WorldFileError as exc:
-        raise SystemExit(f"navigation: {exc}") from exc
+    world = load_world(config.world)
     navigator = Navigator(node, config, world)
     node.announce()
     log.info("navigation ready on %s", node.keys.navigate.base)

@@ -4,14 +4,13 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import Field
 
+from schemas.base import Strict
 from schemas.keys import ALL
 
 
-class RecorderConfig(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-
+class RecorderConfig(Strict):
     path: str | None = Field(
         default=None,
         description="The MCAP file to write; None: recordings/<UTC start time>.mcap")

@@ -4,14 +4,12 @@ from __future__ import annotations
 
 import math
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
+
+from schemas.base import Strict
 
 
-class _Config(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-
-class CameraConfig(_Config):
+class CameraConfig(Strict):
     """The D435i colour stream at 640x480 (ROBOT.md), with a depth range for the z-buffer."""
 
     width: int = Field(default=640, gt=0)
@@ -34,7 +32,7 @@ class CameraConfig(_Config):
         return self
 
 
-class LidarConfig(_Config):
+class LidarConfig(Strict):
     """A 270-degree 2D scanner (as a Hokuyo UST or SICK TiM would be)."""
 
     angle_min: float = Field(default=-math.radians(135), ge=-math.pi, le=0)
@@ -44,7 +42,7 @@ class LidarConfig(_Config):
     range_max: float = Field(default=20.0, gt=0)
 
 
-class SimConfig(_Config):
+class SimConfig(Strict):
     world: str = Field(description="Path of the world file (schemas.world)")
     real_time_factor: float = Field(default=5.0, description="<= 0: as fast as possible")
     physics_step_s: float = Field(default=0.01, gt=0, le=0.1)

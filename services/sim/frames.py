@@ -18,10 +18,6 @@ class Transform:
     rotation: Rotation
 
     @classmethod
-    def identity(cls) -> Transform:
-        return cls(np.zeros(3), Rotation.identity())
-
-    @classmethod
     def from_pose(cls, position, quaternion_xyzw) -> Transform:
         return cls(np.asarray(position, float), Rotation.from_quat(quaternion_xyzw))
 

@@ -36,7 +36,7 @@ from schemas.sim import (
     LaserScan,
     Odometry,
 )
-from schemas.world import WorldFileError, load_world
+from schemas.world import load_world
 from services.sim import messages
 from services.sim.camera import encode_depth_png, encode_jpeg
 from services.sim.config import SimConfig
@@ -86,11 +86,7 @@ class LoopStats:
 
 
 def main(node: Node, config: SimConfig) -> None:
-    try:
-        world = load_world(config.world)
-    except WorldFileError as exc:
-        log.error("%s", exc)
-        raise SystemExit(2) from exc
+    world = load_world(config.world)
     sim = Simulator(world, config)
     log.info("world %r: %d trees, %d fruits, %d obstacles", world.name, len(world.trees),
              len(world.fruits), len(world.obstacles))
@@ -238,6 +234,8 @@ class SimService:
             motion = self.inbox.call(lambda: self.sim.start_arm(waypoints),
                                      self.config.request_timeout_s)
             while not motion.finished.wait(FEEDBACK_PERIOD_S):
+                if self.node.shutdown.is_set():
+                    raise Aborted("the simulator is shutting down")
                 if goal.cancel_requested.is_set():
                     self.inbox.call(self.sim.stop_arm, self.config.request_timeout_s)
                     break

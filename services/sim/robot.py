@@ -59,6 +59,3 @@ class Robot:
             state = self.client.getLinkState(self.body, index, computeForwardKinematics=True)
             position, orientation = state[4], state[5]
         return np.array(position), np.array(orientation)
-
-    def link_poses(self, names: Sequence[str]) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-        return {name: self.link_pose(name) for name in names}

@@ -38,7 +38,6 @@ class Scene:
     names: dict[int, str] = field(default_factory=dict)
     solids: set[int] = field(default_factory=set)
     fruits: dict[str, int] = field(default_factory=dict)
-    ground: int = -1
 
 
 def set_group(client: BulletClient, body: int, group: int, link: int = -1) -> None:
@@ -105,8 +104,7 @@ class SceneBuilder:
         size = (b.x_max - b.x_min + 2 * GROUND_MARGIN_M, b.y_max - b.y_min + 2 * GROUND_MARGIN_M,
                 GROUND_THICKNESS_M)
         center = ((b.x_min + b.x_max) / 2, (b.y_min + b.y_max) / 2, -GROUND_THICKNESS_M / 2)
-        self.scene.ground = self._add(_box(self.client, center, size, 0.0, SOIL), "ground",
-                                      GROUND)
+        self._add(_box(self.client, center, size, 0.0, SOIL), "ground", GROUND)
 
     def _tree(self, tree: Tree) -> None:
         t = tree.trunk

@@ -10,6 +10,7 @@ import time
 
 import pytest
 
+from deploy.client import SupervisorUnreachable, query_status
 from fabric.config import zenoh_config
 from fabric.node import Node, error_text
 from fabric.transport import ZenohTransport
@@ -19,12 +20,18 @@ from tests.e2e.conftest import last_json, orchard
 
 pytestmark = pytest.mark.e2e
 
+ROBOT = "husky1"  # the fleet file's
+
 GARBAGE = (b"\xff\xfe\x00 not json", b'{"definitely": ["not", "this", "schema"]}')
 
 
 def _status(endpoint: str) -> dict | None:
-    run = orchard("status", "--json", "--endpoint", endpoint, timeout=30)
-    return last_json(run.stdout) if run.returncode == 0 else None
+    """The fleet's status as `orchard status --json` prints it, asked in-process (each CLI
+    start costs a cold Python and Zenoh start: too slow to time a restart with)."""
+    try:
+        return query_status(endpoint, ROBOT, timeout=1.0).model_dump(mode="json")
+    except SupervisorUnreachable:
+        return None
 
 
 def _wait_until(condition, timeout: float):
@@ -51,6 +58,7 @@ def fleet(tmp_path):
         stderr=subprocess.STDOUT, text=True)
     try:
         status = _wait_until(lambda: (s := _status(endpoint)) and len(_pids(s)) == 4 and s, 90)
+        assert status["robot"] == ROBOT
         yield endpoint, process, recording, status
     finally:
         if process.poll() is None:
@@ -86,6 +94,8 @@ def test_fleet_survives_bad_input_and_kill_9_and_stops_cleanly(fleet) -> None:
                        _pids(s).get("navigation") not in (None, pids["navigation"]) and s, 15)
     assert time.monotonic() - killed < 5.0
     assert next(s for s in back["services"] if s["name"] == "navigation")["restarts"] == 1
+    shown = orchard("status", "--json", "--endpoint", endpoint, timeout=30)
+    assert shown.returncode == 0 and _pids(last_json(shown.stdout)) == _pids(back)
 
     down = orchard("down", "--endpoint", endpoint, timeout=60)
     assert down.returncode == 0, down.stderr
