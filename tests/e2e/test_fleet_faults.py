@@ -17,6 +17,7 @@ from fabric.transport import ZenohTransport
 from services.recorder.replay import summarize
 from tests.conftest import free_port
 from tests.e2e.conftest import last_json, orchard
+from tests.waiting import wait_for
 
 pytestmark = pytest.mark.e2e
 
@@ -34,14 +35,6 @@ def _status(endpoint: str) -> dict | None:
         return None
 
 
-def _wait_until(condition, timeout: float):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        value = condition()
-        if value:
-            return value
-        time.sleep(0.2)
-    raise AssertionError(f"condition not met within {timeout} s")
 
 
 def _pids(status: dict) -> dict[str, int]:
@@ -57,7 +50,7 @@ def fleet(tmp_path):
          "--record", str(recording)], cwd=tmp_path, stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT, text=True)
     try:
-        status = _wait_until(lambda: (s := _status(endpoint)) and len(_pids(s)) == 4 and s, 90)
+        status = wait_for(lambda: (s := _status(endpoint)) and len(_pids(s)) == 4 and s, 90)
         assert status["robot"] == ROBOT
         yield endpoint, process, recording, status
     finally:
@@ -79,7 +72,7 @@ def test_fleet_survives_bad_input_and_kill_9_and_stops_cleanly(fleet) -> None:
         for key in query_keys:
             for payload in GARBAGE:
                 # a new session needs a moment before its first query finds a route
-                replies = _wait_until(lambda k=key, p=payload: transport.query(k, p, 2), 10)
+                replies = wait_for(lambda k=key, p=payload: transport.query(k, p, 2), 10)
                 assert len(replies) == 1, f"{key}: {len(replies)} replies"
                 assert not replies[0].ok, f"{key} accepted {payload!r}"
                 assert error_text(replies[0].payload), key
@@ -90,7 +83,7 @@ def test_fleet_survives_bad_input_and_kill_9_and_stops_cleanly(fleet) -> None:
 
     os.kill(pids["navigation"], signal.SIGKILL)
     killed = time.monotonic()
-    back = _wait_until(lambda: (s := _status(endpoint)) and
+    back = wait_for(lambda: (s := _status(endpoint)) and
                        _pids(s).get("navigation") not in (None, pids["navigation"]) and s, 15)
     assert time.monotonic() - killed < 5.0
     assert next(s for s in back["services"] if s["name"] == "navigation")["restarts"] == 1

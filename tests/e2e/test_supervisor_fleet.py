@@ -20,8 +20,8 @@ from tests.e2e.fleet_helpers import (
     processes_mentioning,
     running,
     service,
-    wait_for,
 )
+from tests.waiting import wait_for
 
 pytestmark = pytest.mark.e2e
 

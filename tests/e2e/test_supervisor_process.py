@@ -12,7 +12,8 @@ from deploy.client import SupervisorUnreachable, query_status
 from deploy.supervisor import PROJECT_ROOT
 from fabric.config import loopback
 from tests.conftest import free_port
-from tests.e2e.fleet_helpers import ROBOT, processes_mentioning, running, wait_for
+from tests.e2e.fleet_helpers import ROBOT, processes_mentioning, running
+from tests.waiting import wait_for
 
 pytestmark = pytest.mark.e2e
 

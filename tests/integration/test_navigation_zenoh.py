@@ -4,8 +4,7 @@ from __future__ import annotations
 
 import math
 import threading
-import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import pytest
@@ -23,6 +22,7 @@ from services.navigation.node import main
 from tests.integration.probes import RawRequest
 from tests.unit.test_navigation_follower import integrate
 from tests.unit.test_navigation_grid import tree
+from tests.waiting import wait_for
 
 pytestmark = pytest.mark.integration
 
@@ -110,10 +110,10 @@ def rig(make_node, tmp_path) -> Iterator[Rig]:
     service.start()
     client = ActionClient(control, control.keys.navigate, NavigateGoal, NavigateFeedback,
                           NavigateResult)
-    _wait_for(lambda: control.transport.query(control.keys.navigate.send_goal, b"", 0.2),
-              "the navigate action")
-    _wait_for(lambda: "off the map" in _rejection(client, Pose2D(x=-50.0, y=0.0, yaw=0.0)),
-              "navigation to hear the base")
+    wait_for(lambda: control.transport.query(control.keys.navigate.send_goal, b"", 0.2),
+             what="the navigate action")
+    wait_for(lambda: "off the map" in _rejection(client, Pose2D(x=-50.0, y=0.0, yaw=0.0)),
+             what="navigation to hear the base")
     yield Rig(client, control, base, paths, grids)
     navigation.shutdown.set()
     service.join(5)
@@ -132,11 +132,12 @@ def test_goal_around_an_obstacle_is_reached(rig: Rig) -> None:
     assert math.degrees(abs(wrap_angle(pose.yaw - AROUND_THE_CRATE.yaw))) <= 5.0
     assert result.position_error_m <= 0.05 and result.yaw_error_deg <= 2.0
     assert result.path_length_m > 7.0 and result.sim_seconds > 0
-    _wait_for(lambda: rig.paths, "the path")
+    wait_for(lambda: rig.paths, what="the path")
     assert min(p.y for p in rig.paths[-1].poses) < -1.5 - 0.3 - 0.385  # passed outside the crate
-    _wait_for(lambda: any(f.phase == "done" for f in feedback), "the last feedback")
+    wait_for(lambda: any(f.phase == "done" for f in feedback), what="the last feedback")
     assert {"planning", "rotating", "driving", "aligning"} <= {f.phase for f in feedback}
-    _wait_for(lambda: rig.base.commands[-1] == Twist2D(linear=0.0, angular=0.0), "a zero command")
+    wait_for(lambda: rig.base.commands[-1] == Twist2D(linear=0.0, angular=0.0),
+             what="a zero command")
     assert max(abs(c.linear) for c in rig.base.commands) <= MAX_LINEAR_SPEED
     assert max(abs(c.angular) for c in rig.base.commands) <= MAX_ANGULAR_SPEED
 
@@ -153,17 +154,18 @@ def test_goals_off_the_map_or_in_an_obstacle_are_rejected(rig: Rig) -> None:
 def test_cancel_stops_the_base(rig: Rig) -> None:
     feedback: list[NavigateFeedback] = []
     handle = rig.client.send_goal(NavigateGoal(target=AROUND_THE_CRATE), feedback.append)
-    _wait_for(lambda: abs(rig.base.velocity.linear) > 0.3, "the base to drive")
+    wait_for(lambda: abs(rig.base.velocity.linear) > 0.3, what="the base to drive")
     assert handle.cancel().accepted
     outcome = handle.result(timeout=10)
     assert outcome.status is GoalStatus.CANCELED
     assert outcome.result is not None and not outcome.result.reached
-    _wait_for(lambda: rig.base.velocity == Twist2D(linear=0.0, angular=0.0), "the base to stop")
+    wait_for(lambda: rig.base.velocity == Twist2D(linear=0.0, angular=0.0),
+             what="the base to stop")
     assert rig.base.commands[-1] == Twist2D(linear=0.0, angular=0.0)
 
 
 def test_grid_is_published(rig: Rig) -> None:
-    _wait_for(lambda: rig.grids, "the grid")
+    wait_for(lambda: rig.grids, what="the grid")
     grid = rig.grids[-1]
     assert grid.resolution == 0.05 and grid.width * grid.height > 0
     assert grid.origin_x < -2 and grid.origin_y < -4.5
@@ -192,9 +194,3 @@ def _rejection(client: ActionClient, target: Pose2D) -> str:
 
 
 
-def _wait_for(condition: Callable[[], object], what: str, timeout: float = 10.0) -> None:
-    deadline = time.monotonic() + timeout
-    while not condition():
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out waiting for {what}")
-        time.sleep(0.02)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import threading
-import time
 from datetime import UTC, datetime
 from pathlib import Path
 
@@ -17,6 +16,7 @@ from schemas.sim import BaseCommand
 from services.recorder import node as recorder_node
 from services.recorder.config import RecorderConfig
 from services.recorder.replay import summarize
+from tests.waiting import wait_for
 
 
 def test_main_records_until_shutdown_and_leaves_a_finished_file(tmp_path: Path) -> None:
@@ -27,7 +27,7 @@ def test_main_records_until_shutdown_and_leaves_a_finished_file(tmp_path: Path) 
     thread = threading.Thread(target=recorder_node.main,
                               args=(recorder, RecorderConfig(path=str(path))))
     thread.start()
-    _wait(lambda: recorder.keys.alive("recorder") in bus.tokens)
+    wait_for(lambda: recorder.keys.alive("recorder") in bus.tokens)
     for _ in range(10):
         sim.publish(sim.keys.cmd_vel, BaseCommand, twist=Twist2D(linear=1, angular=0))
     sim.transport.publish(sim.keys.cmd_vel, b"[]")
@@ -79,8 +79,3 @@ def test_default_configuration_records_every_robot() -> None:
     assert config.flush_interval_s == 1.0 and config.compression == "zstd"
 
 
-def _wait(condition, timeout: float = 5.0) -> None:
-    deadline = time.monotonic() + timeout
-    while not condition():
-        assert time.monotonic() < deadline, "condition not met in time"
-        time.sleep(0.01)
