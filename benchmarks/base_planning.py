@@ -1,7 +1,8 @@
 """Speed of base planning (issue 4), against brute-force baselines measured in the same run.
 
   plan:      plan_bases for every fruit of generated worlds (about 50), maps and the world's
-             footprint grids prepared beforehand; median of repeats, both methods
+             footprint grids prepared beforehand (their costs printed: load s, world prep ms);
+             median of repeats, both methods, with plan_bases' per-stage medians
   kd_lookup: the KD-tree matches inside one plan (cKDTree over the reachable voxels), and the
              same queries answered by brute force (every voxel's distance, numpy argmin)
   irm:       the paper's figure: one nearest-IRM-sample query per fruit over all IRM entries
@@ -26,6 +27,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from services.harvest.planning import FruitTarget, PlanningMaps, WorldContext, plan_bases
 from services.sim.worldgen import generate_world
+
+STAGES = ("candidates", "propose", "verify")  # plan_bases' own breakdown of total_ms
 
 
 def _median_ms(run, repeats: int) -> float:
@@ -56,6 +59,8 @@ def _plans(maps: PlanningMaps, seeds: list[int], repeats: int) -> list[dict]:
                 "drive_m": round(plans[-1].drive_length_m, 2),
                 "total_ms": round(statistics.median(p.timing_ms["total"] for p in plans), 2),
                 "kd_ms": round(statistics.median(p.timing_ms["kd_lookup"] for p in plans), 3),
+                **{f"{stage}_ms": round(statistics.median(p.timing_ms[stage] for p in plans), 2)
+                   for stage in STAGES},
                 "world_prep_ms": round(context_ms, 1)})
     return rows
 
@@ -86,10 +91,12 @@ def main() -> int:
     irm_kd = _kd_vs_brute(maps.irm.base_position, rng.normal(0, 0.4, (50, 3)), args.repeats)
     print(f"maps loaded and tables built in {load_s:.1f} s")
     print(f"{'seed':>4} {'method':>6} {'fruits':>6} {'stations':>8} {'assigned':>8} "
-          f"{'drive m':>8} {'plan ms':>8} {'kd ms':>6} {'world prep ms':>13}")
+          f"{'drive m':>8} {'plan ms':>8} {'kd ms':>6} {'cand ms':>7} {'prop ms':>7} "
+          f"{'verif ms':>8} {'world prep ms':>13}")
     for r in rows:
         print(f"{r['seed']:>4} {r['method']:>6} {r['fruits']:>6} {r['stations']:>8} "
               f"{r['assigned']:>8} {r['drive_m']:>8} {r['total_ms']:>8} {r['kd_ms']:>6} "
+              f"{r['candidates_ms']:>7} {r['propose_ms']:>7} {r['verify_ms']:>8} "
               f"{r['world_prep_ms']:>13}")
     for name, result in (("plan-sized voxel matches", voxel_kd),
                          ("IRM nearest, 50 fruits", irm_kd)):

@@ -93,14 +93,14 @@ class CandidateTables:
     entry: np.ndarray  # (R,) IRM row
     crs: np.ndarray  # (R,) the entry's voxel CRS
 
-    def bin_of(self, height: float) -> int:
-        """The bin of a fruit height, -1 where no IRM entry can reach that height."""
-        b = round((height - self.heights[0]) / self.bin_m)
-        return b if 0 <= b < len(self.heights) else -1
-
-    def rows(self, height: float) -> slice:
-        b = self.bin_of(height)
-        return slice(0, 0) if b < 0 else slice(int(self.starts[b]), int(self.starts[b + 1]))
+    def rows_of(self, heights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """First row and row count of each fruit height's bin; 0 rows where no IRM entry can
+        reach that height."""
+        b = np.rint((heights - self.heights[0]) / self.bin_m).astype(np.int64)
+        inside = (b >= 0) & (b < len(self.heights))
+        b = np.where(inside, b, 0)
+        first = self.starts[b]
+        return first, np.where(inside, self.starts[b + 1] - first, 0)
 
 
 def build_tables(irm: InverseReachabilityMap, mount: Mount, config: BasePlanConfig,
@@ -243,38 +243,63 @@ class FruitCandidates:
         return FruitCandidates(**{k: v[:count] for k, v in self.__dict__.items()})
 
 
-def fruit_candidates(tables: CandidateTables, sides: np.ndarray, footprint: FootprintTest,
-                     config: BasePlanConfig, fruit: np.ndarray,
-                     reference: np.ndarray) -> tuple[FruitCandidates | None, str]:
-    """The candidates of one fruit (world position (3,)), or None and why there are none.
-    `reference` (2,) is where the base is expected to be (the distance score's origin)."""
-    rows = tables.rows(float(fruit[2]))
-    if rows.stop == rows.start:
-        return None, (f"{fruit[2]:.2f} m high: the map's harvest poses reach fruits "
-                      f"{tables.heights[0]:.2f}-{tables.heights[-1]:.2f} m high from the mount "
-                      f"(arm-base height within the z tolerance)")
-    offset, rel_yaw = tables.offset[rows], tables.yaw[rows]
-    n = len(rel_yaw)
-    side = np.repeat(np.arange(len(sides)), n)
-    angle = sides[side]
-    c, s = np.cos(angle), np.sin(angle)
-    ox, oy = np.tile(offset[:, 0], len(sides)), np.tile(offset[:, 1], len(sides))
-    x, y = fruit[0] + c * ox - s * oy, fruit[1] + s * ox + c * oy
-    yaw = np.angle(np.exp(1j * (angle + np.tile(rel_yaw, len(sides)))))
-    yaw_key = side * tables.yaw_count + np.tile(tables.yaw_index[rows], len(sides))
-    free = np.flatnonzero(footprint.clear(x, y, yaw_key))
-    if len(free) == 0:
-        return None, (f"every base pose that reaches it puts the footprint on or next to "
-                      f"{footprint.blocker(float(x[0]), float(y[0]), float(yaw[0]))}")
-    cell = side * (1 << 40) + np.tile(tables.cell[rows], len(sides))
-    kept = free[_first_of_group(cell[free])]  # rows are sorted by cell, best CRS first
-    entry = np.tile(tables.entry[rows], len(sides))[kept]
-    crs = np.tile(tables.crs[rows], len(sides))[kept]
-    distance = np.hypot(x[kept] - reference[0], y[kept] - reference[1])
-    score = distance_scores(distance)
-    order = np.argsort(-(config.crs_weight * crs + config.distance_weight * score), kind="stable")
-    return FruitCandidates(x[kept][order], y[kept][order], yaw[kept][order], side[kept][order],
-                           entry[order], crs[order], score[order]), ""
+def fruits_candidates(tables: CandidateTables, sides: np.ndarray, footprint: FootprintTest,
+                      config: BasePlanConfig, fruits: np.ndarray,
+                      references: np.ndarray) -> list[tuple[FruitCandidates | None, str]]:
+    """The candidates of each fruit (world positions (F, 3)), or None and why there are none.
+    `references` (F, 2) is where the base is expected to be (the distance score's origin).
+    Every fruit's table rows, turned to both sides, go through one set of numpy passes: per
+    fruit, its rows for side 0 then side 1, as one fruit at a time would take them."""
+    first_row, counts = tables.rows_of(fruits[:, 2])
+    n_sides = len(sides)
+    segment = np.repeat(counts, n_sides)  # (F * sides,) rows of each (fruit, side)
+    owner = np.repeat(np.arange(len(fruits)), counts * n_sides)
+    side = np.repeat(np.tile(np.arange(n_sides), len(fruits)), segment)
+    within = np.arange(len(owner)) - np.repeat(np.cumsum(segment) - segment, segment)
+    row = np.repeat(np.repeat(first_row, n_sides), segment) + within
+    c, s = np.cos(sides)[side], np.sin(sides)[side]
+    ox, oy = tables.offset[row, 0], tables.offset[row, 1]
+    x, y = fruits[owner, 0] + c * ox - s * oy, fruits[owner, 1] + s * ox + c * oy
+    free = np.flatnonzero(footprint.clear(x, y, side * tables.yaw_count + tables.yaw_index[row]))
+    cell = side[free] * (1 << 40) + tables.cell[row[free]]
+    kept = free[_first_of_group(cell, owner[free])]  # rows: by cell, best CRS first
+    fruit_of = owner[kept]
+    crs = tables.crs[row[kept]]
+    distance = np.hypot(x[kept] - references[fruit_of, 0], y[kept] - references[fruit_of, 1])
+    score = distance_scores(distance, fruit_of, len(fruits))
+    order = np.lexsort((-(config.crs_weight * crs + config.distance_weight * score), fruit_of))
+    kept, fruit_of, crs, score = kept[order], fruit_of[order], crs[order], score[order]
+    yaw = _wrapped(sides[side[kept]] + tables.yaw[row[kept]])
+    columns = (x[kept], y[kept], yaw, side[kept], tables.entry[row[kept]], crs, score)
+    bounds = np.searchsorted(fruit_of, np.arange(len(fruits) + 1))
+    starts = np.cumsum(counts * n_sides) - counts * n_sides
+    found: list[tuple[FruitCandidates | None, str]] = []
+    for f, fruit in enumerate(fruits):
+        if counts[f] == 0:
+            found.append((None, f"{fruit[2]:.2f} m high: the map's harvest poses reach fruits "
+                                f"{tables.heights[0]:.2f}-{tables.heights[-1]:.2f} m high from "
+                                f"the mount (arm-base height within the z tolerance)"))
+        elif bounds[f] == bounds[f + 1]:
+            k = starts[f]
+            yaw_k = float(_wrapped(sides[side[k]] + tables.yaw[row[k]]))
+            found.append((None, f"every base pose that reaches it puts the footprint on or next "
+                                f"to {footprint.blocker(float(x[k]), float(y[k]), yaw_k)}"))
+        else:
+            part = slice(bounds[f], bounds[f + 1])
+            found.append((FruitCandidates(*(column[part] for column in columns)), ""))
+    return found
+
+
+def distance_scores(distance: np.ndarray, group: np.ndarray, group_count: int) -> np.ndarray:
+    """1 at the nearest candidate of its group, 0 at the farthest (paper 3.5.3, normalised
+    min-max over each fruit's filtered set)."""
+    lowest = np.full(group_count, np.inf)
+    highest = np.full(group_count, -np.inf)
+    np.minimum.at(lowest, group, distance)
+    np.maximum.at(highest, group, distance)
+    low, span = lowest[group], (highest - lowest)[group]
+    flat = span <= 1e-12
+    return np.where(flat, 1.0, 1.0 - (distance - low) / np.where(flat, 1.0, span))
 
 
 def _footprint_kernels(footprint: Footprint, resolution: float, reach: int,
@@ -295,16 +320,12 @@ def _footprint_kernels(footprint: Footprint, resolution: float, reach: int,
     return near.astype(float), inside.astype(float)
 
 
-def _first_of_group(group: np.ndarray) -> np.ndarray:
-    """Positions of the first element of each run of equal values."""
+def _wrapped(angle: np.ndarray) -> np.ndarray:
+    return np.angle(np.exp(1j * angle))
+
+
+def _first_of_group(group: np.ndarray, owner: np.ndarray) -> np.ndarray:
+    """Positions of the first element of each run of equal (owner, group) values."""
     first = np.ones(len(group), dtype=bool)
-    first[1:] = group[1:] != group[:-1]
+    first[1:] = (group[1:] != group[:-1]) | (owner[1:] != owner[:-1])
     return np.flatnonzero(first)
-
-
-def distance_scores(distance: np.ndarray) -> np.ndarray:
-    """1 at the nearest candidate, 0 at the farthest (paper 3.5.3, normalised min-max)."""
-    span = float(distance.max() - distance.min()) if len(distance) else 0.0
-    if span <= 1e-12:
-        return np.ones(len(distance))
-    return 1.0 - (distance - distance.min()) / span

@@ -30,7 +30,7 @@ from services.harvest.base_candidates import (
     FruitCandidates,
     Mount,
     build_tables,
-    fruit_candidates,
+    fruits_candidates,
     row_sides,
     yaw_samples,
 )
@@ -180,6 +180,7 @@ class _Request:
     singles: dict[int, Proposal] = field(default_factory=dict)
     single_crs: dict[int, float] = field(default_factory=dict)
     reasons: dict[int, str] = field(default_factory=dict)
+    fallbacks: dict[int, list[Proposal]] = field(default_factory=dict)  # best first
     kd_seconds: float = 0.0
 
 
@@ -231,10 +232,9 @@ def _prepare(fruits: Sequence[FruitTarget], world: World, maps: PlanningMaps,
 
 
 def _collect_candidates(request: _Request) -> None:
-    maps = request.maps
-    for i, position in enumerate(request.positions):
-        found, reason = fruit_candidates(maps.tables, request.sides, request.footprint,
-                                         request.config, position, request.references[i])
+    every = fruits_candidates(request.maps.tables, request.sides, request.footprint,
+                              request.config, request.positions, request.references)
+    for i, (found, reason) in enumerate(every):
         if found is None:
             request.reasons[i] = reason
         else:
@@ -324,12 +324,26 @@ def _cover(request: _Request, usable: dict[int, FruitCandidates]) -> list[Propos
                                     pool.base[station, 2], request.positions[fruit])
     pair_crs = maps.rmap.crs[maps.rmap.grid.index_of(local)]  # inside: reachable() checked
     plan = solve_cover(station, fruit, pair_crs, config.cover_capacity)
-    proposals = [Proposal(tuple(float(v) for v in pool.base[s]),  # type: ignore[arg-type]
+    chosen = {s: Proposal(tuple(float(v) for v in pool.base[s]),  # type: ignore[arg-type]
                           float(pool.facing[s]), tuple(sorted(fruits)))
-                 for s, fruits in plan.items()]
+              for s, fruits in plan.items()}
+    proposals = list(chosen.values())
+    if config.cover_capacity is None:  # a capacity would leave a full station no room
+        _add_fallbacks(request, chosen, station, fruit, pair_crs)
     covered = {f for fruits in plan.values() for f in fruits}
     # the map's quick test rounds the yaw to a sample; a fruit it misses keeps its own pose
     return proposals + [request.singles[i] for i in usable if i not in covered]
+
+
+def _add_fallbacks(request: _Request, chosen: dict[int, Proposal], station: np.ndarray,
+                   fruit: np.ndarray, pair_crs: np.ndarray) -> None:
+    """For each fruit, the other chosen stations that cover it, best CRS first: where its grasp
+    fails at its own station, one of them saves a station of its own."""
+    rows = np.flatnonzero(np.isin(station, list(chosen)))
+    for r in rows[np.argsort(-pair_crs[rows], kind="stable")]:
+        proposal = chosen[int(station[r])]
+        if int(fruit[r]) not in proposal.fruits:
+            request.fallbacks.setdefault(int(fruit[r]), []).append(proposal)
 
 
 def _pool(request: _Request, usable: dict[int, FruitCandidates]) -> StationPool:
@@ -350,34 +364,52 @@ def _pool(request: _Request, usable: dict[int, FruitCandidates]) -> StationPool:
 
 
 def _verify(request: _Request, proposals: list[Proposal]) -> list[Station]:
-    """Solve every proposed grasp; fruits that fail go to their own best pose, and fail for good
-    only when that fails too."""
-    assigned = _solve_grasps(request, [(p, f) for p in proposals for f in p.fruits])
-    failed = sorted({f for p in proposals for f in p.fruits} - {f for _, f, _ in assigned})
-    retry = [(request.singles[f], f) for f in failed if f in request.singles
-             and len(next(p for p in proposals if f in p.fruits).fruits) > 1]
-    assigned += _solve_grasps(request, retry)
-    solved = {f for _, f, _ in assigned}
-    for f in failed:
-        if f not in solved:
+    """Solve every proposed grasp; a fruit that fails goes to the first of its fallbacks that
+    works (other chosen stations that cover it, then its own best pose), and fails for good only
+    when they all fail. Every option is solved in one batch (rows are independent)."""
+    home = {f: p for p in proposals for f in p.fruits}
+    options = {f: [p, *request.fallbacks.get(f, []),
+                   *([request.singles[f]] if f in request.singles and len(p.fruits) > 1 else [])]
+               for f, p in home.items()}
+    pairs = list(dict.fromkeys((o, f) for f, opts in options.items() for o in opts))
+    solved = {(o.base, o.facing, f): (o, q) for o, f, q in _solve_grasps(request, pairs)}
+    assigned = [solved[key] + (f,) for p in proposals for f in p.fruits
+                if (key := (p.base, p.facing, f)) in solved]
+    for f in sorted(home):
+        if (home[f].base, home[f].facing, f) in solved:
+            continue
+        found = next((solved[k] for o in options[f][1:] if (k := (o.base, o.facing, f)) in solved),
+                     None)
+        if found is None:
             request.reasons[f] = ("no grasp at any candidate base pose passed IK, joint limits "
                                   "and collision")
+        else:
+            assigned.append((*found, f))
+    return _stations(request, assigned)
+
+
+def _stations(request: _Request,
+              assigned: list[tuple[Proposal, np.ndarray, int]]) -> list[Station]:
+    """One station per base pose, its score the mean CRS of its fruits (one KD-tree query)."""
     by_base: dict[tuple[float, float, float], list[tuple[int, np.ndarray]]] = {}
-    for proposal, f, q in assigned:
+    for proposal, q, f in assigned:
         by_base.setdefault(proposal.base, []).append((f, q))
-    stations = []
-    for base, items in by_base.items():
+    if not by_base:
+        return []
+    base = np.array([b for b, items in by_base.items() for _ in items])
+    fruit = [f for items in by_base.values() for f, _ in items]
+    local = request.maps.mount.fruit_in_arm(base[:, 0], base[:, 1], base[:, 2],
+                                            request.positions[fruit])
+    kd_started = time.perf_counter()
+    crs = request.maps.kd_crs_at(local)
+    request.kd_seconds += time.perf_counter() - kd_started
+    stations, offset = [], 0
+    for b, items in by_base.items():
         ids = [request.fruits[f].id for f, _ in items]
-        local = request.maps.mount.fruit_in_arm(np.full(len(items), base[0]),
-                                                np.full(len(items), base[1]),
-                                                np.full(len(items), base[2]),
-                                                request.positions[[f for f, _ in items]])
-        kd_started = time.perf_counter()
-        crs = request.maps.kd_crs_at(local)
-        request.kd_seconds += time.perf_counter() - kd_started
-        stations.append(Station(base, ids, {i: q.tolist() for i, (_, q) in zip(ids, items,
-                                                                                strict=True)},
-                                float(np.mean(crs))))
+        stations.append(Station(b, ids, {i: q.tolist() for i, (_, q) in zip(ids, items,
+                                                                             strict=True)},
+                                float(np.mean(crs[offset:offset + len(items)]))))
+        offset += len(items)
     return stations
 
 

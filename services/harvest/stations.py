@@ -20,6 +20,9 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 MILP_TIME_LIMIT_S = 2.0
+SEARCH_MAX_FRUITS = 60  # exhaustive cover search: fruit sets are Python int bit masks
+SEARCH_MAX_STATIONS = 4  # beyond this a cover's search tree grows too fast: the MILP decides
+SEARCH_MAX_NODES = 20000
 
 
 @dataclass(frozen=True)
@@ -53,17 +56,21 @@ def coverage(pool: StationPool, arm_xy: np.ndarray, fruit_positions: np.ndarray,
 def distinct_sets(station: np.ndarray, fruit: np.ndarray,
                   pair_score: np.ndarray) -> np.ndarray:
     """Pair rows of the stations worth keeping: of stations covering the same fruit set, only
-    the one with the best summed score (the others cannot make a cover smaller)."""
-    best: dict[tuple[int, ...], tuple[float, int]] = {}
+    the one with the best summed score, the lowest-numbered on a tie (the others cannot make a
+    cover smaller)."""
+    if len(station) == 0:
+        return np.zeros(0, dtype=np.int64)
     order = np.lexsort((fruit, station))
-    bounds = np.flatnonzero(np.diff(station[order])) + 1
-    for rows in np.split(order, bounds):
-        key = tuple(fruit[rows].tolist())
-        total = float(pair_score[rows].sum())
-        if key not in best or total > best[key][0]:
-            best[key] = (total, int(station[rows[0]]))
-    keep = np.array([s for _, s in best.values()])
-    return np.flatnonzero(np.isin(station, keep))
+    ids, starts, lengths = np.unique(station[order], return_index=True, return_counts=True)
+    total = np.add.reduceat(pair_score[order], starts)
+    fruit_sets = np.full((len(ids), int(lengths.max())), -1, dtype=np.int64)
+    fruit_sets[np.repeat(np.arange(len(ids)), lengths),
+               np.arange(len(order)) - np.repeat(starts, lengths)] = fruit[order]
+    _, same = np.unique(fruit_sets, axis=0, return_inverse=True)
+    ranked = np.lexsort((ids, -total, same))
+    first = np.ones(len(ranked), dtype=bool)
+    first[1:] = same[ranked][1:] != same[ranked][:-1]
+    return np.flatnonzero(np.isin(station, ids[ranked[first]]))
 
 
 def solve_cover(station: np.ndarray, fruit: np.ndarray, pair_score: np.ndarray,
@@ -78,7 +85,7 @@ def solve_cover(station: np.ndarray, fruit: np.ndarray, pair_score: np.ndarray,
         return {}
     plan: dict[int, list[int]] = {}
     for part in _components(station, fruit):
-        chosen = _fewest_stations(station[part], fruit[part], capacity)
+        chosen = _fewest_stations(station[part], fruit[part], pair_score[part], capacity)
         keep = part[np.isin(station[part], chosen)]
         plan.update(_assign(station[keep], fruit[keep], pair_score[keep], capacity))
     return plan
@@ -96,7 +103,8 @@ def _components(station: np.ndarray, fruit: np.ndarray) -> list[np.ndarray]:
     return [np.flatnonzero(pair_label == value) for value in np.unique(pair_label)]
 
 
-def _fewest_stations(station: np.ndarray, fruit: np.ndarray, capacity: int | None) -> np.ndarray:
+def _fewest_stations(station: np.ndarray, fruit: np.ndarray, pair_score: np.ndarray,
+                     capacity: int | None) -> np.ndarray:
     """The stations of a minimum (capacitated) cover (MILP: x per station, y per pair)."""
     stations, s_index = np.unique(station, return_inverse=True)
     fruits, f_index = np.unique(fruit, return_inverse=True)
@@ -104,6 +112,9 @@ def _fewest_stations(station: np.ndarray, fruit: np.ndarray, capacity: int | Non
     if len(fruits) == 1:
         return stations[:1]
     if capacity is None or capacity >= len(fruits):
+        exact = _small_cover(s_index, f_index, pair_score, s_count, len(fruits))
+        if exact is not None:
+            return stations[exact]
         return _plain_cover(stations, s_index, f_index, len(fruits))
     pairs = np.arange(p_count)
     variables = s_count + p_count
@@ -124,6 +135,66 @@ def _fewest_stations(station: np.ndarray, fruit: np.ndarray, capacity: int | Non
     if result.x is None:
         return np.array(list(greedy_cover(station, fruit, np.zeros(p_count), capacity)))
     return stations[result.x[:s_count] > 0.5]
+
+
+def _small_cover(s_index: np.ndarray, f_index: np.ndarray, pair_score: np.ndarray,
+                 s_count: int, fruit_count: int) -> np.ndarray | None:
+    """A minimum plain cover by exhaustive search, for the small parts planning meets (a few
+    stations cover them): covers of 1, 2, ... stations are enumerated by branching on the
+    uncovered fruit with fewest stations, and of the minimum ones the most robust wins
+    (_most_robust). None when the part is too large to search (the MILP decides)."""
+    if fruit_count > SEARCH_MAX_FRUITS:
+        return None
+    masks = [0] * s_count
+    for s, f in zip(s_index.tolist(), f_index.tolist(), strict=True):
+        masks[s] |= 1 << f
+    by_fruit = [np.unique(s_index[f_index == f]).tolist() for f in range(fruit_count)]
+    budget = [SEARCH_MAX_NODES]
+    for size in range(1, SEARCH_MAX_STATIONS + 1):
+        found = _covers((1 << fruit_count) - 1, size, masks, by_fruit, budget)
+        if found is None:
+            return None
+        if found:
+            return _most_robust(np.array(found), s_index, f_index, pair_score, s_count,
+                                fruit_count)
+    return None
+
+
+def _most_robust(covers: np.ndarray, s_index: np.ndarray, f_index: np.ndarray,
+                 pair_score: np.ndarray, s_count: int, fruit_count: int) -> np.ndarray:
+    """Of equally small covers (C, size), the one where most fruits have a second chosen
+    station to fall back on when a grasp fails, then the highest sum of each fruit's best
+    score."""
+    score = np.full((s_count, fruit_count), -np.inf)
+    score[s_index, f_index] = pair_score
+    scores = score[covers]  # (C, size, F)
+    spare = (np.isfinite(scores).sum(axis=1) >= 2).sum(axis=1)
+    best = np.lexsort((-scores.max(axis=1).sum(axis=1), -spare))[0]
+    return covers[best]
+
+
+def _covers(left: int, size: int, masks: list[int], by_fruit: list[list[int]],
+            budget: list[int]) -> list[list[int]] | None:
+    """Every choice of `size` stations (as branched, duplicates possible) covering the fruit
+    bits of `left`; None when the node budget ran out."""
+    budget[0] -= 1
+    if budget[0] < 0:
+        return None
+    if size == 1:
+        return [[s] for s in range(len(masks)) if masks[s] & left == left]
+    fruits = [f for f in range(len(by_fruit)) if left >> f & 1]
+    pivot = min(fruits, key=lambda f: len(by_fruit[f]))
+    found: list[list[int]] = []
+    for s in by_fruit[pivot]:
+        rest = left & ~masks[s]
+        if rest == 0:
+            found.append([s] * size)  # fewer would do (not at the minimum size): pad it
+            continue
+        tail = _covers(rest, size - 1, masks, by_fruit, budget)
+        if tail is None:
+            return None
+        found += [[s, *t] for t in tail]
+    return found
 
 
 def _plain_cover(stations: np.ndarray, s_index: np.ndarray, f_index: np.ndarray,
