@@ -9,7 +9,6 @@ recorder, first to start, is last to stop and finishes its MCAP.
 from __future__ import annotations
 
 import contextlib
-import itertools
 import json
 import logging
 import os
@@ -28,10 +27,10 @@ import zenoh
 
 from deploy.fleet import Fleet, ServiceSpec
 from deploy.policy import judge_exit
-from fabric.codec import DecodeError, decode, encode
 from fabric.config import ROUTER_CONFIG, zenoh_config
-from fabric.transport import Closeable, Reply, ZenohTransport
-from schemas.base import ErrorReply, Header, Time
+from fabric.node import Node
+from fabric.transport import Closeable, ZenohTransport
+from schemas.base import Header, Time
 from schemas.keys import Keys, split
 from schemas.mission import FleetRequest, FleetStatus, ServiceState
 
@@ -94,7 +93,7 @@ class Supervisor:
         self._monitor: threading.Thread | None = None
         self._transport: ZenohTransport | None = None
         self._declared: list[Closeable] = []
-        self._sequence = itertools.count()
+        self._node: Node | None = None
 
     # lifecycle
 
@@ -145,7 +144,8 @@ class Supervisor:
             services = [ServiceState(name=c.name, state=c.state, restarts=c.restarts,
                                      pid=c.process.pid if c.process else None, alive=c.alive)
                         for c in self._children]
-        header = Header(stamp=Time.now(), source=SOURCE, sequence=next(self._sequence))
+        header = self._node.header(self.keys.fleet_status) if self._node else \
+            Header(stamp=Time.now(), source=SOURCE, sequence=0)
         return FleetStatus(header=header, robot=self.fleet.robot, services=services)
 
     def log_path(self, name: str) -> Path:
@@ -160,23 +160,25 @@ class Supervisor:
         except zenoh.ZError as exc:
             raise FleetStartError(f"cannot open the fleet's router on {self.endpoint} "
                                   f"(is another fleet running there?): {exc}") from exc
-        transport = self._transport
-        self._declared = [
-            transport.watch_liveliness(self.keys.alive_any, self._on_liveliness),
-            transport.serve(self.keys.fleet_status, self._on_status_query),
-            # the shutdown reply must leave before the router closes, or `orchard down`
-            # would hear nothing: stop only once it is sent
-            transport.serve(self.keys.fleet_shutdown, self._on_shutdown_query,
-                            after_reply=self._shutdown.set),
-        ]
+        self._node = node = Node(SOURCE, self.fleet.robot, self._transport)
+        self._declared = [self._transport.watch_liveliness(self.keys.alive_any,
+                                                           self._on_liveliness)]
+        node.serve(self.keys.fleet_status, FleetRequest, self._on_status_query)
+        # the shutdown reply must leave before the router closes, or `orchard down` would hear
+        # nothing: stop only once it is sent
+        node.serve(self.keys.fleet_shutdown, FleetRequest, self._on_shutdown_query,
+                   after_reply=self._shutdown.set)
         log.info("fleet router listening on %s for robot %s", self.endpoint, self.fleet.robot)
 
     def _close_router(self) -> None:
         with self._spawn_lock:
             transport, self._transport = self._transport, None
             declared, self._declared = self._declared, []
+            node, self._node = self._node, None
         if transport is None:
             return
+        if node is not None:
+            node.close()
         for item in reversed(declared):
             try:
                 item.close()
@@ -195,19 +197,13 @@ class Supervisor:
                 child.state = "alive"
                 child.announced.set()
 
-    def _on_status_query(self, key: str, payload: bytes) -> Reply:
-        problem = _request_problem(payload)
-        if problem:
-            return _error_reply(key, problem)
-        return Reply(key, encode(self.status()), ok=True)
+    def _on_status_query(self, _: FleetRequest) -> FleetStatus:
+        return self.status()
 
-    def _on_shutdown_query(self, key: str, payload: bytes) -> Reply:
-        problem = _request_problem(payload)
-        if problem:
-            return _error_reply(key, problem)
+    def _on_shutdown_query(self, _: FleetRequest) -> FleetStatus:
         log.info("shutdown requested over Zenoh")
         self._stop_children()
-        return Reply(key, encode(self.status()), ok=True)
+        return self.status()
 
     # starting and restarting
 
@@ -340,21 +336,6 @@ class Supervisor:
             child.process, child.alive = None, False
             if child.state != "failed":
                 child.state = "stopped"
-
-
-def _request_problem(payload: bytes) -> str | None:
-    """Status and shutdown take no arguments: an empty body or `{}`."""
-    if not payload.strip():
-        return None
-    try:
-        decode(FleetRequest, payload)
-    except DecodeError as exc:
-        return str(exc)
-    return None
-
-
-def _error_reply(key: str, text: str) -> Reply:
-    return Reply(key, encode(ErrorReply(error=text, key=key)), ok=False)
 
 
 def _signal_group(process: subprocess.Popen, signum: int) -> None:

@@ -62,10 +62,13 @@ class Node:
 
         return self._keep(self.transport.subscribe(key, on_payload))
 
-    def serve(self, key: str, model: type[M], handler: Callable[[M], BaseModel]) -> Closeable:
+    def serve(self, key: str, model: type[M], handler: Callable[[M], BaseModel],
+              after_reply: Callable[[], None] | None = None) -> Closeable:
+        """Answer queries on `key`; an empty body means the request model's defaults.
+        `after_reply` runs once an ok reply has left."""
         def on_query(_: str, payload: bytes) -> Reply:
             try:
-                request = decode(model, payload)
+                request = decode(model, payload or b"{}")
                 return Reply(key, encode(handler(request)), ok=True)
             except DecodeError as exc:
                 self._count_bad(key, exc)
@@ -73,7 +76,7 @@ class Node:
             except Rejected as exc:
                 return self._error(key, str(exc))
 
-        return self._keep(self.transport.serve(key, on_query))
+        return self._keep(self.transport.serve(key, on_query, after_reply))
 
     def request(self, key: str, request: BaseModel, model: type[R], timeout: float = 5.0) -> R:
         replies = self.transport.query(key, encode(request), timeout)
