@@ -25,7 +25,7 @@ lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 
 typecheck: $(STAMP)
-	$(VENV)/bin/mypy schemas fabric $(CORE_MATH)
+	$(VENV)/bin/mypy schemas fabric deploy $(CORE_MATH)
 
 bench: $(STAMP)
 	$(PY) benchmarks/run.py
