@@ -20,13 +20,16 @@ from scipy.spatial import cKDTree
 
 from services.harvest.kinematics import ArmKinematics
 
-CHUNK = 16384  # batch rows per numpy pass: big enough to amortise Python, small enough for cache
+CHUNK = 4096  # batch rows per numpy pass: big enough to amortise Python, small enough for cache
 AXIS_WEIGHT_M = 0.2  # metres per radian of axis error in the least-squares residual
 DAMPING = 1e-6
 MAX_STEP_RAD = 0.5
 SOLVE_POSITION_TOL_M = 1e-4  # ten times tighter than the acceptance test (1 mm, 0.5 deg)
 SOLVE_ANGLE_TOL_RAD = np.deg2rad(0.05)
 BRANCHES = 8
+# Up to this many systems one LAPACK call each is cheaper than the column-wise Cholesky's fixed
+# ~70 numpy calls; beyond it the per-system cost dominates (measured crossover ~300).
+LAPACK_BATCH_MAX = 256
 
 
 @dataclass(frozen=True)
@@ -58,8 +61,8 @@ def solve(kinematics: ArmKinematics, q: np.ndarray, positions: np.ndarray, axes:
 
 def _solve_chunk(kinematics: ArmKinematics, q: np.ndarray, positions: np.ndarray,
                  axes: np.ndarray, iterations: int) -> tuple[np.ndarray, np.ndarray]:
-    """Component-wise Gauss-Newton: every quantity is a list of (n,) arrays, so each numpy call
-    works on one long vector (small batched matrices are slow in numpy)."""
+    """Gauss-Newton with the batch on the last axis of every array, so each numpy call works
+    on long vectors and the per-iteration Python cost stays a few dozen calls."""
     active = np.arange(len(q))
     converged = np.zeros(len(q), dtype=bool)
     lower, upper = kinematics.lower[:5], kinematics.upper[:5]
@@ -69,54 +72,70 @@ def _solve_chunk(kinematics: ArmKinematics, q: np.ndarray, positions: np.ndarray
         joint_axes, origins, tool = kinematics.position_axis(q[active])
         approach = joint_axes[5]
         wanted_p, wanted_a = target_position[:, active], target_axis[:, active]
-        error = [wanted_p[r] - tool[r] for r in range(3)]
-        cosine = sum(approach[r] * wanted_a[r] for r in range(3))
-        done = (sum(e * e for e in error) < SOLVE_POSITION_TOL_M**2) & (cosine > cos_tol)
+        position_error = wanted_p - tool
+        cosine = np.sum(approach * wanted_a, axis=0)
+        done = (np.sum(position_error**2, axis=0) < SOLVE_POSITION_TOL_M**2) & (cosine > cos_tol)
         converged[active[done]] = True
         if iteration == iterations or done.all():
             break
-        error += [AXIS_WEIGHT_M * (wanted_a[r] - approach[r]) for r in range(3)]
-        columns = [_cross(joint_axes[i], [tool[r] - origins[i][r] for r in range(3)])
-                   + [AXIS_WEIGHT_M * c for c in _cross(joint_axes[i], approach)]
-                   for i in range(5)]
-        step = _damped_step(columns, error)
+        error = np.concatenate((position_error, AXIS_WEIGHT_M * (wanted_a - approach)))
+        step = _damped_step(_jacobian(joint_axes, origins, tool), error)
         keep = ~done
         active = active[keep]
         q[active, :5] = np.clip(_wrap(q[active, :5] + step[keep]), lower, upper)
     return q, converged
 
 
-def _cross(a: list, b: list) -> list:
-    return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+def _jacobian(joint_axes: np.ndarray, origins: np.ndarray, tool: np.ndarray) -> np.ndarray:
+    """(5, 6, n): column i of d(tcp position, weighted approach axis)/dq for joint0..joint4."""
+    axes = joint_axes[:5]
+    jacobian = np.empty((5, 6, axes.shape[-1]))
+    _cross_into(axes, tool - origins[:5], jacobian[:, :3])
+    _cross_into(axes, joint_axes[5], jacobian[:, 3:])
+    jacobian[:, 3:] *= AXIS_WEIGHT_M
+    return jacobian
 
 
-def _damped_step(columns: list, error: list) -> np.ndarray:
-    """(J^T J + lambda I)^-1 J^T e by a component-wise Cholesky, each step capped at
-    MAX_STEP_RAD; columns[i] is Jacobian column i as 6 (n,) arrays. Returns (n, 5)."""
-    size = len(columns)
-    normal = [[sum(ci * cj for ci, cj in zip(columns[i], columns[j], strict=True))
-               for j in range(i + 1)] for i in range(size)]
-    gradient = [sum(c * e for c, e in zip(column, error, strict=True)) for column in columns]
-    lower: list[list] = [[None] * size for _ in range(size)]
-    inverse_diagonal = []
+def _cross_into(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
+    """Cross products over axis -2 of (..., 3, n) arrays, written into out (np.cross allocates
+    and costs more on small batches)."""
+    for r in range(3):
+        j, k = (r + 1) % 3, (r + 2) % 3
+        np.multiply(a[..., j, :], b[..., k, :], out=out[..., r, :])
+        out[..., r, :] -= a[..., k, :] * b[..., j, :]
+
+
+def _damped_step(jacobian: np.ndarray, error: np.ndarray) -> np.ndarray:
+    """(J^T J + lambda I)^-1 J^T e for each of n (6, 5) systems given as jacobian (5, 6, n) and
+    error (6, n), each step capped at MAX_STEP_RAD. Returns (n, 5)."""
+    normal = np.einsum("ian,jan->ijn", jacobian, jacobian)
+    normal += DAMPING * np.eye(len(jacobian))[:, :, None]
+    gradient = np.einsum("ian,an->in", jacobian, error)
+    if gradient.shape[1] <= LAPACK_BATCH_MAX:
+        step = np.linalg.solve(normal.transpose(2, 0, 1), gradient.T[:, :, None])[:, :, 0]
+    else:
+        step = _cholesky_solve(normal, gradient).T
+    largest = np.max(np.abs(step), axis=1, keepdims=True)
+    return step * np.minimum(1.0, MAX_STEP_RAD / np.maximum(largest, 1e-12))
+
+
+def _cholesky_solve(matrix: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """x with matrix x = rhs for n symmetric positive definite systems, batch last: matrix
+    (m, m, n), rhs (m, n). Column-wise over the batch: np.linalg.solve pays a LAPACK call per
+    system, which dominates for tens of thousands of 5x5 systems."""
+    size = len(matrix)
+    factor = np.zeros_like(matrix)
     for j in range(size):
-        pivot = normal[j][j] + DAMPING - sum(lower[j][k] ** 2 for k in range(j))
-        inverse_diagonal.append(1.0 / np.sqrt(pivot))
-        lower[j][j] = 1.0 / inverse_diagonal[j]
-        for i in range(j + 1, size):
-            lower[i][j] = (normal[i][j] - sum(lower[i][k] * lower[j][k] for k in range(j))
-                           ) * inverse_diagonal[j]
-    forward: list = []
+        column = matrix[j:, j] - np.sum(factor[j:, :j] * factor[j, :j], axis=1)
+        factor[j:, j] = column / np.sqrt(column[0])
+    forward = np.empty_like(rhs)
     for i in range(size):
-        forward.append((gradient[i] - sum(lower[i][k] * forward[k] for k in range(i)))
-                       * inverse_diagonal[i])
-    step: list = [None] * size
+        forward[i] = (rhs[i] - np.sum(factor[i, :i] * forward[:i], axis=0)) / factor[i, i]
+    solution = np.empty_like(rhs)
     for i in reversed(range(size)):
-        step[i] = (forward[i] - sum(lower[k][i] * step[k] for k in range(i + 1, size))
-                   ) * inverse_diagonal[i]
-    step_array = np.stack(step, axis=1)
-    largest = np.max(np.abs(step_array), axis=1, keepdims=True)
-    return step_array * np.minimum(1.0, MAX_STEP_RAD / np.maximum(largest, 1e-12))
+        solution[i] = (forward[i] - np.sum(factor[i + 1:, i] * solution[i + 1:], axis=0)
+                       ) / factor[i, i]
+    return solution
 
 
 def _wrap(angle: np.ndarray) -> np.ndarray:

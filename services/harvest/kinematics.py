@@ -49,13 +49,15 @@ class ArmKinematics:
         base = self.model.frames[self.model.getFrameId(ARM_BASE_FRAME)].placement
         placements = [self.model.jointPlacements[i] for i in range(1, 7)]
         placements[0] = base.inverse() * placements[0]
-        self.fixed_rotation = np.array([p.rotation for p in placements])  # (6, 3, 3)
-        self.fixed_translation = np.array([p.translation for p in placements])  # (6, 3)
         tool = self.model.frames[self.model.getFrameId(TOOL_FRAME)]
         if tool.parentJoint != 6:
             raise ValueError(f"{TOOL_FRAME} must hang from joint5 in {self.urdf_path.name}")
         self.tool_rotation = np.array(tool.placement.rotation)
         self.tool_translation = np.array(tool.placement.translation)
+        # Transposed 4x4 placements: `placement_t @ frame` right-multiplies every row of a
+        # (3, 4, N) [rotation | origin] frame stack in one BLAS call.
+        self.joint_placements_t = np.array([p.homogeneous.T for p in placements])  # (6, 4, 4)
+        self.tool_placement_t = np.array(tool.placement.homogeneous.T)
         self.base_in_root = base
         self._check_roll_axis()
         self.lower = np.array(self.model.lowerPositionLimit)
@@ -79,49 +81,34 @@ class ArmKinematics:
         if not (on_axis and along):
             raise ValueError(f"{self.urdf_path.name}: {TOOL_FRAME} is not on joint5's axis")
 
-    def chain(self, q: np.ndarray, turn_last: bool = True) -> tuple[list, list, list]:
-        """Component-wise FK of the six joints: (axes, origins, rotation of the last frame),
-        each axis/origin a list of 3 (N,) arrays, the rotation 3 rows of 3. Entries the URDF
-        makes exactly 0 or +-1 stay Python floats and cost nothing. With turn_last False the
-        last rotation leaves joint5 out (the tcp position and axis do not depend on it)."""
-        rotation: list[list] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
-        origin: list = [0.0, 0.0, 0.0]
-        axes, origins = [], []
+    def chain(self, q: np.ndarray, turn_last: bool = True
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """FK of the six joints: axes (6, 3, N), origins (6, 3, N) and the last frame as
+        [rotation | origin] (3, 4, N), batch last so every step is one long numpy operation.
+        With turn_last False the last frame leaves joint5 out (tcp position and axis do not
+        depend on it)."""
+        axes, origins = np.empty((6, 3, len(q))), np.empty((6, 3, len(q)))
+        frame = np.repeat(self.joint_placements_t[0].T[:3, :, None], len(q), axis=2)
         for i in range(6):
-            t, fixed = self.fixed_translation[i], self.fixed_rotation[i]
-            origin = [_combine([(1.0, origin[r])] + [(t[k], rotation[r][k]) for k in range(3)])
-                      for r in range(3)]
-            turned = [[_combine([(fixed[k, c], rotation[r][k]) for k in range(3)])
-                       for c in range(3)] for r in range(3)]
-            axes.append([turned[r][2] for r in range(3)])
-            origins.append(origin)
+            if i:
+                frame = np.matmul(self.joint_placements_t[i], frame)
+            axes[i], origins[i] = frame[:, 2], frame[:, 3]
             if i < 5 or turn_last:
-                c, s = np.cos(q[:, i]), np.sin(q[:, i])
-                turned = [[c * turned[r][0] + s * turned[r][1],
-                           c * turned[r][1] - s * turned[r][0], turned[r][2]] for r in range(3)]
-            rotation = turned
-        return axes, origins, rotation
+                _turn_about_z(frame, np.cos(q[:, i]), np.sin(q[:, i]))
+        return axes, origins, frame
 
-    def position_axis(self, q: np.ndarray) -> tuple[list, list, list]:
-        """(axes, origins, tcp position) in components as in `chain`; the approach axis is
-        axes[5]. joint5 is not evaluated."""
+    def position_axis(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(axes, origins, tcp position (3, N)) as in `chain`; the approach axis is axes[5].
+        joint5 is not evaluated."""
         axes, origins, _ = self.chain(q, turn_last=False)
-        offset = self.tool_translation[2]
-        tool = [origins[5][r] + offset * axes[5][r] for r in range(3)]
-        return axes, origins, tool
+        return axes, origins, origins[5] + self.tool_translation[2] * axes[5]
 
     def frames(self, q: np.ndarray) -> ArmFrames:
         """Forward kinematics of (N, 6) configurations."""
         q = np.atleast_2d(np.asarray(q, dtype=float))
-        n = q.shape[0]
-        axes, origins, rotation = self.chain(q)
-        tool_rotation = [[_combine([(self.tool_rotation[k, c], rotation[r][k]) for k in range(3)])
-                          for c in range(3)] for r in range(3)]
-        tool_position = [_combine([(1.0, origins[5][r])]
-                                  + [(self.tool_translation[k], rotation[r][k]) for k in range(3)])
-                         for r in range(3)]
-        return ArmFrames(_array(axes, n), _array(origins, n), _array(tool_rotation, n),
-                         _array(tool_position, n))
+        axes, origins, frame = self.chain(q)
+        tool = np.matmul(self.tool_placement_t, frame)
+        return ArmFrames(axes, origins, np.ascontiguousarray(tool[:, :3]), tool[:, 3].copy())
 
     def tool_pose(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(positions (N, 3), rotations (N, 3, 3)) of the tcp in link0."""
@@ -129,27 +116,14 @@ class ArmKinematics:
         return frames.tool_position.T, frames.tool_rotation.transpose(2, 0, 1)
 
 
-def _combine(terms: list) -> float | np.ndarray:
-    """sum(coefficient * value), skipping zero terms and multiplications by +-1."""
-    total: float | np.ndarray = 0.0
-    for coefficient, value in terms:
-        if abs(coefficient) < 1e-12 or (isinstance(value, float) and value == 0.0):
-            continue
-        if abs(coefficient - 1.0) < 1e-12:
-            term = value
-        elif abs(coefficient + 1.0) < 1e-12:
-            term = -value
-        else:
-            term = coefficient * value
-        total = term if isinstance(total, float) and total == 0.0 else total + term
-    return total
-
-
-def _array(nested: list, n: int) -> np.ndarray:
-    """Nested lists of (N,) arrays and float constants -> one array, components first."""
-    if isinstance(nested, list):
-        return np.stack([_array(item, n) for item in nested])
-    return np.broadcast_to(nested, (n,)).astype(float)
+def _turn_about_z(frame: np.ndarray, cos: np.ndarray, sin: np.ndarray) -> None:
+    """Right-multiply (3, 4, N) frames by Rz(angle), in place: only the x and y columns move."""
+    x, y = frame[:, 0], frame[:, 1]
+    sin_x = sin * x
+    x *= cos
+    x += sin * y
+    y *= cos
+    y -= sin_x
 
 
 def translational_jacobian(frames: ArmFrames) -> np.ndarray:
