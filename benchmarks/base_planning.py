@@ -3,8 +3,9 @@
   plan:      plan_bases for every fruit of generated worlds (about 50), maps and the world's
              footprint grids prepared beforehand (their costs printed: load s, world prep ms);
              median of repeats, both methods, with plan_bases' per-stage medians
-  kd_lookup: the KD-tree matches inside one plan (cKDTree over the reachable voxels), and the
-             same queries answered by brute force (every voxel's distance, numpy argmin)
+  kd_lookup: the KD-tree matches inside one plan (cKDTree over the reachable voxels, Chebyshev
+             metric: a point's own voxel), and the same queries answered by brute force (every
+             voxel's distance, numpy argmin)
   irm:       the paper's figure: one nearest-IRM-sample query per fruit over all IRM entries
              (184k), KD-tree vs brute force
 
@@ -65,11 +66,20 @@ def _plans(maps: PlanningMaps, seeds: list[int], repeats: int) -> list[dict]:
     return rows
 
 
-def _kd_vs_brute(points: np.ndarray, queries: np.ndarray, repeats: int) -> dict:
+def _kd_vs_brute(points: np.ndarray, queries: np.ndarray, repeats: int,
+                 chebyshev_bound: float | None = None) -> dict:
+    """Nearest point per query: Euclidean, or Chebyshev within `chebyshev_bound` (as planning
+    matches a tcp position to its voxel)."""
     tree = cKDTree(points)
-    kd = _median_ms(lambda: tree.query(queries), repeats)
-    brute = _median_ms(lambda: [np.argmin(np.sum((points - q) ** 2, axis=1)) for q in queries],
-                       max(1, repeats // 5))
+    if chebyshev_bound is None:
+        kd = _median_ms(lambda: tree.query(queries), repeats)
+        brute = _median_ms(lambda: [np.argmin(np.sum((points - q) ** 2, axis=1))
+                                    for q in queries], max(1, repeats // 5))
+    else:
+        kd = _median_ms(lambda: tree.query(queries, p=np.inf,
+                                           distance_upper_bound=chebyshev_bound), repeats)
+        brute = _median_ms(lambda: [np.argmin(np.max(np.abs(points - q), axis=1))
+                                    for q in queries], max(1, repeats // 5))
     return {"points": len(points), "queries": len(queries), "kd_ms": round(kd, 3),
             "brute_ms": round(brute, 2)}
 
@@ -87,7 +97,8 @@ def main() -> int:
     rng = np.random.default_rng(0)
     reachable = maps.rmap.voxel_centers[maps.rmap.ri > 0]
     plan_queries = reachable[rng.choice(len(reachable), 800)] + rng.normal(0, 0.02, (800, 3))
-    voxel_kd = _kd_vs_brute(reachable, plan_queries, args.repeats)
+    voxel_kd = _kd_vs_brute(reachable, plan_queries, args.repeats,
+                            float(maps.rmap.meta["resolution"]) / 2)
     irm_kd = _kd_vs_brute(maps.irm.base_position, rng.normal(0, 0.4, (50, 3)), args.repeats)
     print(f"maps loaded and tables built in {load_s:.1f} s")
     print(f"{'seed':>4} {'method':>6} {'fruits':>6} {'stations':>8} {'assigned':>8} "

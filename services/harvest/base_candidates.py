@@ -112,6 +112,8 @@ def build_tables(irm: InverseReachabilityMap, mount: Mount, config: BasePlanConf
     facing = harvest[:, 0, 2] >= np.cos(np.deg2rad(cone_deg))
     entry, harvest = entry[facing], harvest[facing]
     position, rotation = compose(np.zeros((len(entry), 3)), harvest, irm, entry)
+    # harvest orientations are the entries' own turned about the vertical, so every arm base
+    # comes out level by construction; the paper's roll/pitch filter stays as the check of it
     tilt = np.arccos(np.clip(rotation[:, 2, 2], -1.0, 1.0))
     level = tilt <= np.deg2rad(config.tilt_tolerance_deg)
     entry, position, rotation = entry[level], position[level], rotation[level]
@@ -171,48 +173,34 @@ def row_sides(world: World) -> np.ndarray:
 class FootprintTest:
     """Vectorised `Footprint.collides` for the yaws the tables use, exact where it matters.
 
-    Per yaw, two configuration-space grids from one correlation each of the occupancy grid with
-    the rotated footprint (the grid's own cells, its border occupied): `maybe` marks cells where
-    a footprint centred anywhere in the cell could touch an occupied cell, `surely` cells where
-    it must (an occupied cell lies wholly inside it, so a lattice point of navigation's test
-    falls in it). Poses outside `maybe` are clear, inside `surely` collide; the rest, a thin band
-    along each obstacle, and any other yaw are left to `exact` (navigation's lattice test).
+    Per yaw, one configuration-space grid from a correlation of the occupancy grid with the
+    rotated footprint (the grid's own cells, its border occupied): `free` marks cells where no
+    footprint centred anywhere in the cell can touch an occupied cell. Every other pose counts
+    as colliding (see `clear`); a pose at any other yaw is left to `exact` (navigation's own
+    lattice test).
     """
 
     def __init__(self, grid: Grid, margin: float, yaws: np.ndarray) -> None:
         self.grid = grid
         self.footprint = Footprint(grid, FOOTPRINT_LENGTH, FOOTPRINT_WIDTH, margin)
-        self.yaws = np.angle(np.exp(1j * np.asarray(yaws, dtype=float)))
+        self.yaws = wrap_angles(yaws)
         reach = math.ceil(self.footprint.circumradius / grid.resolution) + 2
         occupied = np.pad(grid.occupied, reach, constant_values=True).astype(float)
         self.pad = reach
-        status = []
-        for yaw in self.yaws:
-            near, inside = _footprint_kernels(self.footprint, grid.resolution, reach, yaw)
-            maybe = fftconvolve(occupied, near[::-1, ::-1], mode="same") > 0.5
-            surely = fftconvolve(occupied, inside[::-1, ::-1], mode="same") > 0.5
-            status.append(np.where(~maybe, 1, np.where(surely, 0, -1)).astype(np.int8))
-        self.status = np.array(status)  # (yaws, rows, columns)
-
-    def yaw_index(self, yaw: np.ndarray) -> np.ndarray:
-        """Index of each yaw among the precomputed ones, -1 where it is none of them."""
-        gap = np.abs(np.angle(np.exp(1j * (np.asarray(yaw)[:, None] - self.yaws[None]))))
-        k = np.argmin(gap, axis=1)
-        return np.where(gap[np.arange(len(k)), k] < 1e-6, k, -1)
-
-    def quick(self, x: np.ndarray, y: np.ndarray, k: np.ndarray) -> np.ndarray:
-        """(N,) 1 surely clear, 0 surely colliding, -1 undecided, for poses at yaws[k]."""
-        status = np.full(len(x), -1, dtype=np.int8)
-        row, col, inside = self.grid.cell_of(x, y)
-        known = inside & (k >= 0)
-        status[known] = self.status[k[known], row[known] + self.pad, col[known] + self.pad]
-        return status
+        self.free = np.array([
+            fftconvolve(occupied, _footprint_kernel(self.footprint, grid.resolution, reach,
+                                                    yaw)[::-1, ::-1], mode="same") <= 0.5
+            for yaw in self.yaws])  # (yaws, rows, columns)
 
     def clear(self, x: np.ndarray, y: np.ndarray, k: np.ndarray) -> np.ndarray:
-        """(N,) True where the pose at yaws[k] is surely clear. Undecided poses count as
-        colliding: their footprint passes within a cell or two of an occupied cell, inside the
+        """(N,) True where the pose at yaws[k] is surely clear. The others count as colliding:
+        those not surely colliding pass within a cell or two of an occupied cell, inside the
         margin's reach, and settling each exactly would cost more than the whole plan may take."""
-        return self.quick(x, y, k) == 1
+        result = np.zeros(len(x), dtype=bool)
+        row, col, inside = self.grid.cell_of(x, y)
+        known = inside & (k >= 0)
+        result[known] = self.free[k[known], row[known] + self.pad, col[known] + self.pad]
+        return result
 
     def exact(self, x: float, y: float, yaw: float) -> bool:
         """navigation's own verdict: True where the footprint is clear."""
@@ -269,25 +257,34 @@ def fruits_candidates(tables: CandidateTables, sides: np.ndarray, footprint: Foo
     score = distance_scores(distance, fruit_of, len(fruits))
     order = np.lexsort((-(config.crs_weight * crs + config.distance_weight * score), fruit_of))
     kept, fruit_of, crs, score = kept[order], fruit_of[order], crs[order], score[order]
-    yaw = _wrapped(sides[side[kept]] + tables.yaw[row[kept]])
+    yaw = wrap_angles(sides[side[kept]] + tables.yaw[row[kept]])
     columns = (x[kept], y[kept], yaw, side[kept], tables.entry[row[kept]], crs, score)
     bounds = np.searchsorted(fruit_of, np.arange(len(fruits) + 1))
     starts = np.cumsum(counts * n_sides) - counts * n_sides
     found: list[tuple[FruitCandidates | None, str]] = []
     for f, fruit in enumerate(fruits):
         if counts[f] == 0:
-            found.append((None, f"{fruit[2]:.2f} m high: the map's harvest poses reach fruits "
-                                f"{tables.heights[0]:.2f}-{tables.heights[-1]:.2f} m high from "
-                                f"the mount (arm-base height within the z tolerance)"))
+            found.append((None, _height_reason(tables, float(fruit[2]))))
         elif bounds[f] == bounds[f + 1]:
             k = starts[f]
-            yaw_k = float(_wrapped(sides[side[k]] + tables.yaw[row[k]]))
+            yaw_k = float(wrap_angles(sides[side[k]] + tables.yaw[row[k]]))
             found.append((None, f"every base pose that reaches it puts the footprint on or next "
                                 f"to {footprint.blocker(float(x[k]), float(y[k]), yaw_k)}"))
         else:
             part = slice(bounds[f], bounds[f + 1])
             found.append((FruitCandidates(*(column[part] for column in columns)), ""))
     return found
+
+
+def _height_reason(tables: CandidateTables, height: float) -> str:
+    """Why no table row reaches a fruit at `height`: the edge of the bins it lies beyond
+    (rows_of takes heights in [low, high))."""
+    low = tables.heights[0] - tables.bin_m / 2
+    high = tables.heights[-1] + tables.bin_m / 2
+    where = f"at or above {high:.3f}" if height >= high else f"below {low:.3f}"
+    return (f"{height:.3f} m high: the map's harvest poses reach fruits from {low:.3f} m to "
+            f"under {high:.3f} m high from the mount (arm-base height within the z tolerance); "
+            f"this one is {where} m")
 
 
 def distance_scores(distance: np.ndarray, group: np.ndarray, group_count: int) -> np.ndarray:
@@ -302,10 +299,10 @@ def distance_scores(distance: np.ndarray, group: np.ndarray, group_count: int) -
     return np.where(flat, 1.0, 1.0 - (distance - low) / np.where(flat, 1.0, span))
 
 
-def _footprint_kernels(footprint: Footprint, resolution: float, reach: int,
-                       yaw: float) -> tuple[np.ndarray, np.ndarray]:
-    """Cell offsets (rows = y, columns = x) an occupied cell may / must be at for the footprint
-    at `yaw`, centred anywhere in the origin cell, to collide (separating axes of the rotated
+def _footprint_kernel(footprint: Footprint, resolution: float, reach: int,
+                      yaw: float) -> np.ndarray:
+    """Cell offsets (rows = y, columns = x) an occupied cell may be at for the footprint at
+    `yaw`, centred anywhere in the origin cell, to collide (separating axes of the rotated
     rectangle and the cell grown by the origin cell)."""
     offsets = resolution * np.arange(-reach, reach + 1)
     dx, dy = np.meshgrid(offsets, offsets)
@@ -316,12 +313,12 @@ def _footprint_kernels(footprint: Footprint, resolution: float, reach: int,
     near = ((np.abs(u) <= hl + grown) & (np.abs(v) <= hw + grown)
             & (np.abs(dx) <= resolution + hl * abs(c) + hw * abs(s))
             & (np.abs(dy) <= resolution + hl * abs(s) + hw * abs(c)))
-    inside = (np.abs(u) + grown <= hl) & (np.abs(v) + grown <= hw)
-    return near.astype(float), inside.astype(float)
+    return near.astype(float)
 
 
-def _wrapped(angle: np.ndarray) -> np.ndarray:
-    return np.angle(np.exp(1j * angle))
+def wrap_angles(angle: np.ndarray) -> np.ndarray:
+    """Angles (any shape) in (-pi, pi]."""
+    return np.angle(np.exp(1j * np.asarray(angle, dtype=float)))
 
 
 def _first_of_group(group: np.ndarray, owner: np.ndarray) -> np.ndarray:

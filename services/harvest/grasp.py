@@ -13,16 +13,18 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from services.harvest import ik
-from services.harvest.base_candidates import Mount, yaw_samples
+from services.harvest.base_candidates import Mount, wrap_angles, yaw_samples
 from services.harvest.collision import CollisionChecker
 from services.harvest.kinematics import ArmKinematics
 from services.harvest.plan_config import BasePlanConfig
-from services.harvest.rmap import ReachabilityMap
+from services.harvest.rmap import MapFileError, ReachabilityMap
 from services.harvest.workspace import fibonacci_sphere
 
 REFINE_ITERATIONS = 15
+APPROACH_CHECK_SAMPLES = 2000  # stored poses compared with the rebuilt approach axes
 
 
 @dataclass(frozen=True)
@@ -38,11 +40,11 @@ class ReachTest:
     @classmethod
     def build(cls, rmap: ReachabilityMap, mount: Mount, config: BasePlanConfig,
               cone_deg: float) -> ReachTest:
-        approach = -fibonacci_sphere(rmap.reachable.shape[1])
+        approach = map_approach_axes(rmap)
         yaws = yaw_samples(config)
         cone_cos = float(np.cos(np.deg2rad(cone_deg)))
         facing = _facing(approach, yaws, cone_cos)  # (M, K)
-        facing_ok = (rmap.harvest_ok.astype(np.uint8) @ facing.T.astype(np.uint8)) > 0
+        facing_ok = rmap.harvest_ok @ facing.T  # bool matmul: any k both harvests and faces
         return cls(rmap, mount, config, cone_cos, approach, yaws, facing_ok)
 
     def fruit_in_arm(self, base: np.ndarray, fruit: np.ndarray) -> np.ndarray:
@@ -60,11 +62,27 @@ class ReachTest:
 
     def yaw_sample(self, relative_yaw: np.ndarray) -> np.ndarray:
         """Index of the nearest yaw sample, -1 beyond the yaw limit."""
-        relative = np.angle(np.exp(1j * np.asarray(relative_yaw)))
+        relative = wrap_angles(relative_yaw)
         step = self.yaws[1] - self.yaws[0] if len(self.yaws) > 1 else 1.0
         m = np.rint((relative - self.yaws[0]) / step).astype(np.int64)
         within = np.abs(relative) <= np.deg2rad(self.config.yaw_limit_deg) + 1e-9
         return np.where(within & (m >= 0) & (m < len(self.yaws)), m, -1)
+
+
+def map_approach_axes(rmap: ReachabilityMap) -> np.ndarray:
+    """(K, 3) approach axis of each map orientation in link0, as the map build made them
+    (workspace.PoseTargets: towards the voxel centre from a Fibonacci sphere point). The map
+    stores only the solved poses, so their tool z axes must agree: MapFileError if not."""
+    count = rmap.reachable.shape[1]
+    configured = rmap.meta.get("config", {}).get("orientations", count)
+    approach = -fibonacci_sphere(count)
+    voxel, k = np.nonzero(rmap.reachable)
+    sample = slice(None, None, max(1, len(voxel) // APPROACH_CHECK_SAMPLES))
+    stored = Rotation.from_quat(rmap.pose_quaternion[voxel[sample], k[sample]]).as_matrix()
+    if configured != count or not np.allclose(stored[:, :, 2], approach[k[sample]], atol=1e-3):
+        raise MapFileError(f"the map's {count} orientations are not the Fibonacci sphere of "
+                           f"{configured} points its build uses: rebuild the map")
+    return approach
 
 
 def _facing(approach: np.ndarray, yaws: np.ndarray, cone_cos: float) -> np.ndarray:

@@ -6,8 +6,7 @@ and one base pose per overlap.
 2. Delaunay triangulation of all positions; an edge joins two positions closer than the density
    radius on the same side of the row whose yaws differ by at most two yaw steps (one base pose
    could stand for both). A position lies in an overlap when its Delaunay neighbourhood holds
-   candidates of two or more fruits; its density (eq. 31) is the number of positions within the
-   density radius (kept in Grouping.density).
+   candidates of two or more fruits.
 3. Overlap positions joined by edges form regions; a region is valid with at least
    `density_min_positions` positions and a convex hull of at least `min_hull_area_m2`.
 4. A region's group is the fruit set its positions share most often (at most
@@ -26,9 +25,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
-from scipy.spatial import ConvexHull, Delaunay, QhullError, cKDTree
+from scipy.spatial import ConvexHull, Delaunay, QhullError
 from sklearn.cluster import KMeans
 
+from services.harvest.base_candidates import wrap_angles
 from services.harvest.plan_config import BasePlanConfig
 from services.harvest.stations import Proposal
 
@@ -49,7 +49,6 @@ class CandidateCloud:
 class Region:
     points: np.ndarray  # rows of the cloud
     fruits: tuple[int, ...]
-    hull_area: float
     support: np.ndarray  # (len(points), F) bool: which fruits each position's neighbourhood has
 
 
@@ -57,18 +56,18 @@ class Region:
 class Grouping:
     cloud: CandidateCloud
     clusters: np.ndarray  # (N,) K-Means label of each position
-    density: np.ndarray  # (N,)
     regions: list[Region]
     proposals: list[Proposal]
 
 
 def principal_yaw(yaws: np.ndarray) -> float:
-    """Yaw of the principal eigenvector of the covariance of the yaw quaternions (3.6.3)."""
+    """Yaw in (-pi, pi] of the principal eigenvector of the covariance of the yaw quaternions
+    (3.6.3)."""
     q = np.stack((np.zeros_like(yaws), np.zeros_like(yaws), np.sin(yaws / 2), np.cos(yaws / 2)),
                  axis=1)
     _, vectors = np.linalg.eigh(q.T @ q / len(q))
     principal = vectors[:, -1]
-    return float(2.0 * np.arctan2(principal[2], principal[3]))
+    return float(wrap_angles(2.0 * np.arctan2(principal[2], principal[3])))
 
 
 def _edges(cloud: CandidateCloud, config: BasePlanConfig) -> tuple[np.ndarray, np.ndarray]:
@@ -83,7 +82,7 @@ def _edges(cloud: CandidateCloud, config: BasePlanConfig) -> tuple[np.ndarray, n
     b = np.concatenate((triangles[:, 1], triangles[:, 2], triangles[:, 0]))
     keep = (np.hypot(*(cloud.xy[a] - cloud.xy[b]).T) <= config.density_radius_m) \
         & (cloud.side[a] == cloud.side[b]) \
-        & (np.abs(np.angle(np.exp(1j * (cloud.yaw[a] - cloud.yaw[b]))))
+        & (np.abs(wrap_angles(cloud.yaw[a] - cloud.yaw[b]))
            <= 2 * np.deg2rad(config.yaw_step_deg) + 1e-9)
     a, b = a[keep], b[keep]
     return np.concatenate((a, b)), np.concatenate((b, a))
@@ -107,10 +106,8 @@ def _hull_area(xy: np.ndarray) -> float:
 
 
 def find_regions(cloud: CandidateCloud, config: BasePlanConfig,
-                 fruit_count: int) -> tuple[np.ndarray, list[Region]]:
+                 fruit_count: int) -> list[Region]:
     a, b = _edges(cloud, config)
-    density = cKDTree(cloud.xy).query_ball_point(cloud.xy, config.density_radius_m,
-                                                 return_length=True)
     near = _neighbour_fruits(cloud, a, b, fruit_count)
     overlap = near.sum(axis=1) >= 2
     inner = overlap[a] & overlap[b]
@@ -126,8 +123,8 @@ def find_regions(cloud: CandidateCloud, config: BasePlanConfig,
         shared = Counter(tuple(np.flatnonzero(near[p])) for p in points).most_common(1)[0][0]
         support = near[points][:, list(shared)].sum(axis=0)
         fruits = tuple(int(shared[i]) for i in np.argsort(-support, kind="stable"))
-        regions.append(Region(points, fruits[:config.max_fruits_per_station], area, near[points]))
-    return density, regions
+        regions.append(Region(points, fruits[:config.max_fruits_per_station], near[points]))
+    return regions
 
 
 def group(cloud: CandidateCloud, config: BasePlanConfig, fruit_count: int,
@@ -138,7 +135,7 @@ def group(cloud: CandidateCloud, config: BasePlanConfig, fruit_count: int,
     if k >= 2 and len(cloud.xy) > k:
         clusters = KMeans(n_clusters=k, init="k-means++", n_init=1,
                           random_state=config.seed).fit_predict(cloud.xy)
-    density, regions = find_regions(cloud, config, fruit_count)
+    regions = find_regions(cloud, config, fruit_count)
     regions.sort(key=lambda r: (-len(r.fruits), -len(r.points)))
     taken = np.zeros(fruit_count, dtype=bool)
     proposals = []
@@ -150,7 +147,7 @@ def group(cloud: CandidateCloud, config: BasePlanConfig, fruit_count: int,
             proposals.append(proposal)
             taken[list(fruits)] = True
     proposals += [p for f, p in sorted(singles.items()) if not taken[f]]
-    return Grouping(cloud, clusters, density, regions, proposals)
+    return Grouping(cloud, clusters, regions, proposals)
 
 
 def _next_group(region: Region, taken: np.ndarray, cap: int) -> tuple[int, ...]:

@@ -13,6 +13,7 @@ inverted; a file whose map meta differs is rebuilt, never trusted.
 from __future__ import annotations
 
 import json
+import logging
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -20,6 +21,8 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from services.harvest.rmap import MapFileError, ReachabilityMap
+
+log = logging.getLogger(__name__)
 
 IRM_FORMAT_VERSION = 1
 IRM_ARRAYS = ("base_position", "base_quaternion", "tcp_position", "tcp_quaternion", "joints",
@@ -44,11 +47,6 @@ class InverseReachabilityMap:
 
     def __len__(self) -> int:
         return len(self.voxel)
-
-    @property
-    def tcp_approach(self) -> np.ndarray:
-        """(N, 3) the tcp's approach axis (its z) in link0."""
-        return Rotation.from_quat(self.tcp_quaternion).as_matrix()[:, :, 2]
 
     def save(self, path: Path) -> Path:
         path = Path(path)
@@ -109,7 +107,7 @@ def load_irm(path: Path, rmap: ReachabilityMap) -> InverseReachabilityMap:
 
 def load_or_build_irm(rmap: ReachabilityMap, map_path: Path | None) -> InverseReachabilityMap:
     """The IRM stored beside `map_path` if it matches `rmap`; otherwise invert the map and store
-    it there (when there is a path to store it at)."""
+    it there (when there is a path to store it at and the folder is writable)."""
     if map_path is not None:
         try:
             return load_irm(irm_path_for(map_path), rmap)
@@ -117,7 +115,11 @@ def load_or_build_irm(rmap: ReachabilityMap, map_path: Path | None) -> InverseRe
             pass
     irm = build_irm(rmap)
     if map_path is not None:
-        irm.save(irm_path_for(map_path))
+        try:
+            irm.save(irm_path_for(map_path))
+        except OSError as exc:  # a read-only map folder: the IRM still serves from memory
+            log.warning("cannot store the IRM beside %s (%s): kept in memory only", map_path,
+                        exc.strerror or exc)
     return irm
 
 

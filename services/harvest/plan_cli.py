@@ -55,7 +55,7 @@ def read_fruits(path: Path):
             raise InputError(f"{where}: needs a non-empty string 'id'")
         position = item.get("position")
         if (not isinstance(position, list) or len(position) != 3
-                or not all(isinstance(v, int | float) and math.isfinite(v) for v in position)):
+                or not all(_is_finite_number(v) for v in position)):
             raise InputError(f"{where} ({item['id']}): 'position' must be three finite numbers")
         if item["id"] in seen:
             raise InputError(f"{where}: duplicate id {item['id']!r}")
@@ -64,6 +64,12 @@ def read_fruits(path: Path):
         fruits.append(FruitTarget(item["id"], tuple(float(v) for v in position),
                                   tree if isinstance(tree, str) else None))
     return fruits
+
+
+def _is_finite_number(value) -> bool:
+    """JSON numbers only: true and false are ints to Python but no coordinates."""
+    return isinstance(value, int | float) and not isinstance(value, bool) \
+        and math.isfinite(value)
 
 
 def _maps(map_path: Path | None, console: Console):

@@ -47,5 +47,7 @@ class BasePlanConfig(Strict):
     density_min_positions: int = Field(default=25, ge=1)
     min_hull_area_m2: float = Field(default=0.02, ge=0)
     grasp_seeds: int = Field(default=2, ge=1, le=50, description="IK seeds per fruit and station")
+    rescue_candidates: int = Field(default=16, ge=0, le=200,
+                                   description="A fruit whose grasps all fail: more candidates")
     method: Literal["cover", "paper"] = "cover"
     seed: int = Field(default=0, ge=0)

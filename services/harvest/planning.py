@@ -34,13 +34,13 @@ from services.harvest.base_candidates import (
     row_sides,
     yaw_samples,
 )
-from services.harvest.collision import CollisionChecker, collision_checker
+from services.harvest.collision import CollisionChecker
 from services.harvest.grasp import ReachTest, refine
 from services.harvest.grouping import CandidateCloud, Grouping, group
 from services.harvest.irm import InverseReachabilityMap, load_or_build_irm
 from services.harvest.kinematics import ArmKinematics, arm_kinematics
 from services.harvest.plan_config import BasePlanConfig
-from services.harvest.rmap import ReachabilityMap, load_or_build_map
+from services.harvest.rmap import MapFileError, ReachabilityMap, load_or_build_map
 from services.harvest.stations import (
     Proposal,
     StationPool,
@@ -50,6 +50,10 @@ from services.harvest.stations import (
     solve_cover,
 )
 from services.navigation.grid import grid_from_world
+
+# A plan checks a few hundred grasps per batch: one thread answers them in a few ms, while each
+# call of Pinocchio's thread pool cost ~7 ms of start-up on the shared 2-core machine (measured).
+PLAN_COLLISION_THREADS = 1
 
 
 @dataclass(frozen=True)
@@ -81,17 +85,17 @@ class PlanningMaps:
     def from_map(cls, rmap: ReachabilityMap, map_path: Path | None = None,
                  config: BasePlanConfig | None = None) -> PlanningMaps:
         config = config or BasePlanConfig()
+        resolution = _meta_number(rmap, "resolution")
+        cone = config.approach_cone_deg or _meta_number(rmap, "config", "harvest_cone_deg")
         irm = load_or_build_irm(rmap, map_path)
         kinematics = arm_kinematics()
         mount = Mount.from_kinematics(kinematics)
-        resolution = float(rmap.meta["resolution"])
         z_tolerance = config.z_tolerance_m or resolution / 2
-        cone = config.approach_cone_deg or float(rmap.meta["config"]["harvest_cone_deg"])
         reachable = rmap.ri > 0
         harvest = irm.tcp_position[irm.harvest_ok]
         radius = float(np.max(np.hypot(harvest[:, 0], harvest[:, 1]))) if len(harvest) else 0.0
         return cls(rmap=rmap, irm=irm, config=config, kinematics=kinematics,
-                   checker=collision_checker(), mount=mount,
+                   checker=CollisionChecker(threads=PLAN_COLLISION_THREADS), mount=mount,
                    tables=build_tables(irm, mount, config, resolution, cone, z_tolerance),
                    reach=ReachTest.build(rmap, mount, config, cone),
                    kd_tree=cKDTree(rmap.voxel_centers[reachable]), kd_crs=rmap.crs[reachable],
@@ -107,12 +111,29 @@ class PlanningMaps:
         return cls.from_map(load_or_build_map(path), path, config)
 
     def kd_crs_at(self, local: np.ndarray) -> np.ndarray:
-        """CRS of the map voxel nearest each tcp position (link0); 0 where none is within half
-        a voxel diagonal (the pose is not in the map: the inverse transform failed)."""
-        distance, index = self.kd_tree.query(local)
-        half_diagonal = float(self.rmap.meta["resolution"]) * math.sqrt(3) / 2
-        return np.where(distance <= half_diagonal + 1e-9, self.kd_crs[np.minimum(
-            index, len(self.kd_crs) - 1)], 0.0)
+        """CRS of the map voxel holding each tcp position (link0); 0 where that voxel is not
+        reachable (the inverse transform failed). A point lies in the voxel whose centre is
+        within half a voxel in every axis (Chebyshev distance), so the KD-tree query under that
+        metric finds its own voxel's centre and never a reachable neighbour's."""
+        half = float(self.rmap.meta["resolution"]) / 2 + 1e-9
+        distance, index = self.kd_tree.query(local, p=np.inf, distance_upper_bound=half)
+        found = np.isfinite(distance)
+        return np.where(found, self.kd_crs[np.where(found, index, 0)], 0.0)
+
+
+def _meta_number(rmap: ReachabilityMap, *keys: str) -> float:
+    """A positive number from the map's meta; MapFileError naming it where it is missing."""
+    value = rmap.meta
+    try:
+        for key in keys:
+            value = value[key]
+        number = float(value)
+    except (KeyError, TypeError, ValueError):
+        raise MapFileError(f"the map's meta has no number {'.'.join(keys)}: rebuild the map "
+                           "with `orchard map build`") from None
+    if not math.isfinite(number) or number <= 0:
+        raise MapFileError(f"the map's meta {'.'.join(keys)} = {number} is not positive")
+    return number
 
 
 @dataclass(frozen=True)
@@ -178,7 +199,6 @@ class _Request:
     references: np.ndarray  # (F, 2) distance-score origin per fruit: its tree's nominal stop
     candidates: dict[int, FruitCandidates] = field(default_factory=dict)
     singles: dict[int, Proposal] = field(default_factory=dict)
-    single_crs: dict[int, float] = field(default_factory=dict)
     reasons: dict[int, str] = field(default_factory=dict)
     fallbacks: dict[int, list[Proposal]] = field(default_factory=dict)  # best first
     kd_seconds: float = 0.0
@@ -266,7 +286,6 @@ def _validate(request: _Request) -> None:
             request.singles[i] = Proposal((float(head.x[best]), float(head.y[best]),
                                            float(head.yaw[best])),
                                           float(request.sides[head.side[best]]), (i,))
-            request.single_crs[i] = float(crs[offset + best])
         else:
             request.reasons[i] = "no candidate base pose matched a reachable map voxel"
         offset += len(head)
@@ -365,27 +384,67 @@ def _pool(request: _Request, usable: dict[int, FruitCandidates]) -> StationPool:
 
 def _verify(request: _Request, proposals: list[Proposal]) -> list[Station]:
     """Solve every proposed grasp; a fruit that fails goes to the first of its fallbacks that
-    works (other chosen stations that cover it, then its own best pose), and fails for good only
-    when they all fail. Every option is solved in one batch (rows are independent)."""
+    works (other chosen stations that cover it, then its own best pose), then to the first of
+    its next `rescue_candidates` candidates that works, and fails for good only when they all
+    fail. Each round is one batch (rows are independent); the second only for failed fruits."""
     home = {f: p for p in proposals for f in p.fruits}
-    options = {f: [p, *request.fallbacks.get(f, []),
-                   *([request.singles[f]] if f in request.singles and len(p.fruits) > 1 else [])]
-               for f, p in home.items()}
-    pairs = list(dict.fromkeys((o, f) for f, opts in options.items() for o in opts))
-    solved = {(o.base, o.facing, f): (o, q) for o, f, q in _solve_grasps(request, pairs)}
+    options = {f: _fallback_options(request, f, p) for f, p in home.items()}
+    solved = _solved(request, [(o, f) for f, opts in options.items() for o in opts])
     assigned = [solved[key] + (f,) for p in proposals for f in p.fruits
                 if (key := (p.base, p.facing, f)) in solved]
+    failed = []
     for f in sorted(home):
         if (home[f].base, home[f].facing, f) in solved:
             continue
         found = next((solved[k] for o in options[f][1:] if (k := (o.base, o.facing, f)) in solved),
                      None)
         if found is None:
-            request.reasons[f] = ("no grasp at any candidate base pose passed IK, joint limits "
-                                  "and collision")
+            failed.append(f)
+        else:
+            assigned.append((*found, f))
+    rescues = {f: _rescue_options(request, f, options[f]) for f in failed}
+    solved = _solved(request, [(o, f) for f, opts in rescues.items() for o in opts])
+    for f in failed:
+        found = next((solved[k] for o in rescues[f] if (k := (o.base, o.facing, f)) in solved),
+                     None)
+        if found is None:
+            request.reasons[f] = (
+                f"no grasp passed IK, joint limits and collision at its station, "
+                f"{len(options[f]) - 1} fallback pose(s) (other chosen stations covering it, its "
+                f"own best pose) or its next {len(rescues[f])} candidate base poses")
         else:
             assigned.append((*found, f))
     return _stations(request, assigned)
+
+
+def _fallback_options(request: _Request, f: int, station: Proposal) -> list[Proposal]:
+    """Its station, the other chosen stations that cover it, then its own best pose."""
+    single = request.singles.get(f)
+    own = [single] if single is not None and single.base != station.base else []
+    return [station, *request.fallbacks.get(f, []), *own]
+
+
+def _rescue_options(request: _Request, f: int, tried: list[Proposal]) -> list[Proposal]:
+    """The fruit's best candidates not tried yet, `rescue_candidates` of them, best first."""
+    candidates = request.candidates.get(f)
+    if candidates is None:
+        return []
+    seen = {o.base for o in tried}
+    rescue = []
+    for k in range(len(candidates)):
+        base = (float(candidates.x[k]), float(candidates.y[k]), float(candidates.yaw[k]))
+        if base not in seen:
+            rescue.append(Proposal(base, float(request.sides[candidates.side[k]]), (f,)))
+            if len(rescue) == request.config.rescue_candidates:
+                break
+    return rescue
+
+
+def _solved(request: _Request, pairs: list[tuple[Proposal, int]]
+            ) -> dict[tuple[tuple[float, float, float], float, int], tuple[Proposal, np.ndarray]]:
+    """{(base, facing, fruit): (proposal, joints)} of the pairs whose grasp checks out."""
+    unique = list(dict.fromkeys(pairs))
+    return {(o.base, o.facing, f): (o, q) for o, f, q in _solve_grasps(request, unique)}
 
 
 def _stations(request: _Request,

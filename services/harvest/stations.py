@@ -2,10 +2,11 @@
 them to shorten the drive.
 
 Candidate stations are the fruits' best base poses (their pools); a station covers every fruit
-the map says the arm can harvest from it (grasp.ReachTest). Choosing stations is a set cover with
-at most `max_fruits_per_station` fruits each, solved exactly by scipy's MILP (HiGHS) per
-connected part of the station-fruit graph; the fruits then go to the chosen stations by an
-assignment that maximises their CRS. The drive order is an open tour from the start: nearest
+the map says the arm can harvest from it (grasp.ReachTest). Choosing stations is a set cover per
+connected part of the station-fruit graph: by default (`cover_capacity` None) uncapped, solved by
+an exhaustive search for small parts and scipy's MILP (HiGHS) beyond; with a capacity, at most
+that many fruits each, by the MILP. The fruits then go to the chosen stations by an assignment
+that maximises their CRS. The drive order is an open tour from the start: nearest
 neighbour, then 2-opt.
 """
 
@@ -176,7 +177,8 @@ def _most_robust(covers: np.ndarray, s_index: np.ndarray, f_index: np.ndarray,
 def _covers(left: int, size: int, masks: list[int], by_fruit: list[list[int]],
             budget: list[int]) -> list[list[int]] | None:
     """Every choice of `size` stations (as branched, duplicates possible) covering the fruit
-    bits of `left`; None when the node budget ran out."""
+    bits of `left`; None when the node budget ran out. Sizes are tried 1, 2, ... in turn and
+    the search stops at the first that has covers, so no branch covers `left` with fewer."""
     budget[0] -= 1
     if budget[0] < 0:
         return None
@@ -187,9 +189,6 @@ def _covers(left: int, size: int, masks: list[int], by_fruit: list[list[int]],
     found: list[list[int]] = []
     for s in by_fruit[pivot]:
         rest = left & ~masks[s]
-        if rest == 0:
-            found.append([s] * size)  # fewer would do (not at the minimum size): pad it
-            continue
         tail = _covers(rest, size - 1, masks, by_fruit, budget)
         if tail is None:
             return None

@@ -145,6 +145,7 @@ def test_every_grasp_checks_out_in_pybullet(plans, seed, method):
     checked = 0
     for station in plan.stations:
         x, y, yaw = station.base
+        assert -math.pi - 1e-9 <= yaw <= math.pi + 1e-9, station.base
         assert footprint_clear(world, x, y, yaw), station.base
         for fruit_id, q in station.grasp_joints.items():
             bullet.place(x, y, yaw, q)

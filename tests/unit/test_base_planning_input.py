@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 from rich.console import Console
 
+from services.control.cli import main as orchard
 from services.control.errors import InputError
 from services.harvest.plan_cli import add_plan_parser, read_fruits
-from services.harvest.rmap import ARRAYS
+from services.harvest.rmap import ARRAYS, urdf_sha256
 from services.sim.worldgen import generate_world
 
 
@@ -72,3 +73,34 @@ def test_plan_json_line(tmp_path, world_file, capsys):
     assert set(station["base"]) == {"x", "y", "z", "yaw"}
     assert all(len(q) == 6 for q in station["grasp_joints"].values())
     assert (tmp_path / "p.png").stat().st_size > 0
+
+
+def _fake_map(path, meta: dict):
+    np.savez(path, meta=np.array(json.dumps(meta)), **{name: np.zeros(1) for name in ARRAYS})
+    return path
+
+
+@pytest.mark.parametrize(("content", "why"), [
+    ('{"id": "a", "position": [0, 0, 1]}', "expected a list"),
+    ('[{"id": "a", "position": [0.1, NaN, 1.0]}]', "three finite numbers"),
+    ('[{"id": "a", "position": [0.1, true, 1.0]}]', "three finite numbers"),
+])
+def test_bad_fruit_files_exit_2(tmp_path, world_file, capsys, content, why):
+    fruits = tmp_path / "f.json"
+    fruits.write_text(content)
+    assert orchard(["plan", "bases", "--fruits", str(fruits), "--world", str(world_file)]) == 2
+    assert why in " ".join(capsys.readouterr().err.split())
+
+
+@pytest.mark.parametrize(("meta", "why"), [
+    ({"urdf": "other.urdf", "urdf_sha256": "0" * 64}, "built for other.urdf"),
+    ({"urdf": "indy7_husky.urdf", "config": {"harvest_cone_deg": 60}}, "no number resolution"),
+])
+def test_bad_map_files_exit_2(tmp_path, world_file, capsys, meta, why):
+    meta = {"urdf_sha256": urdf_sha256(), **meta}
+    fruits = tmp_path / "f.json"
+    fruits.write_text('[{"id": "a", "position": [0.0, -0.6, 1.0]}]')
+    path = _fake_map(tmp_path / "m.npz", meta)
+    assert orchard(["plan", "bases", "--fruits", str(fruits), "--world", str(world_file),
+                    "--map", str(path)]) == 2
+    assert why in " ".join(capsys.readouterr().err.split())

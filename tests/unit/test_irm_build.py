@@ -8,7 +8,14 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from services.harvest.irm import build_irm, compose, irm_path_for, load_irm, load_or_build_irm
+from services.harvest.irm import (
+    InverseReachabilityMap,
+    build_irm,
+    compose,
+    irm_path_for,
+    load_irm,
+    load_or_build_irm,
+)
 from services.harvest.reachability import MapConfig, build_map
 from services.harvest.rmap import MapFileError, ReachabilityMap
 
@@ -45,3 +52,14 @@ def test_stored_beside_the_map_and_refused_for_another_map(rmap, tmp_path):
         load_irm(irm_path_for(map_path), other)
     rebuilt = load_or_build_irm(other, map_path)
     assert json.dumps(rebuilt.meta["build_seconds"]) == "-1.0"
+
+
+def test_kept_in_memory_when_the_map_folder_is_read_only(rmap, tmp_path, monkeypatch, caplog):
+    def refuse(self, path):
+        raise PermissionError(13, "Permission denied", str(path))
+
+    monkeypatch.setattr(InverseReachabilityMap, "save", refuse)
+    irm = load_or_build_irm(rmap, tmp_path / "m.npz")
+    assert len(irm) == rmap.reachable_poses
+    assert not irm_path_for(tmp_path / "m.npz").exists()
+    assert "kept in memory" in caplog.text
