@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import logging
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from fabric.transport import LivelinessCallback, QueryHandler, Reply, SampleCallback
+
+log = logging.getLogger(__name__)
 
 
 def key_matches(pattern: str, key: str) -> bool:
@@ -55,7 +58,10 @@ class MemoryTransport:
         with self.bus.lock:
             targets = [cb for pat, cb in self.bus.subscribers if key_matches(pat, key)]
         for callback in targets:
-            callback(key, payload)
+            try:
+                callback(key, payload)
+            except Exception:  # as Zenoh does: a subscriber's bug is not the publisher's
+                log.exception("subscriber on %s failed", key)
 
     def subscribe(self, key: str, callback: SampleCallback) -> _Handle:
         return self._register(self.bus.subscribers, (key, callback))

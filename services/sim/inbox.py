@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 import queue
+import threading
 from collections.abc import Callable
 from concurrent.futures import Future
 from typing import TypeVar
@@ -21,18 +22,23 @@ class Inbox:
         self._queue: queue.SimpleQueue[tuple[Callable[[], object], Future | None]] = (
             queue.SimpleQueue())
         self._closed = False
+        # Closing and handing in exclude each other: work queued after close() drained the
+        # queue would otherwise wait for its whole timeout.
+        self._lock = threading.Lock()
 
     def post(self, work: Callable[[], object]) -> None:
         """Run `work` on the loop's thread soon; nobody waits for it."""
-        if not self._closed:
-            self._queue.put((work, None))
+        with self._lock:
+            if not self._closed:
+                self._queue.put((work, None))
 
     def call(self, work: Callable[[], T], timeout: float) -> T:
         """Run `work` on the loop's thread and return its result (or raise its exception)."""
-        if self._closed:
-            raise InboxClosed("the simulator is shutting down")
         future: Future = Future()
-        self._queue.put((work, future))
+        with self._lock:
+            if self._closed:
+                raise InboxClosed("the simulator is shutting down")
+            self._queue.put((work, future))
         return future.result(timeout)
 
     def run_pending(self) -> None:
@@ -46,7 +52,8 @@ class Inbox:
 
     def close(self) -> None:
         """Refuse new work and fail what is still waiting, so no caller waits for a timeout."""
-        self._closed = True
+        with self._lock:
+            self._closed = True
         while True:
             try:
                 _, future = self._queue.get_nowait()
