@@ -12,14 +12,20 @@ and one base pose per overlap.
 4. A region's group is the fruit set its positions share most often (at most
    `max_fruits_per_station`, those with most support first); its base position is the best
    scoring position supporting the whole group, its yaw the principal eigenvector of the
-   covariance of those positions' yaw quaternions (3.6.3). A region yields groups until no
-   position has two fruits not yet taken near it.
+   covariance of the yaw quaternions (3.6.3) of the region's positions within the density
+   radius of it on its side. Members' yaws can lie 45 deg apart across a region, and a pose
+   turned that far cannot reach the fruits it stood for, so each fruit of the group must pass
+   the map's reach test at that pose: a fruit that fails leaves the group (free for another
+   group or its own pose), and a group left with one fruit is not formed (its failing fruits
+   are not offered again in this region). A region yields groups until no position has two
+   fruits near it that are neither taken nor spent there.
 5. Regions are taken largest first, each fruit once; every fruit left gets its own best pose.
 """
 
 from __future__ import annotations
 
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,6 +37,9 @@ from sklearn.cluster import KMeans
 from services.harvest.base_candidates import wrap_angles
 from services.harvest.plan_config import BasePlanConfig
 from services.harvest.stations import Proposal
+
+# grasp.ReachTest.reachable: base_link poses (N, 3), the yaws facing the row (N,), fruits (N, 3)
+Reachable = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
 
 
 @dataclass(frozen=True)
@@ -128,8 +137,11 @@ def find_regions(cloud: CandidateCloud, config: BasePlanConfig,
 
 
 def group(cloud: CandidateCloud, config: BasePlanConfig, fruit_count: int,
-          singles: dict[int, Proposal]) -> Grouping:
-    """The paper's grouping; `singles` holds each fruit's own best pose, used for what is left."""
+          singles: dict[int, Proposal], reachable: Reachable,
+          fruit_positions: np.ndarray) -> Grouping:
+    """The paper's grouping; `singles` holds each fruit's own best pose, used for what is left.
+    Every fruit of a group passes `reachable` at the group's pose (`fruit_positions`: (F, 3),
+    world frame, indexed as the cloud's fruits)."""
     clusters = np.zeros(len(cloud.xy), dtype=np.int64)
     k = len(np.unique(cloud.fruit))
     if k >= 2 and len(cloud.xy) > k:
@@ -140,20 +152,29 @@ def group(cloud: CandidateCloud, config: BasePlanConfig, fruit_count: int,
     taken = np.zeros(fruit_count, dtype=bool)
     proposals = []
     for region in regions:
-        while (fruits := _next_group(region, taken, config.max_fruits_per_station)):
-            proposal = _region_pose(cloud, region, fruits)
+        spent = taken.copy()  # taken, or unreachable from a pose this region gave them
+        while (fruits := _next_group(region, spent, config.max_fruits_per_station)):
+            proposal = _region_pose(cloud, region, fruits, config)
             if proposal is None:
                 break
-            proposals.append(proposal)
-            taken[list(fruits)] = True
+            fruit_index = np.array(fruits)
+            ok = reachable(np.tile(proposal.base, (len(fruits), 1)),
+                           np.full(len(fruits), proposal.facing), fruit_positions[fruit_index])
+            if ok.sum() >= 2:
+                proposals.append(Proposal(proposal.base, proposal.facing,
+                                          tuple(int(f) for f in fruit_index[ok])))
+                taken[fruit_index[ok]] = True
+                spent[fruit_index[ok]] = True
+            else:
+                spent[fruit_index[~ok]] = True
     proposals += [p for f, p in sorted(singles.items()) if not taken[f]]
     return Grouping(cloud, clusters, regions, proposals)
 
 
-def _next_group(region: Region, taken: np.ndarray, cap: int) -> tuple[int, ...]:
-    """The fruit set (of fruits not yet taken) the region's positions share most often, up to
-    `cap` fruits, most supported first; () when no position has two such fruits near."""
-    open_support = region.support & ~taken[None, :]
+def _next_group(region: Region, unavailable: np.ndarray, cap: int) -> tuple[int, ...]:
+    """The fruit set (of fruits not `unavailable`) the region's positions share most often, up
+    to `cap` fruits, most supported first; () when no position has two such fruits near."""
+    open_support = region.support & ~unavailable[None, :]
     rows = np.flatnonzero(open_support.sum(axis=1) >= 2)
     if len(rows) == 0:
         return ()
@@ -162,14 +183,18 @@ def _next_group(region: Region, taken: np.ndarray, cap: int) -> tuple[int, ...]:
     return tuple(int(shared[i]) for i in np.argsort(-support, kind="stable"))[:cap]
 
 
-def _region_pose(cloud: CandidateCloud, region: Region,
-                 fruits: tuple[int, ...]) -> Proposal | None:
-    """Best scoring region position whose neighbourhood holds all `fruits`; PCA yaw."""
+def _region_pose(cloud: CandidateCloud, region: Region, fruits: tuple[int, ...],
+                 config: BasePlanConfig) -> Proposal | None:
+    """Best scoring region position whose neighbourhood holds all `fruits`; the PCA yaw of the
+    region's positions within the density radius of it on its side (itself among them)."""
     members = region.points[region.support[:, list(fruits)].all(axis=1)]
     if len(members) == 0:
         return None
     best = members[np.argmax(cloud.score[members])]
-    same_side = members[cloud.side[members] == cloud.side[best]]
-    yaw = principal_yaw(cloud.yaw[same_side])
+    points = region.points
+    near = points[(cloud.side[points] == cloud.side[best])
+                  & (np.hypot(*(cloud.xy[points] - cloud.xy[best]).T)
+                     <= config.density_radius_m)]
+    yaw = principal_yaw(cloud.yaw[near])
     return Proposal((float(cloud.xy[best, 0]), float(cloud.xy[best, 1]), yaw),
                     float(cloud.facing[best]), fruits)

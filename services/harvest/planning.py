@@ -295,7 +295,7 @@ def _propose(request: _Request) -> tuple[list[Proposal], Grouping | None]:
     usable = {i: c for i, c in request.candidates.items() if i in request.singles}
     if request.config.method == "paper":
         grouping = group(_cloud(request, usable), request.config, len(request.fruits),
-                         request.singles)
+                         request.singles, request.maps.reach.reachable, request.positions)
         return _footprint_checked(request, grouping.proposals), grouping
     return _cover(request, usable), None
 
