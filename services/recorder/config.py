@@ -23,3 +23,6 @@ class RecorderConfig(Strict):
     queue_capacity: int = Field(
         default=10_000, gt=0,
         description="Samples waiting for the writer; beyond it new ones are dropped and counted")
+    queue_capacity_bytes: int = Field(
+        default=256 * 1024 * 1024, gt=0,
+        description="Bytes waiting for the writer; beyond it new samples are dropped and counted")

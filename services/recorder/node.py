@@ -19,7 +19,8 @@ _NAME_ATTEMPTS = 100
 
 def main(node: Node, config: RecorderConfig) -> None:
     writer, path = open_recording(config)
-    recorder = Recorder(writer, config.flush_interval_s, config.queue_capacity)
+    recorder = Recorder(writer, config.flush_interval_s, config.queue_capacity,
+                        config.queue_capacity_bytes)
     try:
         # Raw bytes, not node.subscribe: the recorder keeps what was sent, valid or not.
         subscription = node.transport.subscribe(config.key, recorder.offer)

@@ -21,24 +21,38 @@ _BATCH = 1000
 
 class Recorder:
     def __init__(self, writer: RecordingWriter, flush_interval_s: float = 1.0,
-                 capacity: int = 10_000, clock: Callable[[], float] = time.monotonic) -> None:
+                 capacity: int = 10_000, capacity_bytes: int = 256 * 1024 * 1024,
+                 clock: Callable[[], float] = time.monotonic) -> None:
         self.writer = writer
         self.dropped = 0
         self._flush_interval_s = flush_interval_s
         self._clock = clock
         self._inbox: queue.Queue[Sample] = queue.Queue(capacity)
-        self._drop_lock = threading.Lock()
+        # Bounded in bytes too: a backlog of camera frames must not eat the machine's memory.
+        self._capacity_bytes = capacity_bytes
+        self._queued_bytes = 0
+        self._lock = threading.Lock()
 
     def offer(self, key: str, payload: bytes) -> None:
         """Called on Zenoh's threads: stamp the arrival and enqueue, never block, never write."""
-        try:
-            self._inbox.put_nowait((key, payload, time.time_ns()))
-        except queue.Full:
-            with self._drop_lock:
+        with self._lock:
+            fits = self._queued_bytes + len(payload) <= self._capacity_bytes
+            if fits:
+                try:
+                    self._inbox.put_nowait((key, payload, time.time_ns()))
+                    self._queued_bytes += len(payload)
+                except queue.Full:
+                    fits = False
+            if not fits:
                 self.dropped += 1
-                dropped = self.dropped
-            if dropped == 1 or dropped % 1000 == 0:
-                log.warning("writer falling behind: %d samples dropped so far", dropped)
+            dropped = self.dropped
+        if not fits and (dropped == 1 or dropped % 1000 == 0):
+            log.warning("writer falling behind: %d samples dropped so far", dropped)
+
+    def _write(self, sample: Sample) -> None:
+        with self._lock:
+            self._queued_bytes -= len(sample[1])
+        self.writer.write(*sample)
 
     def run(self, stop: threading.Event) -> None:
         """Write samples as they come until `stop` is set, closing a chunk every interval."""
@@ -49,7 +63,7 @@ class Recorder:
             except queue.Empty:
                 pass
             else:
-                self.writer.write(*sample)
+                self._write(sample)
                 self.drain(limit=_BATCH)
             if self._clock() >= next_flush:
                 self.writer.flush()
@@ -63,6 +77,6 @@ class Recorder:
                 sample = self._inbox.get_nowait()
             except queue.Empty:
                 break
-            self.writer.write(*sample)
+            self._write(sample)
             written += 1
         return written

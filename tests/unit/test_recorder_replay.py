@@ -134,6 +134,19 @@ def test_a_full_queue_drops_and_counts_instead_of_blocking(tmp_path: Path) -> No
     assert summarize(tmp_path / "run.mcap")["message_count"] == 3
 
 
+def test_a_queue_full_of_bytes_drops_big_samples_and_recovers(tmp_path: Path) -> None:
+    recorder = Recorder(RecordingWriter.create(tmp_path / "run.mcap"), capacity_bytes=100)
+    frame = b'{"image": "' + b"x" * 60 + b'"}'  # 72 bytes: one fits, a second does not
+    recorder.offer(KEY_A, frame)
+    recorder.offer(KEY_A, frame)
+    recorder.offer(KEY_A, b'{"small": 1}')
+    assert recorder.dropped == 1
+    assert recorder.drain() == 2
+    recorder.offer(KEY_A, frame)  # the writer caught up: room again
+    assert recorder.dropped == 1 and recorder.drain() == 1
+    recorder.writer.close()
+
+
 def _wait_for(read, done, timeout: float = 5.0):
     deadline = time.monotonic() + timeout
     while True:
