@@ -2,9 +2,11 @@
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
-CORE_MATH := services/harvest/kinematics.py services/harvest/ik.py services/harvest/indices.py \
-	services/harvest/workspace.py services/harvest/reachability.py services/harvest/rmap.py \
-	services/navigation/planner.py services/navigation/follower.py services/navigation/grid.py \
+CORE_MATH := services/harvest/arm/kinematics.py services/harvest/arm/ik.py \
+	services/harvest/reach/config.py services/harvest/reach/indices.py \
+	services/harvest/reach/workspace.py services/harvest/reach/build.py \
+	services/harvest/reach/map_file.py services/harvest/reach/cache.py worldmap \
+	services/navigation/planner.py services/navigation/follower.py \
 	services/sim/drive.py services/sim/trajectory.py
 
 .PHONY: demo test lint typecheck bench clean

@@ -26,7 +26,8 @@ from scipy.spatial import cKDTree
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from services.harvest.planning import FruitTarget, PlanningMaps, WorldContext, plan_bases
+from services.harvest.placement.plan import FruitTarget
+from services.harvest.placement.planner import PlanningMaps, WorldContext, plan_bases
 from services.sim.worldgen import generate_world
 
 STAGES = ("candidates", "propose", "verify")  # plan_bases' own breakdown of total_ms

@@ -24,10 +24,11 @@ import pinocchio as pin
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from services.harvest.collision import collision_checker
-from services.harvest.kinematics import arm_kinematics, rotation_from_quaternion
-from services.harvest.reachability import MapConfig, build_map
-from services.harvest.rmap import ReachabilityMap
+from services.harvest.arm.collision import collision_checker
+from services.harvest.arm.kinematics import arm_kinematics, rotation_from_quaternion
+from services.harvest.reach.build import build_map
+from services.harvest.reach.config import MapConfig
+from services.harvest.reach.map_file import ReachabilityMap
 
 NAIVE_ITERATIONS = 200
 NAIVE_DAMPING = 1e-6

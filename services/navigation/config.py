@@ -11,6 +11,7 @@ from description import (
     MAX_LINEAR_SPEED,
 )
 from schemas.base import Strict
+from worldmap import FOOTPRINT_MARGIN_M, GRID_RESOLUTION_M
 
 
 class FollowerConfig(Strict):
@@ -42,8 +43,8 @@ class FollowerConfig(Strict):
 class NavigationConfig(Strict):
     world: str = Field(description="World file: the grid is built from its bounds, trunks and "
                                    "obstacles")
-    grid_resolution_m: float = Field(default=0.05, gt=0, le=0.5)
-    footprint_margin_m: float = Field(default=0.10, ge=0, le=1.0,
+    grid_resolution_m: float = Field(default=GRID_RESOLUTION_M, gt=0, le=0.5)
+    footprint_margin_m: float = Field(default=FOOTPRINT_MARGIN_M, ge=0, le=1.0,
                                       description="Safety padding around the Husky footprint")
     start_escape_m: float = Field(
         default=0.3, ge=0,

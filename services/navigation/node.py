@@ -28,9 +28,9 @@ from schemas.sim import BaseCommand, BaseState, FrameTransforms, LaserScan
 from schemas.world import World, load_world
 from services.navigation.config import NavigationConfig
 from services.navigation.follower import Command, PathFollower, Phase, Tolerances
-from services.navigation.footprint import Footprint
-from services.navigation.grid import Grid, grid_from_world
 from services.navigation.planner import Plan, Planner, PlannerSettings, PlanningError
+from worldmap.footprint import Footprint
+from worldmap.grid import Grid, grid_from_world
 
 log = logging.getLogger(__name__)
 

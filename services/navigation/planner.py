@@ -23,7 +23,7 @@ from ompl import geometric as og
 from ompl import util as ou
 
 from schemas.geometry import Pose2D, wrap_angle
-from services.navigation.footprint import Contact, Footprint
+from worldmap.footprint import Contact, Footprint
 
 log = logging.getLogger(__name__)
 

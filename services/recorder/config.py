@@ -1,13 +1,22 @@
-"""The recorder's configuration."""
+"""The recorder's configuration, and where a recording goes when no file is named."""
 
 from __future__ import annotations
 
+from datetime import UTC, datetime
+from pathlib import Path
 from typing import Literal
 
 from pydantic import Field
 
 from schemas.base import Strict
 from schemas.keys import ALL
+
+RECORDINGS_DIR = Path("recordings")
+
+
+def default_recording_path(now: datetime | None = None) -> Path:
+    """recordings/<UTC start time>.mcap, relative to the working directory."""
+    return RECORDINGS_DIR / (now or datetime.now(UTC)).strftime("%Y-%m-%dT%H-%M-%SZ.mcap")
 
 
 class RecorderConfig(Strict):

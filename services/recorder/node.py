@@ -3,17 +3,15 @@
 from __future__ import annotations
 
 import logging
-from datetime import UTC, datetime
 from pathlib import Path
 
 from fabric.node import Node
-from services.recorder.config import RecorderConfig
+from services.recorder.config import RecorderConfig, default_recording_path
 from services.recorder.recorder import Recorder
 from services.recorder.writer import RecordingWriter
 
 log = logging.getLogger(__name__)
 
-RECORDINGS_DIR = Path("recordings")
 _NAME_ATTEMPTS = 100
 
 
@@ -39,8 +37,7 @@ def main(node: Node, config: RecorderConfig) -> None:
 def open_recording(config: RecorderConfig) -> tuple[RecordingWriter, Path]:
     """The configured file, or one named after the UTC start time; never an existing one. A
     recorder restarted after a crash finds its first file there and goes on in `<name>-1.mcap`."""
-    wanted = Path(config.path) if config.path is not None else \
-        RECORDINGS_DIR / datetime.now(UTC).strftime("%Y-%m-%dT%H-%M-%SZ.mcap")
+    wanted = Path(config.path) if config.path is not None else default_recording_path()
     for attempt in range(_NAME_ATTEMPTS):
         path = wanted.with_name(f"{wanted.stem}-{attempt}{wanted.suffix}") if attempt else wanted
         try:

@@ -20,8 +20,8 @@ from schemas.world import Bounds, Obstacle, World
 from services.navigation.config import NavigationConfig
 from services.navigation.node import main
 from tests.integration.probes import RawRequest
-from tests.unit.test_navigation_follower import integrate
-from tests.unit.test_navigation_grid import tree
+from tests.unit.services.navigation.test_follower import integrate
+from tests.unit.worldmap.test_grid import tree
 from tests.waiting import wait_for
 
 pytestmark = pytest.mark.integration

@@ -10,7 +10,7 @@ from schemas.sim import BaseCommand
 from services.recorder.writer import RecordingWriter
 from tests.conftest import free_port
 from tests.e2e.conftest import last_json, orchard
-from tests.unit.test_recorder_writer import command, encoded
+from tests.unit.services.recorder.test_writer import command, encoded
 
 pytestmark = pytest.mark.integration
 

@@ -1,0 +1,78 @@
+"""What the terminal shows: progress while a mission runs, tables, and the closing JSON line."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from rich.console import Console
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from schemas.mission import FleetStatus, MissionFeedback, MissionResult
+
+
+class TourDisplay:
+    """A progress bar over the stops, with the current tree, phase and distance to go."""
+
+    def __init__(self, console: Console) -> None:
+        self._progress = Progress(
+            TextColumn("[bold]{task.description}"), BarColumn(), TextColumn("{task.fields[info]}"),
+            TimeElapsedColumn(), console=console, transient=False)
+        self._task = self._progress.add_task("tour", total=None, info="starting")
+
+    def __enter__(self) -> TourDisplay:
+        self._progress.start()
+        return self
+
+    def __exit__(self, *_: object) -> None:
+        self._progress.stop()
+
+    def update(self, feedback: MissionFeedback) -> None:
+        distance = feedback.distance_remaining_m
+        info = f"{feedback.tree_id}: {feedback.phase}"
+        if distance is not None:
+            info += f", {distance:5.2f} m to go"
+        self._progress.update(self._task, total=feedback.stop_count,
+                              completed=feedback.stop_index, info=info,
+                              description=f"stop {feedback.stop_index + 1}/{feedback.stop_count}")
+
+
+def report_table(result: MissionResult) -> Table:
+    table = Table(title="Tour")
+    for column in ("stop", "tree", "reached", "position error (m)", "yaw error (deg)", "sim s"):
+        table.add_column(column, justify="right")
+    for i, stop in enumerate(result.stops, 1):
+        table.add_row(str(i), stop.tree_id, "yes" if stop.reached else f"[red]no[/] {stop.reason}",
+                      f"{stop.position_error_m:.3f}", f"{stop.yaw_error_deg:.2f}",
+                      f"{stop.sim_seconds:.1f}")
+    table.caption = f"{result.sim_seconds:.1f} s simulated in {result.wall_seconds:.1f} s wall"
+    return table
+
+
+def status_table(fleet: FleetStatus) -> Table:
+    table = Table(title=f"fleet {fleet.robot}")
+    for column in ("service", "state", "pid", "restarts"):
+        table.add_column(column)
+    for s in fleet.services:
+        table.add_row(s.name, s.state, str(s.pid or "-"), str(s.restarts))
+    return table
+
+
+def summary_table(summary: dict) -> Table:
+    table = Table(title=f"{summary['path']}: {summary['message_count']} messages, "
+                        f"{summary['duration_s']:.1f} s")
+    for column in ("channel", "schema", "messages"):
+        table.add_column(column)
+    for channel in summary["channels"]:
+        table.add_row(channel["topic"], channel["schema"], str(channel["count"]))
+    return table
+
+
+def emit(args: argparse.Namespace, console: Console, payload: dict, message: str | None) -> None:
+    """With --json the payload is stdout's last line; otherwise the message, if any, on the
+    console."""
+    if args.json:
+        print(json.dumps(payload))
+    elif message:
+        console.print(message)

@@ -1,0 +1,277 @@
+"""`orchard up|down|status|run|demo`: start, stop and ask the fleet, and run missions on it."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import signal
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from pydantic import ValidationError
+from rich.console import Console
+from rich.logging import RichHandler
+
+from deploy.client import query_status, request_shutdown
+from deploy.fleet import Fleet, FleetFileError, default_fleet_path, load_fleet
+from deploy.supervisor import FleetStartError, Supervisor, run_fleet
+from fabric.action import ActionClient, GoalRejected
+from fabric.config import free_endpoint, zenoh_config
+from fabric.node import Node, RequestError
+from fabric.transport import ZenohTransport
+from schemas.mission import FleetStatus, MissionFeedback, MissionGoal, MissionResult
+from schemas.world import describe_errors, load_world
+from services.control.cli.display import TourDisplay, emit, report_table, status_table
+from services.control.cli.errors import FleetError, InputError
+from services.control.cli.world import DEFAULT_WORLD_SEED, default_world
+from services.recorder.config import default_recording_path
+
+RUN_DIR = Path("run")
+WORLD_READERS = ("sim", "navigation", "control")  # the services given the launch's world file
+
+
+@dataclass(frozen=True)
+class Launch:
+    fleet_file: Path | None
+    endpoint: str | None
+    robot: str | None
+    world: Path | None
+    record: Path | None
+    default_seed: int
+    gui: bool = False
+
+
+def fleet_options() -> argparse.ArgumentParser:
+    """Where the fleet is: the options every command that talks to it shares."""
+    fleet = argparse.ArgumentParser(add_help=False)
+    fleet.add_argument("--fleet", type=Path, default=None, help="fleet file (deploy/fleet.toml)")
+    fleet.add_argument("--endpoint", default=None, help="the router's Zenoh endpoint")
+    fleet.add_argument("--robot", default=None, help="robot id (default: the fleet file's)")
+    fleet.add_argument("--json", action="store_true", help="end stdout with a JSON line")
+    return fleet
+
+
+def add_parsers(subparsers) -> None:
+    fleet = fleet_options()
+    launch = argparse.ArgumentParser(add_help=False)
+    launch.add_argument("--world", type=Path, default=None,
+                        help=f"world file (default: generated with seed {DEFAULT_WORLD_SEED})")
+    launch.add_argument("--record", type=Path, default=None,
+                        help="MCAP file to record to (default: recordings/<start time>.mcap)")
+    launch.add_argument("--gui", action="store_true",
+                        help="open the PyBullet window (needs a display); default headless")
+    tour = argparse.ArgumentParser(add_help=False)
+    tour.add_argument("--tour", action="store_true", required=True,
+                      help="drive to every tree's nominal stop in order")
+    tour.add_argument("--trees", default=None, help="comma-separated tree ids (default: all)")
+
+    subparsers.add_parser("up", parents=[fleet, launch], help="start the fleet and supervise it"
+                          ).set_defaults(handler=_up)
+    subparsers.add_parser("down", parents=[fleet], help="stop a running fleet"
+                          ).set_defaults(handler=_down)
+    subparsers.add_parser("status", parents=[fleet], help="list the fleet's services"
+                          ).set_defaults(handler=_status)
+    subparsers.add_parser("run", parents=[fleet, tour], help="run a mission on a running fleet"
+                          ).set_defaults(handler=_run)
+    subparsers.add_parser("demo", parents=[fleet, launch, tour], help="up + run + down, headless"
+                          ).set_defaults(handler=_demo)
+
+
+# --- handlers
+def _up(args: argparse.Namespace, console: Console) -> int:
+    supervisor, record = supervisor_for(_launch(args))
+    # The supervisor reports starts, restarts and stops through logging: show them.
+    logging.basicConfig(level=logging.INFO, format="%(message)s", datefmt="[%X]",
+                        handlers=[RichHandler(console=console, show_path=False)])
+    console.print(f"starting fleet {supervisor.fleet.robot} on {supervisor.endpoint}, "
+                  f"recording to {record}")
+    return run_fleet(supervisor)
+
+
+def _down(args: argparse.Namespace, console: Console) -> int:
+    fleet = load(args.fleet, args.robot)
+    try:
+        status = request_shutdown(args.endpoint or fleet.router.listen, fleet.robot)
+    except RuntimeError as exc:
+        raise FleetError(str(exc)) from exc
+    emit(args, console, status.model_dump(mode="json"), "fleet stopped")
+    return 0
+
+
+def _status(args: argparse.Namespace, console: Console) -> int:
+    status = fleet_status(args.fleet, args.endpoint, args.robot)
+    if not args.json:
+        console.print(status_table(status))
+    emit(args, console, status.model_dump(mode="json"), None)
+    return 0
+
+
+def _run(args: argparse.Namespace, console: Console) -> int:
+    fleet = load(args.fleet, args.robot)
+    result = mission(args.endpoint or fleet.router.listen, fleet.robot, _trees(args), console)
+    return _finish(args, console, tour_report(result))
+
+
+def _demo(args: argparse.Namespace, console: Console) -> int:
+    started = time.monotonic()
+    report = demo(_launch(args), _trees(args), console)
+    report["total_wall_seconds"] = round(time.monotonic() - started, 2)
+    return _finish(args, console, report)
+
+
+def _launch(args: argparse.Namespace) -> Launch:
+    world = args.world.resolve() if args.world else None
+    if world is not None:
+        load_world(world)  # reject a bad world before anything starts
+    return Launch(fleet_file=args.fleet, endpoint=args.endpoint, robot=args.robot, world=world,
+                  record=args.record.resolve() if args.record else None,
+                  default_seed=DEFAULT_WORLD_SEED, gui=args.gui)
+
+
+def _trees(args: argparse.Namespace) -> list[str] | None:
+    return [t.strip() for t in args.trees.split(",") if t.strip()] if args.trees else None
+
+
+def _finish(args: argparse.Namespace, console: Console, report: dict) -> int:
+    closing = f"{report['reached']}/{len(report['stops'])} stops reached"
+    if "recording" in report:
+        closing += (f"; fleet up in {report['fleet_startup_seconds']:.1f} s, "
+                    f"{report['total_wall_seconds']:.1f} s in all; recording {report['recording']}"
+                    f" (orchard replay {report['recording']} --summary)")
+    emit(args, console, report, closing)
+    return 0 if all(stop["reached"] for stop in report["stops"]) else 1
+
+
+# --- what they do
+def load(fleet_file: Path | None, robot: str | None) -> Fleet:
+    """The fleet file, with the robot id from the command line if one was given."""
+    try:
+        fleet = load_fleet(fleet_file or default_fleet_path())
+        if robot is None:
+            return fleet
+        return Fleet.model_validate({**fleet.model_dump(), "robot": robot})
+    except FleetFileError as exc:
+        raise InputError(str(exc)) from exc
+    except ValidationError as exc:
+        raise InputError(f"--robot {robot!r}:\n{describe_errors(exc)}") from exc
+
+
+def supervisor_for(launch: Launch, endpoint: str | None = None) -> tuple[Supervisor, Path]:
+    """The supervisor for this launch, and the MCAP file its recorder will write."""
+    fleet = load(launch.fleet_file, launch.robot)
+    world = str(launch.world or default_world(launch.default_seed, RUN_DIR / "worlds"))
+    overrides: dict[str, dict] = {name: {"world": world} for name in WORLD_READERS}
+    if launch.record is not None and launch.record.exists():
+        raise InputError(f"{launch.record} exists: a recording is never overwritten; "
+                         "remove it or choose another --record")
+    record = launch.record or default_recording_path().resolve()
+    overrides["recorder"] = {"path": str(record)}
+    if launch.gui:
+        overrides["sim"]["gui"] = True
+    supervisor = Supervisor(fleet, overrides=overrides, endpoint=endpoint or launch.endpoint,
+                            log_dir=RUN_DIR / "logs")
+    return supervisor, record
+
+
+def fleet_status(fleet_file: Path | None, endpoint: str | None, robot: str | None) -> FleetStatus:
+    fleet = load(fleet_file, robot)
+    try:
+        return query_status(endpoint or fleet.router.listen, fleet.robot)
+    except RuntimeError as exc:
+        raise FleetError(str(exc)) from exc
+
+
+def demo(launch: Launch, tree_ids: list[str] | None, console: Console) -> dict:
+    """up + run + down in one process; picks a free port unless an endpoint is given."""
+    supervisor, record = supervisor_for(launch, endpoint=launch.endpoint or free_endpoint())
+    map_seconds = ensure_map(console)
+    started = time.monotonic()
+    try:
+        startup = supervisor.start()
+        console.print(f"fleet up in {startup:.1f} s")
+        result = mission(supervisor.endpoint, supervisor.fleet.robot, tree_ids, console)
+    except FleetStartError as exc:
+        raise FleetError(str(exc)) from exc
+    finally:
+        supervisor.stop()
+    report = tour_report(result)
+    report["map_seconds"] = round(map_seconds, 2)
+    report["fleet_startup_seconds"] = round(startup, 2)
+    report["fleet_seconds"] = round(time.monotonic() - started, 2)
+    report["recording"] = str(record)
+    return report
+
+
+def ensure_map(console: Console) -> float:
+    """Load the reachability map, building it first if there is none for this URDF (the cache is
+    keyed by the URDF's sha256); returns the seconds it took."""
+    # Pinocchio and the map code load only for the commands that need them.
+    from services.harvest.reach.cache import load_or_build_map
+    from services.harvest.reach.map_file import DEFAULT_MAP_PATH
+
+    started = time.monotonic()
+    with console.status(f"reachability map {DEFAULT_MAP_PATH.name}: loading, or building "
+                        "once for this URDF"):
+        load_or_build_map()
+    return time.monotonic() - started
+
+
+def mission(endpoint: str, robot: str, tree_ids: list[str] | None,
+            console: Console) -> MissionResult:
+    """Send the tour to the mission executor and follow it; Ctrl-C cancels it."""
+    transport = ZenohTransport(zenoh_config(connect=[endpoint]))
+    node = Node("cli", robot, transport)
+    try:
+        if not transport.wait_for_router(timeout=5.0):
+            raise FleetError(f"no fleet on {endpoint}: start one with `orchard up`")
+        client = ActionClient(node, node.keys.mission, MissionGoal, MissionFeedback,
+                              MissionResult)
+        with TourDisplay(console) as display:
+            handle = _send_with_retry(client, MissionGoal(tree_ids=tree_ids), display.update)
+            outcome = _follow(handle)
+        if outcome.result is None:
+            raise FleetError(f"mission {outcome.status.value}: {outcome.reason}")
+        console.print(report_table(outcome.result))
+        return outcome.result
+    finally:
+        node.close()
+        transport.close()
+
+
+def _send_with_retry(client: ActionClient, goal: MissionGoal, on_feedback, tries: int = 20):
+    """The mission executor may still be joining the fabric: retry only a missing reply."""
+    for attempt in range(tries):
+        try:
+            return client.send_goal(goal, on_feedback, timeout=2.0)
+        except GoalRejected as exc:
+            if "no reply" not in str(exc) or attempt == tries - 1:
+                raise FleetError(f"the mission was not accepted: {exc}") from exc
+            time.sleep(0.25)
+    raise AssertionError("unreachable")
+
+
+def _follow(handle):
+    interrupted = threading.Event()
+    previous = signal.signal(signal.SIGINT, lambda *_: interrupted.set())
+    try:
+        while not handle.wait(0.2):
+            if interrupted.is_set():
+                interrupted.clear()
+                try:
+                    handle.cancel()
+                except RequestError as exc:
+                    raise FleetError(f"could not cancel the mission: {exc}") from exc
+        return handle.result(timeout=5.0)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def tour_report(result: MissionResult) -> dict:
+    return {
+        "stops": [s.model_dump(mode="json") for s in result.stops],
+        "reached": sum(s.reached for s in result.stops),
+        "sim_seconds": result.sim_seconds,
+        "wall_seconds": result.wall_seconds,
+    }

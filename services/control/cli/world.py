@@ -1,0 +1,48 @@
+"""`orchard world generate|check`, and the embedded default world of the fleet commands."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from rich.console import Console
+
+from schemas.world import load_world
+from services.sim.worldgen import generate_world
+
+DEFAULT_WORLD_SEED = 11
+
+
+def add_parsers(subparsers) -> None:
+    world = subparsers.add_parser("world", help="generate and check world files")
+    sub = world.add_subparsers(dest="world_command", required=True)
+    generate = sub.add_parser("generate", help="write a generated orchard")
+    generate.add_argument("--seed", type=int, required=True)
+    generate.add_argument("--out", type=Path, required=True)
+    generate.set_defaults(handler=_generate)
+    check = sub.add_parser("check", help="validate a world file")
+    check.add_argument("file", type=Path)
+    check.set_defaults(handler=_check)
+
+
+def default_world(seed: int, directory: Path) -> Path:
+    """The generated world of `seed`, written into `directory` where the services read it."""
+    path = (directory / f"orchard-{seed}.json").resolve()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(generate_world(seed).model_dump_json(indent=2))
+    return path
+
+
+def _generate(args: argparse.Namespace, console: Console) -> int:
+    world = generate_world(args.seed)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(world.model_dump_json(indent=2))
+    console.print(f"wrote {args.out}: {len(world.trees)} trees, {len(world.fruits)} fruits")
+    return 0
+
+
+def _check(args: argparse.Namespace, console: Console) -> int:
+    world = load_world(args.file)
+    console.print(f"{args.file}: valid ({len(world.trees)} trees, {len(world.fruits)} fruits, "
+                  f"{len(world.obstacles)} obstacles)")
+    return 0

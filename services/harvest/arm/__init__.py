@@ -1,0 +1,1 @@
+"""The arm model shared by the map and base placement: kinematics, inverse kinematics, collision."""

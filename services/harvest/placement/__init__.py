@@ -1,0 +1,1 @@
+"""Base placement (paper 3.5-3.6): inverse reachability, candidates, grouping, cover, planner."""

@@ -1,0 +1,71 @@
+"""The navigation node over the in-memory fabric: goal validation and the lidar-updated grid."""
+
+from __future__ import annotations
+
+import base64
+import math
+
+import numpy as np
+
+from fabric.memory import MemoryTransport
+from fabric.node import Node
+from schemas.base import Time
+from schemas.geometry import FrameTransform, Pose2D, Quaternion, Twist2D, Vector3
+from schemas.navigation import NavigateGoal, OccupancyGrid
+from schemas.sim import BaseState, FrameTransforms, LaserScan
+from services.navigation.config import NavigationConfig
+from services.navigation.node import Navigator, compose
+from tests.unit.worldmap.test_grid import orchard, scan_of_wall
+
+BASE = Pose2D(x=0.0, y=-1.5, yaw=0.0)
+LASER_MOUNT = Pose2D(x=0.4, y=0.0, yaw=0.0)
+
+
+def navigator(tmp_path, **config: object) -> tuple[Navigator, Node, Node]:
+    world_file = tmp_path / "world.json"
+    world_file.write_text(orchard().model_dump_json())
+    transport = MemoryTransport()
+    service, sim = Node("navigation", "r", transport), Node("sim", "r", transport)
+    nav = Navigator(service, NavigationConfig(world=str(world_file), **config), orchard())
+    return nav, service, sim
+
+
+def publish_base(sim: Node, sim_time: float = 1.0) -> None:
+    sim.publish(sim.keys.base_state, BaseState, sim_time=sim_time, pose=BASE,
+                velocity=Twist2D(linear=0.0, angular=0.0))
+
+
+def test_validate_names_each_problem(tmp_path) -> None:
+    nav, _, sim = navigator(tmp_path)
+    stop = NavigateGoal(target=Pose2D(x=3.5, y=-1.3, yaw=math.pi / 2))
+    assert nav.validate(stop) == "no base state received yet on orchard/r/sim/base_state"
+    publish_base(sim)
+    assert nav.validate(stop) is None
+    off_map = nav.validate(NavigateGoal(target=Pose2D(x=11.0, y=-1.3, yaw=0.0)))
+    assert off_map is not None and off_map.startswith("goal (11.00, -1.30) is off the map")
+    at_trunk = nav.validate(NavigateGoal(target=Pose2D(x=3.5, y=-0.5, yaw=math.pi / 2)))
+    assert at_trunk is not None and "overlaps t2's trunk at (3.5" in at_trunk
+    at_edge = nav.validate(NavigateGoal(target=Pose2D(x=9.8, y=-1.3, yaw=0.0)))
+    assert at_edge is not None and "overlaps the map edge" in at_edge
+
+
+def test_lidar_returns_join_the_published_grid(tmp_path) -> None:
+    nav, service, sim = navigator(tmp_path, scan_obstacles=True)
+    grids: list[OccupancyGrid] = []
+    sim.subscribe(sim.keys.grid, OccupancyGrid, grids.append)
+    sim.publish(sim.keys.tf_static, FrameTransforms, transforms=[FrameTransform(
+        timestamp=Time.now(), parent_frame_id="base_link", child_frame_id="laser",
+        translation=Vector3(x=LASER_MOUNT.x, y=0.0, z=0.3), rotation=Quaternion())])
+    publish_base(sim)
+    laser = compose(BASE, LASER_MOUNT)
+    scan: LaserScan = scan_of_wall(2.5, laser)
+    sim.publish(sim.keys.scan, LaserScan, **scan.model_dump(exclude={"header"}))
+    nav.refresh_grid()
+    grid = grids[-1]
+    cells = np.frombuffer(base64.b64decode(grid.data), np.uint8).reshape(grid.height, grid.width)
+    col = math.floor((2.5 - grid.origin_x) / grid.resolution)
+    row = math.floor((-1.5 - grid.origin_y) / grid.resolution)
+    assert cells[row, col] == 100
+    blocked = nav.validate(NavigateGoal(target=Pose2D(x=2.5, y=-1.5, yaw=0.0)))
+    assert blocked is not None and "a lidar return" in blocked
+    assert service.bad_messages == 0
