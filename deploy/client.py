@@ -12,6 +12,7 @@ from schemas.keys import Keys
 from schemas.mission import FleetStatus
 
 POLL_S = 0.1
+TIMEOUT = b"Timeout"  # the error Zenoh replies with when a queryable did not answer in time
 
 
 class SupervisorUnreachable(RuntimeError):
@@ -38,8 +39,9 @@ def _ask(endpoint: str, key: str, timeout: float) -> FleetStatus:
                 raise SupervisorUnreachable(f"no supervisor answered on {key} via {endpoint} "
                                             f"within {timeout:g} s: is the fleet up?")
             replies = transport.query(key, b"{}", remaining)
-            if replies:
-                return _fleet_status(key, replies[0])
+            answered = [r for r in replies if r.ok or r.payload != TIMEOUT]
+            if answered:
+                return _fleet_status(key, next((r for r in answered if r.ok), answered[0]))
             time.sleep(min(POLL_S, max(deadline - time.monotonic(), 0)))  # no route yet
     finally:
         transport.close()

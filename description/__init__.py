@@ -2,7 +2,7 @@
 
 The URDF is the single source of the kinematics; the simulator loads it, and Pinocchio reads the
 same file for the reachability map. The figures here are the Husky's published limits
-(../shared/ROBOT.md) that no URDF field carries.
+(docs/ROBOT.md) that no URDF field carries.
 """
 
 from __future__ import annotations

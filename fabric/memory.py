@@ -1,8 +1,15 @@
-"""An in-process Transport with the same behaviour as Zenoh's, for unit tests without a network."""
+"""An in-process Transport with the same behaviour as Zenoh's, for unit tests without a network.
+
+Queries are threaded as ZenohTransport threads them: each queryable answers on its own worker,
+one query at a time, and a querier waits at most its timeout. So a handler that waits on its own
+key, or on a handler that waits on it, deadlocks until the timeout here exactly as over Zenoh.
+Samples and liveliness changes are still delivered on the caller's thread, unlike Zenoh's.
+"""
 
 from __future__ import annotations
 
 import logging
+import queue
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -10,6 +17,9 @@ from dataclasses import dataclass, field
 from fabric.transport import LivelinessCallback, QueryHandler, Reply, SampleCallback
 
 log = logging.getLogger(__name__)
+
+# The error reply Zenoh's `get` ends with when a queryable has not answered by the timeout.
+_TIMEOUT_ERROR = b"Timeout"
 
 
 def key_matches(pattern: str, key: str) -> bool:
@@ -27,16 +37,116 @@ def _match(pat: list[str], key: list[str]) -> bool:
     return (pat[0] == "*" or pat[0] == key[0]) and _match(pat[1:], key[1:])
 
 
+def _nothing() -> None:
+    """What closing most declarations does beyond leaving the bus."""
+
+
 @dataclass
 class _Handle:
     registry: list
     item: object
     lock: threading.Lock
+    on_close: Callable[[], None] = _nothing
+    closed: bool = False
 
     def close(self) -> None:
+        """Leave the bus; closing twice (a Node, then its transport) does nothing more."""
         with self.lock:
-            if self.item in self.registry:
-                self.registry.remove(self.item)
+            if self.closed:
+                return
+            self.closed = True
+            self.registry.remove(self.item)
+        self.on_close()
+
+
+class _Replies:
+    """One query's replies, gathered until every queryable has answered or the querier gives up;
+    a reply after that is dropped, as Zenoh drops replies that come after a query's timeout."""
+
+    def __init__(self, expected: int) -> None:
+        self._done = threading.Condition()
+        self._replies: list[Reply] = []
+        self._expected = expected
+        self._open = True
+
+    def add(self, reply: Reply | None) -> None:
+        """One queryable is done with the query: None when it was closed before answering."""
+        with self._done:
+            if not self._open:
+                return
+            if reply is not None:
+                self._replies.append(reply)
+            self._expected -= 1
+            self._done.notify()
+
+    def wait(self, timeout: float) -> tuple[list[Reply], bool]:
+        """The replies in time, and whether every queryable answered."""
+        with self._done:
+            complete = self._done.wait_for(lambda: self._expected == 0, timeout)
+            self._open = False
+            return list(self._replies), complete
+
+
+@dataclass(frozen=True)
+class _Query:
+    key: str
+    payload: bytes
+    replies: _Replies
+
+
+class _Queryable:
+    """A queryable and its worker thread, which answers its queries one at a time, in order, as
+    ZenohTransport's worker does: never on the querier's thread."""
+
+    def __init__(self, key: str, handler: QueryHandler,
+                 after_reply: Callable[[], None] | None) -> None:
+        self.key, self._handler, self._after_reply = key, handler, after_reply
+        self._inbox: queue.SimpleQueue[_Query | None] = queue.SimpleQueue()
+        self._lock = threading.Lock()
+        self._closed = False
+        self._thread = threading.Thread(target=self._run, name=f"memory-query:{key}",
+                                        daemon=True)
+        self._thread.start()
+
+    def submit(self, query: _Query) -> None:
+        with self._lock:
+            if not self._closed:
+                self._inbox.put(query)
+                return
+        query.replies.add(None)
+
+    def stop(self) -> None:
+        """End the worker once its current query is done; queries still queued get no reply,
+        like those a Zenoh queryable drops when it is undeclared. Never joins: the handler
+        itself may be the one closing."""
+        with self._lock:
+            self._closed = True
+            self._inbox.put(None)
+
+    def _run(self) -> None:
+        while (query := self._inbox.get()) is not None:
+            if self._closed:
+                query.replies.add(None)
+                continue
+            try:
+                self._serve(query)
+            except Exception:  # one failed after_reply must not silence the key for good
+                log.exception("answering a query on %s failed", self.key)
+
+    def _serve(self, query: _Query) -> None:
+        reply = self._answer(query)
+        query.replies.add(reply)
+        if reply.ok and self._after_reply is not None:
+            self._after_reply()
+
+    def _answer(self, query: _Query) -> Reply:
+        """The handler's reply; an error one carries the query's key, as Zenoh's replies do."""
+        try:
+            reply = self._handler(query.key, query.payload)
+        except Exception as exc:
+            log.exception("query handler on %s failed", query.key)
+            return Reply(query.key, f"internal error: {exc}".encode(), ok=False)
+        return reply if reply.ok else Reply(query.key, reply.payload, ok=False)
 
 
 @dataclass
@@ -44,7 +154,7 @@ class MemoryBus:
     """What several MemoryTransports share: the in-process stand-in for a Zenoh network."""
 
     subscribers: list[tuple[str, SampleCallback]] = field(default_factory=list)
-    queryables: list[tuple[str, QueryHandler]] = field(default_factory=list)
+    queryables: list[_Queryable] = field(default_factory=list)
     tokens: list[str] = field(default_factory=list)
     watchers: list[tuple[str, LivelinessCallback]] = field(default_factory=list)
     lock: threading.Lock = field(default_factory=threading.Lock)
@@ -53,6 +163,7 @@ class MemoryBus:
 class MemoryTransport:
     def __init__(self, bus: MemoryBus | None = None) -> None:
         self.bus = bus or MemoryBus()
+        self._declared: list[_Handle] = []
 
     def publish(self, key: str, payload: bytes) -> None:
         with self.bus.lock:
@@ -68,36 +179,25 @@ class MemoryTransport:
 
     def serve(self, key: str, handler: QueryHandler,
               after_reply: Callable[[], None] | None = None) -> _Handle:
-        def answer(served_key: str, payload: bytes) -> Reply:
-            reply = handler(served_key, payload)
-            if reply.ok and after_reply is not None:
-                # In-process there is no send to wait for; run it after the caller has the reply.
-                threading.Timer(0, after_reply).start()
-            return reply
-
-        return self._register(self.bus.queryables, (key, answer))
+        """Answer queries on `key` on a worker of its own; `after_reply` runs there once an ok
+        reply is in the querier's hands."""
+        queryable = _Queryable(key, handler, after_reply)
+        return self._register(self.bus.queryables, queryable, queryable.stop)
 
     def query(self, key: str, payload: bytes, timeout: float) -> list[Reply]:
+        """What ZenohTransport.query returns: the replies in time, then a Timeout error reply if
+        some queryable had not answered by then; no queryable, no reply at once."""
         with self.bus.lock:
-            targets = [(k, h) for k, h in self.bus.queryables if key_matches(key, k)]
-        replies = []
-        for served_key, handler in targets:
-            try:
-                replies.append(handler(served_key, payload))
-            except Exception as exc:
-                replies.append(Reply(served_key, f"internal error: {exc}".encode(), ok=False))
-        return replies
+            targets = [q for q in self.bus.queryables if key_matches(key, q.key)]
+        replies = _Replies(len(targets))
+        for queryable in targets:
+            queryable.submit(_Query(key, payload, replies))
+        arrived, complete = replies.wait(timeout)
+        return arrived if complete else [*arrived, Reply(key, _TIMEOUT_ERROR, ok=False)]
 
     def declare_token(self, key: str) -> _Handle:
-        handle = self._register(self.bus.tokens, key)
+        handle = self._register(self.bus.tokens, key, lambda: self._notify(key, False))
         self._notify(key, True)
-        original = handle.close
-
-        def close() -> None:
-            original()
-            self._notify(key, False)
-
-        handle.close = close  # type: ignore[method-assign]
         return handle
 
     def watch_liveliness(self, key: str, callback: LivelinessCallback) -> _Handle:
@@ -108,7 +208,12 @@ class MemoryTransport:
         return self._register(self.bus.watchers, (key, callback))
 
     def close(self) -> None:
-        pass
+        """Undeclare all this transport declared, as closing a Zenoh session does: its tokens
+        go (watchers hear so), its queryables' workers stop."""
+        with self.bus.lock:
+            declared, self._declared = self._declared, []
+        for handle in reversed(declared):
+            handle.close()
 
     def _notify(self, token: str, alive: bool) -> None:
         with self.bus.lock:
@@ -116,7 +221,10 @@ class MemoryTransport:
         for callback in targets:
             callback(token, alive)
 
-    def _register(self, registry: list, item: object) -> _Handle:
+    def _register(self, registry: list, item: object,
+                  on_close: Callable[[], None] = _nothing) -> _Handle:
+        handle = _Handle(registry, item, self.bus.lock, on_close)
         with self.bus.lock:
             registry.append(item)
-        return _Handle(registry, item, self.bus.lock)
+            self._declared.append(handle)
+        return handle

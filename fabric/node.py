@@ -82,7 +82,8 @@ class Node:
         replies = self.transport.query(key, encode(request), timeout)
         if not replies:
             raise RequestError(f"{key}: no reply within {timeout:.1f} s")
-        reply = replies[0]
+        # Zenoh may list its Timeout error before a good reply from another queryable
+        reply = next((r for r in replies if r.ok), replies[0])
         if not reply.ok:
             raise RequestError(f"{key}: {error_text(reply.payload)}")
         try:

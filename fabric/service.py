@@ -10,7 +10,7 @@ import signal
 import sys
 import threading
 from collections.abc import Callable
-from typing import TypeVar
+from typing import Protocol, TypeVar
 
 from pydantic import BaseModel, ValidationError
 
@@ -21,6 +21,13 @@ from schemas.world import WorldFileError, describe_errors
 
 C = TypeVar("C", bound=BaseModel)
 log = logging.getLogger(__name__)
+
+
+class Service(Protocol):
+    """A service built from its node and configuration (declaring all it serves), then run."""
+
+    def run(self) -> None:
+        """Announce once ready to serve, and serve until `node.shutdown` is set."""
 
 
 def service_arguments(name: str) -> argparse.ArgumentParser:
@@ -34,9 +41,11 @@ def service_arguments(name: str) -> argparse.ArgumentParser:
     return parser
 
 
-def run_service(name: str, config_model: type[C], main: Callable[[Node, C], None],
+def run_service(name: str, config_model: type[C], service: Callable[[Node, C], Service],
                 argv: list[str] | None = None) -> int:
-    """Parse arguments, open the session, run `main(node, config)` until a signal stops it."""
+    """Parse arguments, open the session, build `service(node, config)` and run it until a
+    signal stops it. Building is inside the session's try: a constructor that refuses the world
+    file exits with status 2, and the session still closes."""
     args = service_arguments(name).parse_args(argv)
     logging.basicConfig(level=args.log_level.upper(),
                         format=f"%(asctime)s {name} %(levelname)s %(name)s: %(message)s")
@@ -52,7 +61,7 @@ def run_service(name: str, config_model: type[C], main: Callable[[Node, C], None
     _stop_on_signals(node)
     _stop_when_orphaned(node)
     try:
-        main(node, config)
+        service(node, config).run()
     except WorldFileError as exc:  # every service that reads the world says so the same way
         log.error("%s", exc)
         return 2

@@ -65,3 +65,10 @@ class FrameTransform(Strict):
 def wrap_angle(angle: float) -> float:
     """Angle in [-pi, pi)."""
     return (angle + math.pi) % (2 * math.pi) - math.pi
+
+
+def compose(a: Pose2D, b: Pose2D) -> Pose2D:
+    """Pose b, given in frame a, expressed in a's parent frame."""
+    c, s = math.cos(a.yaw), math.sin(a.yaw)
+    return Pose2D(x=a.x + c * b.x - s * b.y, y=a.y + s * b.x + c * b.y,
+                  yaw=wrap_angle(a.yaw + b.yaw))

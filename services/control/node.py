@@ -21,19 +21,25 @@ from services.control.tour import Stop, plan_tour, stop_errors
 log = logging.getLogger(__name__)
 
 
-class MissionExecutor:
+class ControlService:
+    """Reads the world file once, at start, so a bad one stops the service before it serves."""
+
     def __init__(self, node: Node, config: ControlConfig) -> None:
         self._node, self._config = node, config
         self._world = load_world(config.world)
         self._lock = threading.Lock()
         self._pose: Pose2D | None = None
         self._sim_time = 0.0
-        node.subscribe(node.keys.base_state, BaseState, self._on_base_state)
-        node.subscribe(node.keys.clock, Clock, self._on_clock)
+        self._base_states = node.subscribe(node.keys.base_state, BaseState, self._on_base_state)
+        self._clock = node.subscribe(node.keys.clock, Clock, self._on_clock)
         self._navigate = ActionClient(node, node.keys.navigate, NavigateGoal, NavigateFeedback,
                                       NavigateResult)
-        ActionServer(node, node.keys.mission, MissionGoal, MissionFeedback, MissionResult,
-                     self._execute, validate=self._validate)
+        self._mission = ActionServer(node, node.keys.mission, MissionGoal, MissionFeedback,
+                                     MissionResult, self._execute, validate=self._validate)
+
+    def run(self) -> None:
+        self._node.announce()
+        self._node.shutdown.wait()
 
     def _on_base_state(self, message: BaseState) -> None:
         with self._lock:
@@ -118,9 +124,3 @@ def _cancel_quietly(handle: ClientGoal) -> None:
     except RequestError as exc:
         log.warning("cancel not delivered: %s", exc)
     handle.wait(5.0)
-
-
-def main(node: Node, config: ControlConfig) -> None:
-    MissionExecutor(node, config)
-    node.announce()
-    node.shutdown.wait()

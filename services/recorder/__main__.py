@@ -1,5 +1,5 @@
 from fabric.service import run_service
 from services.recorder.config import RecorderConfig
-from services.recorder.node import main
+from services.recorder.node import RecorderService
 
-raise SystemExit(run_service("recorder", RecorderConfig, main))
+raise SystemExit(run_service("recorder", RecorderConfig, RecorderService))

@@ -3,59 +3,42 @@
 from __future__ import annotations
 
 import logging
-from pathlib import Path
 
 from fabric.node import Node
-from services.recorder.config import RecorderConfig, default_recording_path
+from services.recorder.config import RecorderConfig
+from services.recorder.files import log_counts, open_recording
 from services.recorder.recorder import Recorder
-from services.recorder.writer import RecordingWriter
 
 log = logging.getLogger(__name__)
 
-_NAME_ATTEMPTS = 100
 
+class RecorderService:
+    """Owns the recording's file from construction to the end of `run`, which finishes it."""
 
-def main(node: Node, config: RecorderConfig) -> None:
-    writer, path = open_recording(config)
-    recorder = Recorder(writer, config.flush_interval_s, config.queue_capacity,
-                        config.queue_capacity_bytes)
-    try:
-        # Raw bytes, not node.subscribe: the recorder keeps what was sent, valid or not.
-        subscription = node.transport.subscribe(config.key, recorder.offer)
+    def __init__(self, node: Node, config: RecorderConfig) -> None:
+        self._node, self._config = node, config
+        writer, self._path = open_recording(config)
         try:
-            node.announce()
-            log.info("recording %s to %s", config.key, path)
-            recorder.run(node.shutdown)
+            self._recorder = Recorder(writer, config.flush_interval_s, config.queue_capacity,
+                                      config.queue_capacity_bytes)
+            # Raw bytes, not node.subscribe: the recorder keeps what was sent, valid or not.
+            self._subscription = node.transport.subscribe(config.key, self._recorder.offer)
+        except BaseException:
+            writer.close()  # a service that failed to build is never run, so never closed
+            raise
+
+    def run(self) -> None:
+        try:
+            self._record()
         finally:
-            subscription.close()
-            recorder.drain()
-    finally:
-        writer.close()
-        log_counts(path, recorder)
+            self._recorder.writer.close()
+            log_counts(self._path, self._recorder)
 
-
-def open_recording(config: RecorderConfig) -> tuple[RecordingWriter, Path]:
-    """The configured file, or one named after the UTC start time; never an existing one. A
-    recorder restarted after a crash finds its first file there and goes on in `<name>-1.mcap`."""
-    wanted = Path(config.path) if config.path is not None else default_recording_path()
-    for attempt in range(_NAME_ATTEMPTS):
-        path = wanted.with_name(f"{wanted.stem}-{attempt}{wanted.suffix}") if attempt else wanted
+    def _record(self) -> None:
         try:
-            writer = _create(path, config)
-        except FileExistsError:
-            continue
-        if attempt:
-            log.warning("%s exists: recording to %s instead", wanted, path)
-        return writer, path
-    raise FileExistsError(f"{wanted}: {_NAME_ATTEMPTS} names already taken")
-
-
-def _create(path: Path, config: RecorderConfig) -> RecordingWriter:
-    return RecordingWriter.create(path, config.chunk_size, config.compression)
-
-
-def log_counts(path: Path, recorder: Recorder) -> None:
-    counts = recorder.writer.counts
-    per_key = "".join(f"\n  {n:8d}  {key}" for key, n in sorted(counts.by_key.items()))
-    log.info("wrote %d messages on %d keys to %s (skipped %d not JSON objects, dropped %d)%s",
-             counts.written, len(counts.by_key), path, counts.skipped, recorder.dropped, per_key)
+            self._node.announce()
+            log.info("recording %s to %s", self._config.key, self._path)
+            self._recorder.run(self._node.shutdown)
+        finally:
+            self._subscription.close()
+            self._recorder.drain()

@@ -1,5 +1,5 @@
 from fabric.service import run_service
 from services.sim.config import SimConfig
-from services.sim.node import main
+from services.sim.node import SimService
 
-raise SystemExit(run_service("sim", SimConfig, main))
+raise SystemExit(run_service("sim", SimConfig, SimService))

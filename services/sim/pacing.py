@@ -1,4 +1,5 @@
-"""Keeping simulated time at a fixed multiple of wall time, without drift.
+"""The sim loop's pace: simulated time at a fixed multiple of wall time, without drift, what is
+due at each sim time, and how fast the loop went.
 
 Every step has a wall-clock deadline computed from the start (not from the previous step), so
 sleeping late once does not shift every later step. A loop that falls far behind (a long render)
@@ -9,6 +10,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 
 
 class Pacer:
@@ -37,3 +39,36 @@ class Pacer:
         """Sim seconds per wall second since the reference was last set."""
         wall = self._clock() - self._wall0
         return (sim_time - self._sim0) / wall if wall > 0 else 0.0
+
+
+class Every:
+    """A sim-time schedule: due at first, first + period, ... (late ticks are not made up)."""
+
+    def __init__(self, period: float, first: float = 0.0) -> None:
+        self.period = period
+        self._next = first
+
+    def due(self, sim_time: float) -> bool:
+        if sim_time + 1e-9 < self._next:
+            return False
+        self._next += self.period
+        if self._next <= sim_time:
+            self._next = sim_time + self.period
+        return True
+
+
+@dataclass
+class LoopStats:
+    steps: int = 0
+    step_seconds: float = 0.0
+    renders: int = 0
+    render_seconds: float = 0.0
+    achieved_factor: float = 0.0
+
+    @property
+    def mean_step_ms(self) -> float:
+        return 1000 * self.step_seconds / self.steps if self.steps else 0.0
+
+    @property
+    def mean_render_ms(self) -> float:
+        return 1000 * self.render_seconds / self.renders if self.renders else 0.0

@@ -36,25 +36,34 @@ class Beat(Message):
     uptime_s: float = Field(ge=0)
 
 
-def main(node: Node, config: HeartbeatConfig) -> None:
-    if node.shutdown.wait(config.announce_delay_s):
-        return
-    token = node.transport.declare_token(node.keys.alive(config.name))
-    key = node.keys.of(config.name, "heartbeat")
-    started = time.monotonic()
-    log.info("%s alive (pid %d)", config.name, os.getpid())
-    try:
+class HeartbeatService:
+    def __init__(self, node: Node, config: HeartbeatConfig) -> None:
+        self._node, self._config = node, config
+        self._key = node.keys.of(config.name, "heartbeat")
+
+    def run(self) -> None:
+        node, config = self._node, self._config
+        if node.shutdown.wait(config.announce_delay_s):
+            return
+        # Alive under the fleet's name for it, not node.announce(): one fleet runs several.
+        token = node.transport.declare_token(node.keys.alive(config.name))
+        started = time.monotonic()
+        log.info("%s alive (pid %d)", config.name, os.getpid())
+        try:
+            self._beat(started)
+        finally:
+            token.close()
+
+    def _beat(self, started: float) -> None:
         count = 0
-        while not node.shutdown.wait(1.0 / config.rate_hz):
+        while not self._node.shutdown.wait(1.0 / self._config.rate_hz):
             uptime = time.monotonic() - started
-            if config.crash_after_s is not None and uptime >= config.crash_after_s:
+            if self._config.crash_after_s is not None and uptime >= self._config.crash_after_s:
                 log.error("crashing on purpose after %.2f s", uptime)
                 os._exit(CRASH_EXIT_CODE)
-            node.publish(key, Beat, count=count, uptime_s=uptime)
+            self._node.publish(self._key, Beat, count=count, uptime_s=uptime)
             count += 1
-    finally:
-        token.close()
 
 
 if __name__ == "__main__":
-    raise SystemExit(run_service("heartbeat", HeartbeatConfig, main))
+    raise SystemExit(run_service("heartbeat", HeartbeatConfig, HeartbeatService))

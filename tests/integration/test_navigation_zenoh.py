@@ -18,7 +18,7 @@ from schemas.navigation import NavigateFeedback, NavigateGoal, NavigateResult, O
 from schemas.sim import BaseCommand, BaseState
 from schemas.world import Bounds, Obstacle, World
 from services.navigation.config import NavigationConfig
-from services.navigation.node import main
+from services.navigation.node import NavigationService
 from tests.integration.probes import RawRequest
 from tests.unit.services.navigation.test_follower import integrate
 from tests.unit.worldmap.test_grid import tree
@@ -106,7 +106,7 @@ def rig(make_node, tmp_path) -> Iterator[Rig]:
     control.subscribe(control.keys.path, Path, paths.append)
     control.subscribe(control.keys.grid, OccupancyGrid, grids.append)
     base = FakeBase(sim, START)
-    service = threading.Thread(target=main, args=(navigation, config), daemon=True)
+    service = threading.Thread(target=NavigationService(navigation, config).run, daemon=True)
     service.start()
     client = ActionClient(control, control.keys.navigate, NavigateGoal, NavigateFeedback,
                           NavigateResult)

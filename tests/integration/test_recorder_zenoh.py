@@ -19,7 +19,7 @@ from schemas.base import Time
 from schemas.geometry import FrameTransform, Quaternion, Twist2D, Vector3
 from schemas.sim import BaseCommand, CameraRequest, Clock, FrameTransforms, GripperResponse
 from services.recorder.config import RecorderConfig
-from services.recorder.node import main
+from services.recorder.node import RecorderService
 from services.recorder.replay import RecordingError, summarize
 
 pytestmark = pytest.mark.integration
@@ -34,7 +34,7 @@ def test_recorder_records_every_robot_and_finishes_the_file(make_node, tmp_path:
     recorder, sim, other = make_node("recorder"), make_node("sim"), make_node("sim", "other")
     path = tmp_path / "run.mcap"
     config = RecorderConfig(path=str(path), flush_interval_s=0.05)
-    thread = threading.Thread(target=main, args=(recorder, config), name="recorder-main")
+    thread = threading.Thread(target=RecorderService(recorder, config).run, name="recorder-run")
     thread.start()
     try:
         _wait_alive(sim, sim.keys.alive("recorder"))

@@ -1,4 +1,4 @@
-"""The simulator over real Zenoh: its main() in a thread, driven by a client node."""
+"""The simulator over real Zenoh: its service run in a thread, driven by a client node."""
 
 from __future__ import annotations
 
@@ -36,7 +36,7 @@ from schemas.sim import (
 )
 from services.sim.camera import decode_depth_png, decode_jpeg
 from services.sim.config import SimConfig
-from services.sim.node import main
+from services.sim.node import SimService
 from tests.integration.probes import RawRequest, wait_for_queryable
 from tests.sim_worlds import one_tree_world
 
@@ -75,7 +75,7 @@ def sim_client(make_node, tmp_path):
     world_file.write_text(one_tree_world().model_dump_json())
     sim_node, client = make_node("sim"), make_node("client")
     config = SimConfig(world=str(world_file), real_time_factor=5.0)
-    thread = threading.Thread(target=main, args=(sim_node, config), name="sim-main")
+    thread = threading.Thread(target=SimService(sim_node, config).run, name="sim-run")
     clock = Latest(client, client.keys.clock, Clock)
     thread.start()
     clock.wait_for(lambda m: True)

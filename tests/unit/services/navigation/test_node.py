@@ -10,23 +10,23 @@ import numpy as np
 from fabric.memory import MemoryTransport
 from fabric.node import Node
 from schemas.base import Time
-from schemas.geometry import FrameTransform, Pose2D, Quaternion, Twist2D, Vector3
+from schemas.geometry import FrameTransform, Pose2D, Quaternion, Twist2D, Vector3, compose
 from schemas.navigation import NavigateGoal, OccupancyGrid
 from schemas.sim import BaseState, FrameTransforms, LaserScan
 from services.navigation.config import NavigationConfig
-from services.navigation.node import Navigator, compose
+from services.navigation.node import NavigationService
 from tests.unit.worldmap.test_grid import orchard, scan_of_wall
 
 BASE = Pose2D(x=0.0, y=-1.5, yaw=0.0)
 LASER_MOUNT = Pose2D(x=0.4, y=0.0, yaw=0.0)
 
 
-def navigator(tmp_path, **config: object) -> tuple[Navigator, Node, Node]:
+def navigation(tmp_path, **config: object) -> tuple[NavigationService, Node, Node]:
     world_file = tmp_path / "world.json"
     world_file.write_text(orchard().model_dump_json())
     transport = MemoryTransport()
     service, sim = Node("navigation", "r", transport), Node("sim", "r", transport)
-    nav = Navigator(service, NavigationConfig(world=str(world_file), **config), orchard())
+    nav = NavigationService(service, NavigationConfig(world=str(world_file), **config))
     return nav, service, sim
 
 
@@ -36,21 +36,21 @@ def publish_base(sim: Node, sim_time: float = 1.0) -> None:
 
 
 def test_validate_names_each_problem(tmp_path) -> None:
-    nav, _, sim = navigator(tmp_path)
+    nav, _, sim = navigation(tmp_path)
     stop = NavigateGoal(target=Pose2D(x=3.5, y=-1.3, yaw=math.pi / 2))
-    assert nav.validate(stop) == "no base state received yet on orchard/r/sim/base_state"
+    assert nav._validate(stop) == "no base state received yet on orchard/r/sim/base_state"
     publish_base(sim)
-    assert nav.validate(stop) is None
-    off_map = nav.validate(NavigateGoal(target=Pose2D(x=11.0, y=-1.3, yaw=0.0)))
+    assert nav._validate(stop) is None
+    off_map = nav._validate(NavigateGoal(target=Pose2D(x=11.0, y=-1.3, yaw=0.0)))
     assert off_map is not None and off_map.startswith("goal (11.00, -1.30) is off the map")
-    at_trunk = nav.validate(NavigateGoal(target=Pose2D(x=3.5, y=-0.5, yaw=math.pi / 2)))
+    at_trunk = nav._validate(NavigateGoal(target=Pose2D(x=3.5, y=-0.5, yaw=math.pi / 2)))
     assert at_trunk is not None and "overlaps t2's trunk at (3.5" in at_trunk
-    at_edge = nav.validate(NavigateGoal(target=Pose2D(x=9.8, y=-1.3, yaw=0.0)))
+    at_edge = nav._validate(NavigateGoal(target=Pose2D(x=9.8, y=-1.3, yaw=0.0)))
     assert at_edge is not None and "overlaps the map edge" in at_edge
 
 
 def test_lidar_returns_join_the_published_grid(tmp_path) -> None:
-    nav, service, sim = navigator(tmp_path, scan_obstacles=True)
+    nav, service, sim = navigation(tmp_path, scan_obstacles=True)
     grids: list[OccupancyGrid] = []
     sim.subscribe(sim.keys.grid, OccupancyGrid, grids.append)
     sim.publish(sim.keys.tf_static, FrameTransforms, transforms=[FrameTransform(
@@ -60,12 +60,12 @@ def test_lidar_returns_join_the_published_grid(tmp_path) -> None:
     laser = compose(BASE, LASER_MOUNT)
     scan: LaserScan = scan_of_wall(2.5, laser)
     sim.publish(sim.keys.scan, LaserScan, **scan.model_dump(exclude={"header"}))
-    nav.refresh_grid()
+    nav._refresh_grid()
     grid = grids[-1]
     cells = np.frombuffer(base64.b64decode(grid.data), np.uint8).reshape(grid.height, grid.width)
     col = math.floor((2.5 - grid.origin_x) / grid.resolution)
     row = math.floor((-1.5 - grid.origin_y) / grid.resolution)
     assert cells[row, col] == 100
-    blocked = nav.validate(NavigateGoal(target=Pose2D(x=2.5, y=-1.5, yaw=0.0)))
+    blocked = nav._validate(NavigateGoal(target=Pose2D(x=2.5, y=-1.5, yaw=0.0)))
     assert blocked is not None and "a lidar return" in blocked
     assert service.bad_messages == 0

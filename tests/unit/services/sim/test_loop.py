@@ -7,8 +7,7 @@ import threading
 import pytest
 
 from services.sim.inbox import Inbox, InboxClosed
-from services.sim.node import Every
-from services.sim.pacing import Pacer
+from services.sim.pacing import Every, Pacer
 
 
 class FakeClock:
