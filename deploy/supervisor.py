@@ -18,7 +18,7 @@ import subprocess
 import sys
 import threading
 import time
-from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -26,7 +26,7 @@ from typing import Any, Literal
 import zenoh
 
 from deploy.fleet import Fleet, ServiceSpec
-from deploy.policy import judge_exit
+from deploy.policy import RestartHistory
 from fabric.config import ROUTER_CONFIG, zenoh_config
 from fabric.node import Node
 from fabric.transport import Closeable, ZenohTransport
@@ -57,6 +57,7 @@ class _Child:
     name: str
     spec: ServiceSpec
     config: dict[str, Any]
+    history: RestartHistory
     state: State = "stopped"
     process: subprocess.Popen | None = None
     restarts: int = 0
@@ -64,14 +65,13 @@ class _Child:
     # False until start() has seen it announce: a service that cannot start once fails the start
     supervised: bool = False
     started_at: float = 0.0
-    restart_at: float = 0.0
-    restart_times: deque[float] = field(default_factory=deque)
     announced: threading.Event = field(default_factory=threading.Event)
 
 
 class Supervisor:
     def __init__(self, fleet: Fleet, overrides: dict[str, dict] | None = None,
-                 endpoint: str | None = None, log_dir: Path | None = None) -> None:
+                 endpoint: str | None = None, log_dir: Path | None = None,
+                 clock: Callable[[], float] = time.monotonic) -> None:
         overrides = overrides or {}
         unknown = sorted(set(overrides) - set(fleet.services))
         if unknown:
@@ -80,7 +80,9 @@ class Supervisor:
         self.endpoint = endpoint or fleet.router.listen
         self.log_dir = Path(log_dir) if log_dir is not None else DEFAULT_LOG_DIR
         self.keys = Keys(fleet.robot)
-        self._children = [_Child(name, spec, {**spec.config, **overrides.get(name, {})})
+        self._clock = clock
+        self._children = [_Child(name, spec, {**spec.config, **overrides.get(name, {})},
+                                 RestartHistory(spec, clock))
                           for name, spec in fleet.enabled_services().items()]
         self._by_name = {child.name: child for child in self._children}
         self._lock = threading.Lock()  # guards the children's fields
@@ -249,7 +251,7 @@ class Supervisor:
                         child.state = "failed"
                     raise FleetStartError(f"cannot start {child.name}: {exc}") from exc
             with self._lock:
-                child.process, child.started_at = process, time.monotonic()
+                child.process, child.started_at = process, self._clock()
         log.info("started %s (pid %d)", child.name, process.pid)
 
     def _monitor_loop(self) -> None:
@@ -263,7 +265,7 @@ class Supervisor:
                     log.exception("supervising %s failed", child.name)
 
     def _check(self, child: _Child) -> None:
-        now = time.monotonic()
+        now = self._clock()
         with self._lock:
             if not child.supervised:
                 return
@@ -271,26 +273,20 @@ class Supervisor:
         if state in ("starting", "alive") and process is not None:
             code = process.poll()
             if code is not None:
-                self._on_exit(child, code, now)
+                self._on_exit(child, code)
             elif state == "starting" and now - child.started_at > child.spec.start_timeout_s:
                 log.error("%s was not alive within %g s of its restart: killing it",
                           child.name, child.spec.start_timeout_s)
                 _signal_group(process, signal.SIGKILL)
-        elif state == "restarting" and now >= child.restart_at:
+        elif state == "restarting" and child.history.due():
             with self._lock:
                 child.restarts += 1
             self._spawn(child)
 
-    def _on_exit(self, child: _Child, code: int, now: float) -> None:
+    def _on_exit(self, child: _Child, code: int) -> None:
         with self._lock:
-            window_start = now - child.spec.restart_window_s
-            while child.restart_times and child.restart_times[0] < window_start:
-                child.restart_times.popleft()
-            verdict = judge_exit(child.spec, code, len(child.restart_times))
+            verdict = child.history.on_exit(code)
             child.state, child.process, child.alive = verdict.state, None, False
-            if verdict.state == "restarting":
-                child.restart_times.append(now)
-                child.restart_at = now + verdict.delay_s
         if verdict.state == "restarting":
             log.warning("%s exited with code %d: restarting in %.2f s", child.name, code,
                         verdict.delay_s)

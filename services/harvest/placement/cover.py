@@ -5,9 +5,9 @@ Candidate stations are the fruits' best base poses (their pools); a station cove
 the map says the arm can harvest from it (grasp.ReachTest). Choosing stations is a set cover per
 connected part of the station-fruit graph: by default (`cover_capacity` None) uncapped, solved by
 an exhaustive search for small parts and scipy's MILP (HiGHS) beyond; with a capacity, at most
-that many fruits each, by the MILP. The fruits then go to the chosen stations by an assignment
-that maximises their CRS. The drive order is an open tour from the start: nearest
-neighbour, then 2-opt.
+that many fruits each, by a MILP that first covers as many fruits as fit. The fruits then go to
+the chosen stations by an assignment that maximises their CRS. The drive order is an open tour
+from the start: nearest neighbour, then 2-opt.
 """
 
 from __future__ import annotations
@@ -54,11 +54,11 @@ def coverage(pool: StationPool, arm_xy: np.ndarray, fruit_positions: np.ndarray,
     return station[ok], fruit[ok]
 
 
-def distinct_sets(station: np.ndarray, fruit: np.ndarray,
-                  pair_score: np.ndarray) -> np.ndarray:
-    """Pair rows of the stations worth keeping: of stations covering the same fruit set, only
-    the one with the best summed score, the lowest-numbered on a tie (the others cannot make a
-    cover smaller)."""
+def distinct_sets(station: np.ndarray, fruit: np.ndarray, pair_score: np.ndarray,
+                  capacity: int | None = None) -> np.ndarray:
+    """Pair rows of the stations worth keeping. Of stations covering the same fruit set S, a
+    cover needs at most ceil(|S| / capacity) (one when uncapped): those with the best summed
+    score, the lowest-numbered on a tie. The others cannot make a cover smaller or larger."""
     if len(station) == 0:
         return np.zeros(0, dtype=np.int64)
     order = np.lexsort((fruit, station))
@@ -68,19 +68,25 @@ def distinct_sets(station: np.ndarray, fruit: np.ndarray,
     fruit_sets[np.repeat(np.arange(len(ids)), lengths),
                np.arange(len(order)) - np.repeat(starts, lengths)] = fruit[order]
     _, same = np.unique(fruit_sets, axis=0, return_inverse=True)
+    same = same.ravel()
     ranked = np.lexsort((ids, -total, same))
-    first = np.ones(len(ranked), dtype=bool)
-    first[1:] = same[ranked][1:] != same[ranked][:-1]
-    return np.flatnonzero(np.isin(station, ids[ranked[first]]))
+    new_set = np.ones(len(ranked), dtype=bool)
+    new_set[1:] = same[ranked][1:] != same[ranked][:-1]
+    rank_in_set = np.arange(len(ranked)) - np.maximum.accumulate(
+        np.where(new_set, np.arange(len(ranked)), 0))
+    needed = np.ones(len(ranked), dtype=np.int64) if capacity is None else \
+        -(-lengths[ranked] // capacity)
+    return np.flatnonzero(np.isin(station, ids[ranked[rank_in_set < needed]]))
 
 
 def solve_cover(station: np.ndarray, fruit: np.ndarray, pair_score: np.ndarray,
                 capacity: int | None) -> dict[int, list[int]]:
-    """Fewest stations covering every fruit that any pair covers, each with <= capacity fruits,
-    then each fruit at the best scoring chosen station with room. Returns {station: [fruits]}.
-    Stations that share no fruit never interact, so each connected part is its own small MILP.
-    capacity None: no limit (a plain set cover, each fruit at its best chosen station)."""
-    rows = distinct_sets(station, fruit, pair_score)
+    """As many fruits as the pairs and the capacity allow, on as few stations as that takes
+    (each with <= capacity fruits), then each fruit at the best scoring chosen station with room.
+    Returns {station: [fruits]}. Stations that share no fruit never interact, so each connected
+    part is solved on its own. capacity None: no limit (a plain set cover, every fruit that any
+    pair covers, each at its best chosen station)."""
+    rows = distinct_sets(station, fruit, pair_score, capacity)
     station, fruit, pair_score = station[rows], fruit[rows], pair_score[rows]
     if len(station) == 0:
         return {}
@@ -106,10 +112,10 @@ def _components(station: np.ndarray, fruit: np.ndarray) -> list[np.ndarray]:
 
 def _fewest_stations(station: np.ndarray, fruit: np.ndarray, pair_score: np.ndarray,
                      capacity: int | None) -> np.ndarray:
-    """The stations of a minimum (capacitated) cover (MILP: x per station, y per pair)."""
+    """The stations of a minimum (capacitated) cover."""
     stations, s_index = np.unique(station, return_inverse=True)
     fruits, f_index = np.unique(fruit, return_inverse=True)
-    s_count, p_count = len(stations), len(station)
+    s_count = len(stations)
     if len(fruits) == 1:
         return stations[:1]
     if capacity is None or capacity >= len(fruits):
@@ -117,10 +123,20 @@ def _fewest_stations(station: np.ndarray, fruit: np.ndarray, pair_score: np.ndar
         if exact is not None:
             return stations[exact]
         return _plain_cover(stations, s_index, f_index, len(fruits))
+    return _capacitated_cover(stations, s_index, f_index, len(fruits), capacity)
+
+
+def _capacitated_cover(stations: np.ndarray, s_index: np.ndarray, f_index: np.ndarray,
+                       fruit_count: int, capacity: int) -> np.ndarray:
+    """MILP over x per station and y per pair: each fruit on at most one station, a pair only
+    on a chosen station, at most `capacity` pairs per station. Covering one more fruit is worth
+    more than all stations together, so it covers as many fruits as possible (with a capacity
+    not every fruit may fit), then with the fewest stations."""
+    s_count, p_count = len(stations), len(s_index)
     pairs = np.arange(p_count)
     variables = s_count + p_count
     assign = sparse.csr_matrix((np.ones(p_count), (f_index, s_count + pairs)),
-                               shape=(len(fruits), variables))
+                               shape=(fruit_count, variables))
     link = sparse.csr_matrix((np.r_[np.ones(p_count), -np.ones(p_count)],
                               (np.r_[pairs, pairs], np.r_[s_count + pairs, s_index])),
                              shape=(p_count, variables))
@@ -128,13 +144,15 @@ def _fewest_stations(station: np.ndarray, fruit: np.ndarray, pair_score: np.ndar
                               (np.r_[s_index, np.arange(s_count)],
                                np.r_[s_count + pairs, np.arange(s_count)])),
                              shape=(s_count, variables))
-    result = milp(np.r_[np.ones(s_count), np.zeros(p_count)],
-                  constraints=[LinearConstraint(assign, 1, 1), LinearConstraint(link, -np.inf, 0),
-                               LinearConstraint(room, -np.inf, 0)],
+    cost = np.r_[np.ones(s_count), -(s_count + 1.0) * np.ones(p_count)]
+    result = milp(cost, constraints=[LinearConstraint(assign, 0, 1),
+                                     LinearConstraint(link, -np.inf, 0),
+                                     LinearConstraint(room, -np.inf, 0)],
                   integrality=np.ones(variables), bounds=Bounds(0, 1),
                   options={"time_limit": MILP_TIME_LIMIT_S})
     if result.x is None:
-        return np.array(list(greedy_cover(station, fruit, np.zeros(p_count), capacity)))
+        return np.array(list(greedy_cover(stations[s_index], f_index, np.zeros(p_count),
+                                          capacity)))
     return stations[result.x[:s_count] > 0.5]
 
 

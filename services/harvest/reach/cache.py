@@ -1,6 +1,7 @@
 """The map a planner or the CLI uses: the stored file when it still fits, else a fresh build.
 
-A stored map fits when it was built from this URDF (same sha256) with the same configuration.
+A stored map fits when it was built from this URDF (same sha256), with the same configuration,
+by the same map code (the sha256 of the modules its values come from, `MAP_SOURCES`).
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from services.harvest.reach.map_file import (
     DEFAULT_MAP_PATH,
     MapFileError,
     ReachabilityMap,
+    code_sha256,
     load_map,
 )
 
@@ -23,13 +25,14 @@ from services.harvest.reach.map_file import (
 def load_or_build_map(path: Path | None = None, urdf_path: Path = URDF_PATH,
                       config: MapConfig | None = None,
                       progress: Progress | None = None) -> ReachabilityMap:
-    """The cached map at `path` (default maps/indy7_husky.npz) if it was built from this URDF
-    (same sha256) and configuration; otherwise build it, save it there and return it."""
+    """The cached map at `path` (default maps/indy7_husky.npz) if it fits (see above);
+    otherwise build it, save it there and return it."""
     path = Path(path) if path is not None else DEFAULT_MAP_PATH
     config = config or MapConfig()
     try:
         cached = load_map(path, urdf_path)
-        if cached.meta.get("config") == json.loads(json.dumps(asdict(config))):
+        same_config = cached.meta.get("config") == json.loads(json.dumps(asdict(config)))
+        if same_config and cached.meta.get("code_sha256") == code_sha256():
             return cached
     except MapFileError:
         pass

@@ -30,6 +30,12 @@ ARRAYS = ("voxel_centers", "pose_position", "pose_quaternion", "reachable", "joi
           "harvest_ok", *INDEX_NAMES)
 
 
+# The modules a map's values come from: a change to any of them makes a cached map stale.
+HARVEST_PACKAGE = Path(__file__).resolve().parent.parent
+MAP_SOURCES = ("arm/kinematics.py", "arm/ik.py", "arm/collision.py", "reach/workspace.py",
+               "reach/config.py", "reach/indices.py", "reach/build.py")
+
+
 class MapFileError(ValueError):
     """A map file that is missing, malformed, or built for another robot description."""
 
@@ -38,11 +44,20 @@ def urdf_sha256(urdf_path: Path = URDF_PATH) -> str:
     return hashlib.sha256(Path(urdf_path).read_bytes()).hexdigest()
 
 
+def code_sha256() -> str:
+    """One hash over the source of every module in MAP_SOURCES."""
+    digest = hashlib.sha256()
+    for name in MAP_SOURCES:
+        digest.update(name.encode() + b"\0" + (HARVEST_PACKAGE / name).read_bytes())
+    return digest.hexdigest()
+
+
 def map_meta(config: MapConfig, urdf_path: Path, grid: VoxelGrid, seconds: float) -> dict:
     return {
         "format_version": FORMAT_VERSION,
         "urdf": Path(urdf_path).name,
         "urdf_sha256": urdf_sha256(urdf_path),
+        "code_sha256": code_sha256(),
         "base_frame": ARM_BASE_FRAME,
         "tool_frame": TOOL_FRAME,
         "resolution": grid.resolution,

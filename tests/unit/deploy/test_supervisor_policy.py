@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from deploy.fleet import Fleet, ServiceSpec
-from deploy.policy import MAX_BACKOFF_S, Verdict, judge_exit
+from deploy.policy import MAX_BACKOFF_S, RestartHistory, Verdict, judge_exit
 from deploy.supervisor import Supervisor
 
 KILLED = -9
@@ -59,3 +59,64 @@ def test_a_stopped_supervisor_does_not_start_again() -> None:
     supervisor.stop()
     with pytest.raises(RuntimeError, match="only once"):
         supervisor.start()
+
+
+class FakeClock:
+    def __init__(self) -> None:
+        self.now = 100.0
+
+    def __call__(self) -> float:
+        return self.now
+
+
+def test_restart_delays_double_from_half_a_second() -> None:
+    clock = FakeClock()
+    history = RestartHistory(ServiceSpec(module="m", restart="always", backoff_s=0.5,
+                                         max_restarts=5, restart_window_s=60.0), clock)
+    delays = []
+    for _ in range(3):
+        verdict = history.on_exit(1)
+        delays.append(history.restart_at - clock.now)
+        assert verdict == Verdict("restarting", delays[-1])
+        assert not history.due()
+        clock.now += delays[-1] - 0.01
+        assert not history.due()
+        clock.now += 0.01
+        assert history.due()
+    assert delays == [0.5, 1.0, 2.0]
+
+
+def test_restarts_age_out_of_the_window_and_the_limit_fails_the_service() -> None:
+    clock = FakeClock()
+    spec = ServiceSpec(module="m", restart="always", backoff_s=0.5, max_restarts=3,
+                       restart_window_s=10.0)
+    history = RestartHistory(spec, clock)
+    for t in (0.0, 4.0, 8.0):  # three restarts within 10 s
+        clock.now = 100.0 + t
+        assert history.on_exit(1).state == "restarting"
+    clock.now = 109.0
+    assert history.on_exit(1) == Verdict("failed")  # a fourth within the window
+    clock.now = 110.5  # the first restart (at 100) has left the window, two remain
+    assert history.on_exit(1) == Verdict("restarting", 2.0)
+    clock.now = 130.0  # all have aged out: the backoff starts over
+    assert history.on_exit(1) == Verdict("restarting", 0.5)
+
+
+def test_the_supervisor_restarts_a_crashed_service_only_once_its_backoff_has_passed(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    clock = FakeClock()
+    fleet = Fleet.model_validate({"services": {"a": {"module": "m", "restart": "on-failure",
+                                                     "backoff_s": 0.5}}})
+    supervisor = Supervisor(fleet, clock=clock)
+    spawned: list[float] = []
+    monkeypatch.setattr(supervisor, "_spawn", lambda child: spawned.append(clock.now))
+    child = supervisor._by_name["a"]
+    child.supervised = True
+    supervisor._on_exit(child, 1)
+    assert child.state == "restarting"
+    clock.now += 0.4
+    supervisor._check(child)
+    assert spawned == []
+    clock.now += 0.1
+    supervisor._check(child)
+    assert spawned == [clock.now] and child.restarts == 1

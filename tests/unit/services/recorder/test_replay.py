@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import threading
-import time
 from pathlib import Path
 
 import pytest
@@ -15,6 +14,7 @@ from schemas.sim import BaseCommand
 from services.recorder.recorder import Recorder
 from services.recorder.replay import replay, summarize
 from services.recorder.writer import RecordingWriter
+from tests.waiting import wait_for
 
 T0 = 1_700_000_000_000_000_000
 KEY_A, KEY_B = "orchard/r1/navigation/cmd_vel", "orchard/r1/vision/detections"
@@ -112,7 +112,8 @@ def test_recorder_writes_what_a_node_publishes_and_flushes_while_running(
         for _ in range(20):
             publisher.publish(KEY_A, BaseCommand, twist=Twist2D(linear=0.1, angular=0))
         transport.publish(KEY_B, b"\x00 garbage")
-        report = _wait_for(lambda: summarize(path), lambda r: r["message_count"] == 20)
+        report = wait_for(lambda: (r := summarize(path))["message_count"] == 20 and r,
+                          timeout=5.0, what="20 messages flushed to disk")
         assert not report["complete"]  # flushed chunks are on disk before the file is finished
     finally:
         stop.set()
@@ -146,11 +147,3 @@ def test_a_queue_full_of_bytes_drops_big_samples_and_recovers(tmp_path: Path) ->
     assert recorder.dropped == 1 and recorder.drain() == 1
     recorder.writer.close()
 
-
-def _wait_for(read, done, timeout: float = 5.0):
-    deadline = time.monotonic() + timeout
-    while True:
-        value = read()
-        if done(value) or time.monotonic() > deadline:
-            return value
-        time.sleep(0.01)

@@ -10,6 +10,7 @@ import math
 import numpy as np
 import pybullet as pb
 import pytest
+from scipy.spatial.transform import Rotation
 
 from description import (
     ARM_BASE_FRAME,
@@ -28,7 +29,12 @@ from worldmap.footprint import Footprint
 from worldmap.grid import grid_from_world
 
 SEEDS = (1, 2, 3)
+# Stations per seed (worlds of 53-54 fruits), as measured when the planner was accepted: a change
+# in either count is a change in what the planner decides, to be explained, not absorbed.
+STATIONS = {1: {"cover": 14, "paper": 27}, 2: {"cover": 13, "paper": 24},
+            3: {"cover": 18, "paper": 30}}
 TCP_TOLERANCE_M = 0.015
+APPROACH_CONE_DEG = 60.0  # the map's harvest cone, which the planner's approach cone defaults to
 ARM_LINKS = ("link1", "link2", "link3", "link4", "link5", "link6", "camera_link")
 CHAIN = {"link1": 1, "link2": 2, "link3": 3, "link4": 4, "link5": 5, "link6": 6,
          "camera_link": 6}
@@ -150,9 +156,13 @@ def test_every_grasp_checks_out_in_pybullet(plans, seed, method):
         assert footprint_clear(world, x, y, yaw), station.base
         for fruit_id, q in station.grasp_joints.items():
             bullet.place(x, y, yaw, q)
-            tcp, _ = bullet.frame(TOOL_FRAME)
+            tcp, tool = bullet.frame(TOOL_FRAME)
             origin, rotation = bullet.frame(ARM_BASE_FRAME)
             assert np.linalg.norm(tcp - where[fruit_id]) <= TCP_TOLERANCE_M, fruit_id
+            # the row runs along x and the base faces it within the yaw limit, from either side
+            into_row = np.array([0.0, math.copysign(1.0, math.sin(yaw)), 0.0])
+            assert tool[:, 2] @ into_row >= math.cos(math.radians(APPROACH_CONE_DEG)) - 1e-3, \
+                (fruit_id, "approaches from outside the cone")
             assert bullet.within_limits(q), fruit_id
             assert bullet.touching() == [], fruit_id
             assert (rotation.T @ (where[fruit_id] - origin))[0] >= 0.4 - 1e-6, fruit_id
@@ -166,7 +176,39 @@ def test_cover_uses_no_more_stations_than_the_paper(plans, seed):
     cover, paper = len(by_method["cover"].stations), len(by_method["paper"].stations)
     print(f"seed {seed}: cover {cover} stations {by_method['cover'].drive_length_m:.1f} m, "
           f"paper {paper} stations {by_method['paper'].drive_length_m:.1f} m")
-    assert cover <= paper
+    assert (cover, paper) == (STATIONS[seed]["cover"], STATIONS[seed]["paper"])
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_every_candidate_puts_the_fruit_on_its_irm_entrys_tool_pose(maps, plans, seed):
+    """Run back through the mount, each candidate base pose must hold the fruit where its IRM
+    entry holds the tcp (x and y exactly, z within the height tolerance and bin), with the
+    entry's approach turned by the base yaw facing the row within the cone, the yaw within the
+    limit and the fruit at least min_front_m ahead."""
+    world, fruits, by_method = plans[seed]
+    where = {f.id: np.array(f.position) for f in fruits}
+    config, irm = maps.config, maps.irm
+    trunks = np.array([tree.trunk.position for tree in world.trees])
+    along = math.atan(np.polyfit(trunks[:, 0], trunks[:, 1], 1)[0])  # the row's line, fitted
+    checked = 0
+    for fruit_id, c in by_method["cover"].candidates.items():
+        local = maps.mount.fruit_in_arm(c.x, c.y, c.yaw, np.tile(where[fruit_id], (len(c), 1)))
+        tcp = irm.tcp_position[c.entry]
+        assert np.allclose(local[:, :2], tcp[:, :2], atol=1e-6), fruit_id
+        assert np.all(np.abs(local[:, 2] - tcp[:, 2])
+                      <= maps.z_tolerance + config.height_bin_m / 2 + 1e-9), fruit_id
+        assert np.all(local[:, 0] >= config.min_front_m - 1e-9), fruit_id
+        approach_in_arm = Rotation.from_quat(irm.tcp_quaternion[c.entry]).as_matrix()[:, :, 2]
+        heading = np.arctan2(approach_in_arm[:, 1], approach_in_arm[:, 0]) + c.yaw
+        facing = np.where(np.sin(c.yaw - along) > 0.0, along + math.pi / 2, along - math.pi / 2)
+        horizontal = np.hypot(approach_in_arm[:, 0], approach_in_arm[:, 1])
+        into_row = horizontal * np.cos(heading - facing)
+        assert np.all(into_row >= math.cos(math.radians(maps.cone_deg)) - 1e-4), fruit_id
+        relative = np.angle(np.exp(1j * (c.yaw - facing)))
+        # 1e-4 rad: our line fit and the planner's principal axis of the trunks differ by ~1e-7
+        assert np.all(np.abs(relative) <= math.radians(config.yaw_limit_deg) + 1e-4), fruit_id
+        checked += len(c)
+    assert checked > 10 * len(fruits)
 
 
 def test_every_fruit_is_assigned_or_explained(plans):

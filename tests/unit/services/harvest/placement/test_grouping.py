@@ -24,6 +24,9 @@ def test_principal_yaw_near_pi_stays_wrapped(centre):
     assert abs(np.angle(np.exp(1j * (yaw - centre)))) < 1e-6
 
 
+GROUPS_OF_SEED_1 = 17  # multi-fruit groups the paper method forms on world seed 1 (measured)
+
+
 def test_principal_yaw_of_one_direction_is_that_direction():
     assert principal_yaw(np.full(5, 0.7)) == pytest.approx(0.7)
 
@@ -85,7 +88,7 @@ def test_every_grouped_fruit_passes_the_maps_reach_test():
     plan = plan_bases(fruits, world, maps, maps.config.model_copy(update={"method": "paper"}))
     positions = np.array([f.position for f in fruits])
     groups = [p for p in plan.grouping.proposals if len(p.fruits) > 1]
-    assert len(groups) >= 10
+    assert len(groups) == GROUPS_OF_SEED_1  # measured; a change must be explained
     for p in groups:
         n = len(p.fruits)
         assert maps.reach.reachable(np.tile(p.base, (n, 1)), np.full(n, p.facing),

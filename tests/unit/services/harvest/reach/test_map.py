@@ -6,6 +6,7 @@ import argparse
 import json
 import shutil
 
+import cv2
 import numpy as np
 import pytest
 from rich.console import Console
@@ -14,24 +15,14 @@ from services.control.cli.errors import InputError
 from services.control.cli.map import add_parsers
 from services.harvest.arm.collision import collision_checker
 from services.harvest.arm.kinematics import arm_kinematics, rotation_from_quaternion
+from services.harvest.reach import cache
 from services.harvest.reach import map_file as rmap_module
 from services.harvest.reach.build import build_map, honest_mask
 from services.harvest.reach.cache import load_or_build_map
 from services.harvest.reach.config import MapConfig
 from services.harvest.reach.map_file import MapFileError, load_map
 from services.harvest.reach.verify import verify_map
-
-SMALL = MapConfig(resolution=0.16, orientations=12, seed_samples=60_000)
-
-
-@pytest.fixture(scope="module")
-def small_map():
-    return build_map(SMALL)
-
-
-@pytest.fixture(scope="module")
-def map_file(small_map, tmp_path_factory):
-    return small_map.save(tmp_path_factory.mktemp("maps") / "small.npz")
+from tests.unit.services.harvest.reach.conftest import SMALL
 
 
 def test_reduced_map_shapes_and_counts(small_map):
@@ -58,8 +49,7 @@ def test_stored_solutions_are_honest(small_map):
 def test_indices_follow_their_definitions(small_map):
     a = small_map.arrays
     assert np.allclose(a["ri"], a["reachable"].mean(axis=1))
-    w = np.array(SMALL.weights) / sum(SMALL.weights)
-    expected = w[0] * a["hi"] + w[1] * a["ri"] + w[2] * a["mi"]
+    expected = 0.5 * a["hi"] + 0.3 * a["ri"] + 0.2 * a["mi"]  # HI:RI:MI = 5:3:2, paper Table 2
     assert np.allclose(a["crs"], np.where(a["ri"] > 0, expected, 0.0))
     assert np.all((a["mi"] >= 0) & (a["mi"] <= 1) & (a["hi"] >= 0) & (a["hi"] <= 1))
     assert not np.any(a["harvest_ok"] & ~a["reachable"])
@@ -101,9 +91,7 @@ def test_map_of_another_urdf_is_refused(map_file, tmp_path):
 
 
 def test_load_or_build_uses_the_cache(map_file, monkeypatch):
-    import services.harvest.reach.build as reachability
-
-    monkeypatch.setattr(reachability, "build_map", lambda *a, **k: pytest.fail("rebuilt"))
+    monkeypatch.setattr(cache, "build_map", lambda *a, **k: pytest.fail("rebuilt"))
     assert load_or_build_map(map_file, config=SMALL).reachable_poses > 0
 
 
@@ -152,7 +140,7 @@ def test_query_prints_a_json_line(map_file, tmp_path, capsys):
                                  str(points), "--json"])
     assert args.handler(args, Console(stderr=True)) == 0
     result = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
-    assert [set(p) >= {"ri", "mi", "hi", "crs", "percentile"} for p in result["points"]]
+    assert all(set(p) >= {"ri", "mi", "hi", "crs", "percentile"} for p in result["points"])
     assert result["points"][1]["crs"] == 0.0
 
 
@@ -173,4 +161,16 @@ def test_show_writes_a_png(map_file, tmp_path):
     args = _parser().parse_args(["map", "show", "--map", str(map_file), "--out", str(out),
                                  "--index", "ri"])
     assert args.handler(args, Console(stderr=True)) == 0
-    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    image = cv2.imread(str(out))
+    assert image is not None and image.shape[0] >= 400 and image.shape[1] >= 600
+    blue, red = image[..., 0].astype(int), image[..., 2].astype(int)
+    # the map is drawn red (low) to blue (high): both ends of the colour map are on the page
+    assert np.count_nonzero(red - blue > 80) > 200 and np.count_nonzero(blue - red > 80) > 200
+
+
+def test_a_change_to_the_map_code_rebuilds_the_cached_map(map_file, monkeypatch, small_map):
+    rebuilt = []
+    monkeypatch.setattr(cache, "build_map", lambda *a, **k: rebuilt.append(1) or small_map)
+    monkeypatch.setattr(cache, "code_sha256", lambda: "0" * 64)  # as if indices.py had changed
+    load_or_build_map(map_file, config=SMALL)
+    assert rebuilt == [1]
