@@ -1,4 +1,4 @@
-"""The navigation service over real Zenoh, driving a small fake base that integrates cmd_vel."""
+"""The navigation service over real Zenoh, driving the simulator's DiffDrive without PyBullet."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import pytest
 
-from description import MAX_ANGULAR_ACCEL, MAX_ANGULAR_SPEED, MAX_LINEAR_ACCEL, MAX_LINEAR_SPEED
+from description import MAX_ANGULAR_SPEED, MAX_LINEAR_SPEED
 from fabric.action import ActionClient, GoalRejected
 from fabric.node import Node, RequestError
 from schemas.action import GoalStatus
@@ -19,8 +19,8 @@ from schemas.sim import BaseCommand, BaseState
 from schemas.world import Bounds, Obstacle, World
 from services.navigation.config import NavigationConfig
 from services.navigation.node import NavigationService
+from services.sim.drive import DiffDrive
 from tests.integration.probes import RawRequest
-from tests.unit.services.navigation.test_follower import integrate
 from tests.unit.worldmap.test_grid import tree
 from tests.waiting import wait_for
 
@@ -42,48 +42,45 @@ def crate_world() -> World:
 
 
 class FakeBase:
-    """Integrates the newest cmd_vel under the Husky's limits and publishes BaseState at 25 Hz
-    of sim time, SPEEDUP times faster than real time; stops itself when commands go stale."""
+    """The simulator's own DiffDrive (limits, watchdog), stepped at 25 Hz of sim time, SPEEDUP
+    times faster than real time, publishing BaseState: the simulator's base without PyBullet."""
 
     def __init__(self, node: Node, start: Pose2D) -> None:
-        self._node, self.pose, self.sim_time = node, start, 0.0
-        self.velocity = Twist2D(linear=0.0, angular=0.0)
+        self._node, self.sim_time = node, 0.0
+        self._drive = DiffDrive(start, timeout_s=STALE_S)
         self.commands: list[Twist2D] = []
-        self._command, self._commanded_at = self.velocity, -math.inf
         self._lock, self._stop = threading.Lock(), threading.Event()
         node.subscribe(node.keys.cmd_vel, BaseCommand, self._on_command)
         self._thread = threading.Thread(target=self._run, name="fake-base", daemon=True)
         self._thread.start()
 
+    @property
+    def pose(self) -> Pose2D:
+        with self._lock:
+            return self._drive.pose
+
+    @property
+    def velocity(self) -> Twist2D:
+        with self._lock:
+            return self._drive.twist
+
     def _on_command(self, message: BaseCommand) -> None:
         with self._lock:
-            self._command, self._commanded_at = message.twist, self.sim_time
+            self._drive.command(message.twist.linear, message.twist.angular, self.sim_time)
             self.commands.append(message.twist)
 
     def _run(self) -> None:
         while not self._stop.wait(STEP_S / SPEEDUP):
             with self._lock:
-                fresh = self.sim_time - self._commanded_at <= STALE_S
-                wanted = self._command if fresh else Twist2D(linear=0.0, angular=0.0)
-                self.velocity = Twist2D(
-                    linear=_ramp(self.velocity.linear, wanted.linear, MAX_LINEAR_SPEED,
-                                 MAX_LINEAR_ACCEL),
-                    angular=_ramp(self.velocity.angular, wanted.angular, MAX_ANGULAR_SPEED,
-                                  MAX_ANGULAR_ACCEL))
-                self.pose = integrate(self.pose, self.velocity, STEP_S)
                 self.sim_time += STEP_S
-                state = dict(sim_time=self.sim_time, pose=self.pose, velocity=self.velocity)
+                self._drive.step(STEP_S, self.sim_time)
+                state = dict(sim_time=self.sim_time, pose=self._drive.pose,
+                             velocity=self._drive.twist)
             self._node.publish(self._node.keys.base_state, BaseState, **state)
 
     def close(self) -> None:
         self._stop.set()
         self._thread.join(2)
-
-
-def _ramp(current: float, wanted: float, cap: float, accel: float) -> float:
-    wanted = max(-cap, min(cap, wanted))
-    step = accel * STEP_S
-    return current + max(-step, min(step, wanted - current))
 
 
 @dataclass

@@ -20,7 +20,7 @@ from schemas.geometry import FrameTransform, Quaternion, Twist2D, Vector3
 from schemas.sim import BaseCommand, CameraRequest, Clock, FrameTransforms, GripperResponse
 from services.recorder.config import RecorderConfig
 from services.recorder.node import RecorderService
-from services.recorder.replay import RecordingError, summarize
+from services.recorder.replay import RecordingError, replay, summarize
 
 pytestmark = pytest.mark.integration
 
@@ -92,6 +92,39 @@ def test_recorder_process_finishes_its_file_on_a_signal(make_node, zenoh_endpoin
     assert {c["topic"]: c["count"] for c in report["channels"]}[sim.keys.cmd_vel] == MESSAGES
     log_text = log_path.read_text()
     assert f"to {path}" in log_text and f"wrote {report['message_count']} messages" in log_text
+
+
+def test_a_recorder_killed_by_sigkill_leaves_every_flushed_chunk_replayable(
+        make_node, zenoh_endpoint: str, tmp_path: Path) -> None:
+    path = tmp_path / "run.mcap"
+    sim = make_node("sim")
+    config = {"path": str(path), "flush_interval_s": 0.05}
+    process = subprocess.Popen(
+        [sys.executable, "-m", "services.recorder", "--connect", zenoh_endpoint, "--robot",
+         "test", "--config-json", json.dumps(config)],
+        cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        _wait_alive(sim, sim.keys.alive("recorder"), timeout=30)
+        _wait_recorded(path, sim.keys.clock, lambda: _publish_clock(sim))
+        for i in range(MESSAGES):
+            sim.publish(sim.keys.cmd_vel, BaseCommand, twist=Twist2D(linear=i / 100, angular=0))
+        _wait_recorded(path, sim.keys.cmd_vel, lambda: None, MESSAGES)  # flushed to disk
+        process.kill()
+        assert process.wait(10) == -signal.SIGKILL
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+    report = summarize(path)
+    assert not report["complete"]  # no summary: the process never finished the file
+    counts = {c["topic"]: c["count"] for c in report["channels"]}
+    assert counts[sim.keys.cmd_vel] == MESSAGES
+    replayed: list[tuple[str, bytes]] = []
+    assert replay(path, lambda key, data: replayed.append((key, data)), speed=0) \
+        == report["message_count"]
+    speeds = [BaseCommand.model_validate_json(data).twist.linear
+              for key, data in replayed if key == sim.keys.cmd_vel]
+    assert speeds == [i / 100 for i in range(MESSAGES)]  # all of them, in order, intact
 
 
 def _publish_clock(node: Node) -> None:

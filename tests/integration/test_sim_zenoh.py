@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 import description
 from fabric.action import ActionClient, GoalRejected
@@ -32,6 +33,7 @@ from schemas.sim import (
     FrameTransforms,
     GripperRequest,
     GripperResponse,
+    JointState,
     TrajectoryPoint,
 )
 from services.sim.camera import decode_depth_png, decode_jpeg
@@ -113,13 +115,34 @@ def test_tf_carries_the_arm_chain_and_tf_static_the_fixed_joints(sim_client) -> 
     client, _ = sim_client
     tf = Latest(client, client.keys.tf, FrameTransforms)
     tf_static = Latest(client, client.keys.tf_static, FrameTransforms)
-    dynamic = {(t.parent_frame_id, t.child_frame_id)
+    joints = Latest(client, client.keys.joint_states, JointState)
+    joints.wait_for(lambda m: True)
+    dynamic = {(t.parent_frame_id, t.child_frame_id): t
                for t in tf.wait_for(lambda m: True).transforms}
-    assert {("map", "odom"), ("odom", "base_link"), ("link5", "link6")} <= dynamic
-    fixed = {(t.parent_frame_id, t.child_frame_id)
+    assert {("map", "odom"), ("odom", "base_link"), ("link5", "link6")} <= set(dynamic)
+    fixed = {(t.parent_frame_id, t.child_frame_id): t
              for t in tf_static.wait_for(lambda m: True).transforms}
     assert {("base_link", "link0"), ("link6", "tcp"), ("link6", "camera_link"),
-            ("camera_link", description.CAMERA_OPTICAL_FRAME), ("base_link", "laser")} <= fixed
+            ("camera_link", description.CAMERA_OPTICAL_FRAME), ("base_link", "laser")} <= set(fixed)
+    # the values, against ROBOT.md's figures: the arm on the top plate, the tcp 0.06 m out along
+    # link6's z, and joints 4 and 5 (-0.6 and 0 rad stowed) turning their links about the origin
+    _assert_transform(fixed["base_link", "link0"], (0.39, 0.0, 0.248), Rotation.identity())
+    _assert_transform(fixed["link6", "tcp"], (0.0, 0.0, 0.06), Rotation.identity())
+    q = dict(zip(joints.message.name, joints.message.position, strict=True))
+    joint4 = Rotation.from_euler("xyz", [np.pi / 2, np.pi / 2, 0.0]) * Rotation.from_euler(
+        "z", q["joint4"])
+    joint5 = Rotation.from_euler("xyz", [-np.pi / 2, 0.0, np.pi / 2]) * Rotation.from_euler(
+        "z", q["joint5"])
+    assert q["joint4"] == pytest.approx(-0.6, abs=1e-3)
+    _assert_transform(dynamic["link4", "link5"], (0.0, -0.114, 0.083), joint4)
+    _assert_transform(dynamic["link5", "link6"], (-0.168, 0.0, 0.069), joint5)
+
+
+def _assert_transform(transform, translation, rotation: Rotation) -> None:
+    t, q = transform.translation, transform.rotation
+    assert np.allclose([t.x, t.y, t.z], translation, atol=1e-6), transform
+    got = Rotation.from_quat([q.x, q.y, q.z, q.w])
+    assert (got.inv() * rotation).magnitude() < 1e-4, transform
 
 
 def test_camera_capture_returns_decodable_images(sim_client) -> None:
