@@ -9,7 +9,7 @@ CORE_MATH := services/harvest/arm/kinematics.py services/harvest/arm/ik.py \
 	services/navigation/planner.py services/navigation/follower.py \
 	services/sim/drive.py services/sim/trajectory.py
 
-.PHONY: demo test lint typecheck bench clean
+.PHONY: demo test lint typecheck bench mutate clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || python3 -m venv $(VENV)
@@ -33,5 +33,14 @@ bench: $(STAMP)
 	$(PY) benchmarks/run.py
 	$(PY) benchmarks/reachability.py
 
+# Mutation testing of the core math and the restart policy (pyproject's [tool.mutmut]); not
+# part of CI. Bounded by MUTATE_SECONDS; a later run goes on where the last one stopped.
+MUTATE_SECONDS ?= 1800
+mutate: $(STAMP)
+	$(PY) -c "from services.harvest.reach.cache import load_or_build_map; load_or_build_map()"
+	timeout $(MUTATE_SECONDS) $(VENV)/bin/mutmut run || test $$? -eq 124
+	$(VENV)/bin/mutmut results --all true | awk -F': ' '{n[$$2]++} END {for (s in n) print n[s], s}'
+	$(VENV)/bin/mutmut results
+
 clean:
-	rm -rf $(VENV) recordings run
+	rm -rf $(VENV) recordings run mutants
