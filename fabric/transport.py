@@ -157,4 +157,9 @@ class _QueryWorker:
         return reply.ok
 
     def close(self) -> None:
+        """Undeclare, then wait for the worker to leave Zenoh's channel: a daemon thread still
+        blocked in Rust when the interpreter exits aborts the process ("FATAL: exception not
+        rethrown"). A handler closing its own queryable cannot wait for itself."""
         self._queryable.undeclare()
+        if threading.current_thread() is not self._thread:
+            self._thread.join(timeout=2.0)
