@@ -32,6 +32,7 @@ typecheck: $(STAMP)
 bench: $(STAMP)
 	$(PY) benchmarks/run.py
 	$(PY) benchmarks/reachability.py
+	$(PY) benchmarks/soak.py
 
 # Mutation testing of the core math and the restart policy (pyproject's [tool.mutmut]); not
 # part of CI. Bounded by MUTATE_SECONDS; a later run goes on where the last one stopped.

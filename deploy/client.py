@@ -1,11 +1,18 @@
-"""Talking to a running supervisor from another process: `orchard status` and `orchard down`."""
+"""Talking to a running supervisor from another process: `orchard status` and `orchard down`.
+
+The router refuses a connection without the fleet's credentials, and only the CLI's user may ask
+the supervisor anything: pass `deploy.access.find_credentials(run_dir, endpoint, CLI_USER)`.
+"""
 
 from __future__ import annotations
 
 import time
 
+import zenoh
+
 from fabric.codec import decode
 from fabric.config import zenoh_config
+from fabric.credentials import Credentials
 from fabric.node import error_text
 from fabric.transport import Reply, ZenohTransport
 from schemas.keys import Keys
@@ -19,19 +26,22 @@ class SupervisorUnreachable(RuntimeError):
     """No supervisor answered on the endpoint."""
 
 
-def query_status(endpoint: str, robot: str, timeout: float = 3.0) -> FleetStatus:
+def query_status(endpoint: str, robot: str, timeout: float = 3.0,
+                 credentials: Credentials | None = None) -> FleetStatus:
     """The fleet's status, from the supervisor listening on `endpoint`."""
-    return _ask(endpoint, Keys(robot).fleet_status, timeout)
+    return _ask(endpoint, Keys(robot).fleet_status, timeout, credentials)
 
 
-def request_shutdown(endpoint: str, robot: str, timeout: float = 30.0) -> FleetStatus:
+def request_shutdown(endpoint: str, robot: str, timeout: float = 30.0,
+                     credentials: Credentials | None = None) -> FleetStatus:
     """Ask the supervisor to stop the fleet; returns its status once every service has stopped."""
-    return _ask(endpoint, Keys(robot).fleet_shutdown, timeout)
+    return _ask(endpoint, Keys(robot).fleet_shutdown, timeout, credentials)
 
 
-def _ask(endpoint: str, key: str, timeout: float) -> FleetStatus:
+def _ask(endpoint: str, key: str, timeout: float,
+         credentials: Credentials | None) -> FleetStatus:
     deadline = time.monotonic() + timeout
-    transport = ZenohTransport(zenoh_config(connect=[endpoint]))
+    transport = _connect(endpoint, credentials, deadline)
     try:
         while True:
             remaining = deadline - time.monotonic()
@@ -45,6 +55,20 @@ def _ask(endpoint: str, key: str, timeout: float) -> FleetStatus:
             time.sleep(min(POLL_S, max(deadline - time.monotonic(), 0)))  # no route yet
     finally:
         transport.close()
+
+
+def _connect(endpoint: str, credentials: Credentials | None, deadline: float) -> ZenohTransport:
+    """A client session on the router, tried until `deadline` (a fleet may be starting)."""
+    while True:
+        try:
+            return ZenohTransport(zenoh_config(connect=[endpoint], credentials=credentials))
+        except zenoh.ZError as exc:
+            if time.monotonic() + POLL_S > deadline:
+                who = f"user {credentials.user!r}" if credentials else "no credentials"
+                raise SupervisorUnreachable(
+                    f"cannot connect to {endpoint} with {who}: is the fleet up? (a fleet's "
+                    "router refuses every connection without its credentials)") from exc
+            time.sleep(POLL_S)
 
 
 def _fleet_status(key: str, reply: Reply) -> FleetStatus:

@@ -9,9 +9,10 @@ from typing import Any, Literal
 
 from pydantic import ConfigDict, Field, ValidationError, field_validator
 
+from fabric.endpoint import check_endpoint
 from schemas.base import Strict
 from schemas.keys import check_name
-from schemas.world import describe_errors
+from schemas.world import decode_text, describe_errors
 
 _MODULE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*$")
 
@@ -25,6 +26,11 @@ class _FleetModel(Strict):
 
 class RouterSpec(_FleetModel):
     listen: str = Field(default="tcp/127.0.0.1:7447", min_length=1)
+
+    @field_validator("listen")
+    @classmethod
+    def _endpoint(cls, listen: str) -> str:
+        return check_endpoint(listen)
 
 
 class ServiceSpec(_FleetModel):
@@ -75,13 +81,19 @@ def default_fleet_path() -> Path:
     return Path(__file__).resolve().parent / "fleet.toml"
 
 
+MAX_FLEET_FILE_BYTES = 1024 * 1024
+
+
 def load_fleet(path: str | Path) -> Fleet:
     path = Path(path)
     try:
-        text = path.read_text()
+        with path.open("rb") as stream:
+            data = stream.read(MAX_FLEET_FILE_BYTES + 1)
     except OSError as exc:
         raise FleetFileError(f"{path}: cannot read ({exc.strerror})") from exc
-    return parse_fleet(text, source=str(path))
+    if len(data) > MAX_FLEET_FILE_BYTES:
+        raise FleetFileError(f"{path}: larger than 1 MiB, the limit of a fleet file")
+    return parse_fleet(decode_text(data, str(path), FleetFileError), source=str(path))
 
 
 def parse_fleet(text: str, source: str = "fleet") -> Fleet:

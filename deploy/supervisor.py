@@ -1,9 +1,12 @@
 """The fleet supervisor: the fleet's Zenoh router and the parent of every service process.
 
-`orchard up` runs one. It opens the router session, starts the services in fleet order (each must
-declare its liveliness token before the next starts), restarts crashed ones by their policy with
-backoff, answers status and shutdown queries, and stops everything in reverse order, so the
-recorder, first to start, is last to stop and finishes its MCAP.
+`orchard up` runs one. It generates the fleet's credentials and access control (deploy/access.py),
+opens the router session (which refuses any connection without them), starts the services in
+fleet order (each must declare its liveliness token before the next starts; each gets its own
+credentials through `ORCHARD_CREDENTIALS`), restarts crashed ones by their policy with backoff,
+answers status and shutdown queries (the CLI's user only), and stops everything in reverse order,
+so the recorder, first to start, is last to stop and finishes its MCAP; the credentials go with
+the router.
 """
 
 from __future__ import annotations
@@ -25,19 +28,22 @@ from typing import Any, Literal
 
 import zenoh
 
+from deploy.access import FleetAuth, service_user
 from deploy.fleet import Fleet, ServiceSpec
+from deploy.logs import open_log, rotate_log
 from deploy.policy import RestartHistory
-from fabric.config import ROUTER_CONFIG, zenoh_config
+from fabric.credentials import ENV_VAR as CREDENTIALS_ENV_VAR
+from fabric.credentials import Credentials
 from fabric.node import Node
 from fabric.transport import Closeable, ZenohTransport
 from schemas.base import Header, Time
 from schemas.keys import Keys, split
-from schemas.mission import FleetRequest, FleetStatus, ServiceState
+from schemas.mission import FleetRequest, FleetStatus, RecordingStarted, ServiceState
 
 log = logging.getLogger(__name__)
 
 PROJECT_ROOT = Path(__file__).resolve().parent.parent
-DEFAULT_LOG_DIR = Path("run/logs")
+DEFAULT_RUN_DIR = Path("run")
 POLL_S = 0.1
 SOURCE = "supervisor"
 
@@ -71,21 +77,27 @@ class _Child:
 class Supervisor:
     def __init__(self, fleet: Fleet, overrides: dict[str, dict] | None = None,
                  endpoint: str | None = None, log_dir: Path | None = None,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+                 clock: Callable[[], float] = time.monotonic,
+                 run_dir: Path | None = None) -> None:
+        """`run_dir` holds the fleet's credentials while it runs (`auth/`, where the CLI finds
+        them) and, unless `log_dir` says otherwise, the services' logs (`logs/`)."""
         overrides = overrides or {}
         unknown = sorted(set(overrides) - set(fleet.services))
         if unknown:
             raise ValueError(f"configuration overrides for services not in the fleet: {unknown}")
         self.fleet = fleet
         self.endpoint = endpoint or fleet.router.listen
-        self.log_dir = Path(log_dir) if log_dir is not None else DEFAULT_LOG_DIR
+        self.run_dir = Path(run_dir) if run_dir is not None else DEFAULT_RUN_DIR
+        self.log_dir = Path(log_dir) if log_dir is not None else self.run_dir / "logs"
         self.keys = Keys(fleet.robot)
         self._clock = clock
         self._children = [_Child(name, spec, {**spec.config, **overrides.get(name, {})},
                                  RestartHistory(spec, clock))
                           for name, spec in fleet.enabled_services().items()]
         self._by_name = {child.name: child for child in self._children}
-        self._lock = threading.Lock()  # guards the children's fields
+        self.auth = FleetAuth(fleet.robot, [child.name for child in self._children])
+        self._lock = threading.Lock()  # guards the children's fields and the recordings
+        self._recordings: list[str] = []
         self._spawn_lock = threading.Lock()  # no child may be spawned once stopping has begun
         self._stopping = False
         self._stopped = threading.Event()
@@ -148,29 +160,44 @@ class Supervisor:
                         for c in self._children]
         header = self._node.header(self.keys.fleet_status) if self._node else \
             Header(stamp=Time.now(), source=SOURCE, sequence=0)
-        return FleetStatus(header=header, robot=self.fleet.robot, services=services)
+        with self._lock:
+            recordings = list(self._recordings)
+        return FleetStatus(header=header, robot=self.fleet.robot, services=services,
+                           recordings=recordings)
 
     def log_path(self, name: str) -> Path:
         return self.log_dir / f"{name}.log"
+
+    def credentials(self, user: str) -> Credentials:
+        """This start's credentials of `user` (deploy.access: CLI_USER, REPLAY_USER,
+        service_user(name)), for a client in this process."""
+        return self.auth.credentials(user)
 
     # the router and its queryables
 
     def _open_router(self) -> None:
         self.log_dir.mkdir(parents=True, exist_ok=True)
         try:
-            self._transport = ZenohTransport(zenoh_config(ROUTER_CONFIG, listen=[self.endpoint]))
+            self._transport = self.auth.open_router(self.run_dir, self.endpoint)
         except zenoh.ZError as exc:
             raise FleetStartError(f"cannot open the fleet's router on {self.endpoint} "
                                   f"(is another fleet running there?): {exc}") from exc
         self._node = node = Node(SOURCE, self.fleet.robot, self._transport)
         self._declared = [self._transport.watch_liveliness(self.keys.alive_any,
                                                            self._on_liveliness)]
+        node.subscribe(self.keys.recording, RecordingStarted, self._on_recording)
         node.serve(self.keys.fleet_status, FleetRequest, self._on_status_query)
         # the shutdown reply must leave before the router closes, or `orchard down` would hear
         # nothing: stop only once it is sent
         node.serve(self.keys.fleet_shutdown, FleetRequest, self._on_shutdown_query,
                    after_reply=self._shutdown.set)
         log.info("fleet router listening on %s for robot %s", self.endpoint, self.fleet.robot)
+
+    def _on_recording(self, message: RecordingStarted) -> None:
+        with self._lock:
+            if message.path not in self._recordings:
+                self._recordings.append(message.path)
+        log.info("recording to %s", message.path)
 
     def _close_router(self) -> None:
         with self._spawn_lock:
@@ -187,6 +214,7 @@ class Supervisor:
             except Exception:
                 log.debug("undeclare failed", exc_info=True)
         transport.close()
+        self.auth.remove()
 
     def _on_liveliness(self, key: str, alive: bool) -> None:
         parts = split(key)
@@ -232,20 +260,22 @@ class Supervisor:
         command = [sys.executable, "-m", child.spec.module, "--robot", self.fleet.robot,
                    "--connect", self.endpoint, "--config-json", json.dumps(child.config)]
         first = child.process is None and child.restarts == 0
+        credentials = self.auth.path(service_user(child.name))
         with self._spawn_lock:
             if self._stopping:
                 raise FleetStopping(f"not starting {child.name}: the fleet is stopping")
             with self._lock:
                 child.state, child.alive = "starting", False
                 child.announced.clear()
-            with self.log_path(child.name).open("w" if first else "a") as log_file:
+            with open_log(self.log_path(child.name), fresh=first) as log_file:
                 log_file.write(f"--- supervisor {time.strftime('%Y-%m-%d %H:%M:%S')}: "
                                f"{shlex.join(command)}\n")
                 log_file.flush()
                 try:
                     process = subprocess.Popen(command, stdin=subprocess.DEVNULL,
                                                stdout=log_file, stderr=subprocess.STDOUT,
-                                               env=_child_env(), start_new_session=True)
+                                               env=_child_env(credentials),
+                                               start_new_session=True)
                 except OSError as exc:
                     with self._lock:
                         child.state = "failed"
@@ -259,6 +289,7 @@ class Supervisor:
             for child in self._children:
                 try:
                     self._check(child)
+                    rotate_log(self.log_path(child.name))  # deploy/logs.py: copy, truncate
                 except FleetStopping:
                     return
                 except Exception:  # the monitor must outlive any one service's trouble
@@ -340,12 +371,14 @@ def _signal_group(process: subprocess.Popen, signum: int) -> None:
         os.killpg(process.pid, signum)
 
 
-def _child_env() -> dict[str, str]:
+def _child_env(credentials: Path) -> dict[str, str]:
     env = dict(os.environ)
     # `python -m` must find the project's packages whatever the supervisor's working directory
     env["PYTHONPATH"] = os.pathsep.join(p for p in (str(PROJECT_ROOT), env.get("PYTHONPATH"))
                                         if p)
     env["PYTHONUNBUFFERED"] = "1"  # a crash's last lines reach its log
+    # a path, not the password: neither `ps` nor the service's log shows the secret
+    env[CREDENTIALS_ENV_VAR] = str(credentials.resolve())
     return env
 
 

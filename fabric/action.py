@@ -21,8 +21,9 @@ from typing import Generic, TypeVar
 from pydantic import BaseModel
 
 from fabric.codec import encode
-from fabric.node import Node, Rejected, RequestError
+from fabric.node import Node, Rejected, RequestError, cap_text
 from schemas.action import (
+    ACTIVE_GOAL,
     ActionFeedback,
     ActionResult,
     ActionStatus,
@@ -89,6 +90,7 @@ class ActionServer(Generic[G, F, R]):
             if reason is None and request.goal_id in self._statuses:
                 reason = f"goal id {request.goal_id} was already used"
             if reason is not None:
+                reason = cap_text(reason)
                 log.info("rejected goal %s: %s", request.goal_id, reason)
                 return self._response(GoalResponse, request.goal_id, accepted=False, reason=reason)
             handle: ServerGoal = ServerGoal(request.goal_id, request.goal,
@@ -113,6 +115,7 @@ class ActionServer(Generic[G, F, R]):
             status, reason = GoalStatus.ABORTED, f"internal error: {exc}"
         if status is GoalStatus.ABORTED and handle.cancel_requested.is_set():
             status = GoalStatus.CANCELED
+        reason = cap_text(reason)
         message = self._result_model(header=self._node.header(self._keys.result),
                                      goal_id=handle.goal_id, status=status, result=result,
                                      reason=reason)
@@ -128,6 +131,8 @@ class ActionServer(Generic[G, F, R]):
     def _on_cancel(self, request: CancelRequest) -> CancelResponse:
         with self._lock:
             active = self._active
+            if active is not None and request.goal_id == ACTIVE_GOAL:
+                request = request.model_copy(update={"goal_id": active.goal_id})
             if active is None or active.goal_id != request.goal_id:
                 status = self._statuses.get(request.goal_id)
                 reason = f"goal is {status.value}" if status else "unknown goal"
@@ -221,6 +226,10 @@ class ActionClient(Generic[G, F, R]):
                        lambda message: self._deliveries.put(partial(self._on_result, message)))
         node.subscribe(keys.feedback, ActionFeedback[feedback],  # type: ignore[valid-type]
                        self._on_feedback)
+        # The server's process going away (its liveliness token deleted: at once after a
+        # SIGKILL) ends its goals now, rather than after the unanswered result fetches.
+        self._server = keys.base.rsplit("/", 1)[0].rsplit("/", 1)[-1]
+        node.watch_liveliness(f"{keys.base.rsplit('/', 1)[0]}/alive", self._on_server_liveliness)
 
     def send_goal(self, goal: G, on_feedback: Callable[[F], None] | None = None,
                   timeout: float = 5.0) -> ClientGoal[R]:
@@ -265,6 +274,19 @@ class ActionClient(Generic[G, F, R]):
             except Exception:
                 log.exception("feedback callback failed")
 
+    def _on_server_liveliness(self, _key: str, alive: bool) -> None:
+        if alive:
+            return
+        with self._lock:
+            pending = list(self._pending.values())
+        for handle in pending:
+            self._lose(handle, f"{self._server} stopped")
+
+    def _lose(self, handle: ClientGoal, why: str) -> None:
+        self._deliveries.put(partial(self._on_result, self._result_model(
+            header=self._node.header(self._keys.result), goal_id=handle.goal_id,
+            status=GoalStatus.ABORTED, reason=f"lost the action server: {why}")))
+
     def _fetch_result(self, handle: ClientGoal) -> None:
         """Ask for the result; a server that stops answering or forgets the goal (it died, or
         restarted) ends the goal as aborted instead of leaving the caller waiting forever."""
@@ -274,7 +296,8 @@ class ActionClient(Generic[G, F, R]):
             message = self._node.request(self._keys.get_result, request, self._result_model, 2.0)
         except RequestError as exc:
             handle._unanswered += 1
-            if handle._unanswered >= _LOST_AFTER_FETCHES:
+            # a server that answers but does not know the goal restarted: it is gone for good
+            if handle._unanswered >= _LOST_AFTER_FETCHES or "unknown goal" in str(exc):
                 self._on_result(self._result_model(
                     header=self._node.header(self._keys.result), goal_id=handle.goal_id,
                     status=GoalStatus.ABORTED, reason=f"lost the action server: {exc}"))
@@ -282,6 +305,10 @@ class ActionClient(Generic[G, F, R]):
         handle._unanswered = 0
         if message.status.terminal:
             self._on_result(message)
+
+    def cancel_active(self, timeout: float = 5.0) -> CancelResponse:
+        """Cancel whatever goal the server is running, whoever sent it (`orchard cancel`)."""
+        return self._cancel(ACTIVE_GOAL, timeout)
 
     def _cancel(self, goal_id: str, timeout: float) -> CancelResponse:
         request = CancelRequest(header=self._node.header(self._keys.cancel_goal), goal_id=goal_id)

@@ -1,25 +1,42 @@
-"""Zenoh configuration: a file from deploy/zenoh, then explicit endpoint overrides."""
+"""Zenoh configuration: a file from deploy/zenoh, then endpoints, credentials and access control."""
 
 from __future__ import annotations
 
 import json
 import socket
 from pathlib import Path
+from typing import Any
 
 import zenoh
 
+from fabric.credentials import Credentials
+
 ZENOH_DIR = Path(__file__).resolve().parent.parent / "deploy" / "zenoh"
-PEER_CONFIG = ZENOH_DIR / "peer.json5"
+CLIENT_CONFIG = ZENOH_DIR / "client.json5"
 ROUTER_CONFIG = ZENOH_DIR / "router.json5"
 
 
-def zenoh_config(base: Path = PEER_CONFIG, *, connect: list[str] | None = None,
-                 listen: list[str] | None = None) -> zenoh.Config:
+def zenoh_config(base: Path = CLIENT_CONFIG, *, connect: list[str] | None = None,
+                 listen: list[str] | None = None, credentials: Credentials | None = None,
+                 users_file: Path | None = None,
+                 access_control: dict[str, Any] | None = None) -> zenoh.Config:
+    """`base` with these overrides: `credentials` to authenticate with (user/password),
+    `users_file` the `user:password` lines a router accepts (it then refuses any other
+    connection), `access_control` the router's rules (see deploy/access.py)."""
     config = zenoh.Config.from_file(str(base))
     if connect is not None:
         config.insert_json5("connect/endpoints", json.dumps(connect))
     if listen is not None:
         config.insert_json5("listen/endpoints", json.dumps(listen))
+    usrpwd: dict[str, str] = {}
+    if credentials is not None:
+        usrpwd.update(user=credentials.user, password=credentials.password)
+    if users_file is not None:
+        usrpwd["dictionary_file"] = str(users_file)
+    if usrpwd:
+        config.insert_json5("transport/auth/usrpwd", json.dumps(usrpwd))
+    if access_control is not None:
+        config.insert_json5("access_control", json.dumps(access_control))
     return config
 
 

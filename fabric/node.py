@@ -11,7 +11,7 @@ from typing import Any, TypeVar
 from pydantic import BaseModel
 
 from fabric.codec import DecodeError, decode, encode
-from fabric.transport import Closeable, Reply, Transport
+from fabric.transport import Closeable, LivelinessCallback, Reply, Transport
 from schemas.base import ErrorReply, Header, Time
 from schemas.keys import Keys
 
@@ -91,6 +91,11 @@ class Node:
         except DecodeError as exc:
             raise RequestError(f"{key}: bad reply: {exc}") from exc
 
+    def watch_liveliness(self, key: str, callback: LivelinessCallback) -> Closeable:
+        """`callback(token, alive)` for every token under `key`, those alive now first; closed
+        with the node."""
+        return self._keep(self.transport.watch_liveliness(key, callback))
+
     def announce(self) -> None:
         """Declare this service alive with a liveliness token."""
         self._keep(self.transport.declare_token(self.keys.alive(self.name)))
@@ -113,7 +118,18 @@ class Node:
         log.warning("rejected a message on %s: %s", key, exc)
 
     def _error(self, key: str, text: str) -> Reply:
-        return Reply(key, encode(ErrorReply(error=text, key=key)), ok=False)
+        return Reply(key, encode(ErrorReply(error=cap_text(text), key=key)), ok=False)
+
+
+MAX_ERROR_CHARS = 2000
+
+
+def cap_text(text: str, limit: int = MAX_ERROR_CHARS) -> str:
+    """At most `limit` characters of `text`, saying how many were cut: what an error reply or a
+    rejection quotes stays small whatever the request held."""
+    if len(text) <= limit:
+        return text
+    return f"{text[:limit]}... ({len(text) - limit} more characters)"
 
 
 def error_text(payload: bytes) -> str:

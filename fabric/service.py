@@ -12,9 +12,11 @@ import threading
 from collections.abc import Callable
 from typing import Protocol, TypeVar
 
+import zenoh
 from pydantic import BaseModel, ValidationError
 
 from fabric.config import zenoh_config
+from fabric.credentials import ENV_VAR, CredentialsError, credentials_from_environment
 from fabric.node import Node
 from fabric.transport import ZenohTransport
 from schemas.world import WorldFileError, describe_errors
@@ -33,9 +35,11 @@ class Service(Protocol):
 def service_arguments(name: str) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog=f"python -m services.{name}")
     parser.add_argument("--robot", default="husky1", help="robot id: the key namespace")
+    # A service is a client of the fleet's router: it listens on no port of its own, so nothing
+    # reaches it except through the router's access control.
     parser.add_argument("--connect", action="append", default=None, metavar="ENDPOINT",
-                        help="Zenoh endpoint to connect to, e.g. tcp/127.0.0.1:7447")
-    parser.add_argument("--listen", action="append", default=None, metavar="ENDPOINT")
+                        help="Zenoh endpoint to connect to, e.g. tcp/127.0.0.1:7447; the "
+                             f"credentials are in the file ${ENV_VAR} names")
     parser.add_argument("--config-json", default="{}", help="service configuration as JSON")
     parser.add_argument("--log-level", default="INFO")
     return parser
@@ -56,7 +60,18 @@ def run_service(name: str, config_model: type[C], service: Callable[[Node, C], S
         print(f"{name}: invalid configuration\n{detail}", file=sys.stderr)
         return 2
     log.info("configuration: %s", config.model_dump_json())
-    transport = ZenohTransport(zenoh_config(connect=args.connect, listen=args.listen))
+    try:
+        credentials = credentials_from_environment()
+    except CredentialsError as exc:
+        print(f"{name}: {exc}", file=sys.stderr)
+        return 2
+    try:
+        transport = ZenohTransport(zenoh_config(connect=args.connect, credentials=credentials))
+    except zenoh.ZError as exc:
+        log.error("cannot connect to the router at %s (not there, or it refused %s): %s",
+                  args.connect, f"user {credentials.user!r}" if credentials else
+                  "a connection without credentials", exc)
+        return 1
     node = Node(name, args.robot, transport)
     _stop_on_signals(node)
     _stop_when_orphaned(node)

@@ -106,6 +106,12 @@ class ZenohTransport:
         return _Undeclare(
             self._session.liveliness().declare_subscriber(key, on_sample, history=True))
 
+    def live_tokens(self, key: str, timeout: float = 1.0) -> list[str]:
+        """The liveliness tokens alive now on `key` (a key expression), as the router knows them."""
+        return [str(reply.ok.key_expr)
+                for reply in self._session.liveliness().get(key, timeout=timeout)
+                if reply.ok is not None]
+
     def close(self) -> None:
         if not self._closed:
             self._closed = True

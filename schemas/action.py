@@ -18,6 +18,7 @@ FeedbackT = TypeVar("FeedbackT")
 ResultT = TypeVar("ResultT")
 
 GoalId = str
+ACTIVE_GOAL = "*"  # a CancelRequest for this id cancels whatever goal the server is running
 
 
 class GoalStatus(StrEnum):

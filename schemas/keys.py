@@ -11,6 +11,10 @@ from dataclasses import dataclass
 
 PREFIX = "orchard"
 ALL = f"{PREFIX}/**"
+# `orchard replay` republishes a recording's `orchard/...` keys under this prefix: no service of a
+# fleet subscribes to it, so a replay is seen (Foxglove, a listener) but never actuates a robot.
+REPLAY_PREFIX = "replay"
+REPLAY_ALL = f"{REPLAY_PREFIX}/**"
 _NAME = re.compile(r"^[A-Za-z0-9_\-]+$")
 
 
@@ -155,6 +159,12 @@ class Keys:
     def mission(self) -> ActionKeys:
         return ActionKeys(self.of("control", "mission"))
 
+    # recorder
+    @property
+    def recording(self) -> str:
+        """RecordingStarted: the file the recorder writes to."""
+        return self.of("recorder", "recording")
+
     # supervisor
     @property
     def fleet_status(self) -> str:
@@ -165,6 +175,11 @@ class Keys:
     def fleet_shutdown(self) -> str:
         """Queryable: asks the supervisor to stop the fleet."""
         return self.of("supervisor", "shutdown")
+
+
+def replayed(key: str) -> str:
+    """Where `orchard replay` republishes a recorded `key` by default."""
+    return f"{REPLAY_PREFIX}/{key}"
 
 
 def split(key: str) -> tuple[str, str, str] | None:

@@ -8,11 +8,17 @@ from pydantic import Field
 
 from schemas.base import Message, Strict
 from schemas.geometry import Pose2D
+from schemas.world import Id
+
+MAX_TOUR_STOPS = 1000  # a tour may come back to a tree, but not without end
 
 
 class MissionGoal(Strict):
     kind: Literal["tour"] = "tour"
-    tree_ids: list[str] | None = Field(default=None, description="None: every tree, in world order")
+    tree_ids: list[Id] | None = Field(
+        default=None, min_length=1, max_length=MAX_TOUR_STOPS,
+        description="The trees to visit, in order; None: every tree, in world order (an empty "
+                    "list is refused: a tour of no trees is a mistake, not a success)")
 
 
 class MissionFeedback(Strict):
@@ -53,6 +59,15 @@ class FleetRequest(Strict):
     """The body of a status or shutdown query: nothing to say, and nothing else accepted."""
 
 
+class RecordingStarted(Message):
+    """The recorder's file, said once it is open: a restarted recorder goes on in a new one."""
+
+    path: str
+
+
 class FleetStatus(Message):
     robot: str
     services: list[ServiceState]
+    recordings: list[str] = Field(
+        default_factory=list,
+        description="Every file the recorder opened in this fleet run, the current one last")

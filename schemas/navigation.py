@@ -12,8 +12,10 @@ from schemas.geometry import Pose2D, Twist2D
 
 class NavigateGoal(Strict):
     target: Pose2D
-    position_tolerance_m: float = Field(default=0.05, gt=0, le=1.0)
-    yaw_tolerance_rad: float = Field(default=math.radians(2.0), gt=0, le=math.pi)
+    # allow_inf_nan=False: a NaN is "not a finite number", not "not less than or equal to 1"
+    position_tolerance_m: float = Field(default=0.05, gt=0, le=1.0, allow_inf_nan=False)
+    yaw_tolerance_rad: float = Field(default=math.radians(2.0), gt=0, le=math.pi,
+                                     allow_inf_nan=False)
 
 
 class NavigateFeedback(Strict):
@@ -47,3 +49,8 @@ class OccupancyGrid(Message):
     origin_x: float
     origin_y: float
     data: str = Field(json_schema_extra={"contentEncoding": "base64"})
+
+
+# How an aborted navigate goal begins its reason when the simulator restarted under it: the plan
+# was for the old simulator's robot, so the mission executor sends the goal again.
+SIM_RESTARTED = "the simulator restarted"

@@ -46,6 +46,7 @@ def _by_subject() -> dict[tuple[str, str], type[BaseModel]]:
         k.path: navigation.Path,
         k.grid: navigation.OccupancyGrid,
         k.fleet_status: mission.FleetStatus,
+        k.recording: mission.RecordingStarted,
     }
     table |= _action(k.arm, sim.ArmTrajectoryGoal, sim.ArmTrajectoryFeedback,
                      sim.ArmTrajectoryResult)

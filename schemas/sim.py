@@ -14,7 +14,9 @@ ARM_JOINTS = ("joint0", "joint1", "joint2", "joint3", "joint4", "joint5")
 
 
 class Clock(Message):
-    sim_time: float = Field(ge=0, description="Simulated seconds since the simulator started")
+    sim_time: float = Field(ge=0, description="Simulated seconds since the simulator started "
+                                               "(a restart that restores its saved state goes on "
+                                               "from there)")
     real_time_factor: float = Field(ge=0)
 
 
@@ -147,6 +149,9 @@ class Contact(Strict):
     penetration_m: float = Field(default=0.0, ge=0,
                                  description="How deep the bodies overlap (the kinematic "
                                              "simulator computes no forces)")
+    blocked: bool = Field(default=False,
+                          description="The base was stopped here: the simulator refused its "
+                                      "step into body_b (a trunk, an obstacle or the map edge)")
 
 
 class Contacts(Message):

@@ -2,91 +2,173 @@
 
 Positions are in the `map` frame (metres, z up, ground at z = 0). Fruits are ground truth: only the
 simulator and the evaluation tools read them; no planning service may.
+
+A world file is checked strictly (a number is a JSON number, never a string or a boolean; every
+number finite), within the limits below (what the fleet can build, grid and log in reasonable time
+and memory), and geometrically (the robot's start and every nominal stop clear of trunks and
+obstacles and inside the bounds). Every service reads the world through `load_world`, so they all
+refuse what `orchard world check` refuses.
 """
 
 from __future__ import annotations
 
+import math
+import unicodedata
 from pathlib import Path
-from typing import Annotated, Literal, Self
+from typing import Annotated, Any, Literal, Self
 
-from pydantic import Field, ValidationError, model_validator
+from pydantic import AfterValidator, Field, ValidationError, model_validator
 
+from description import FOOTPRINT_LENGTH, FOOTPRINT_WIDTH
 from schemas.base import Strict
 from schemas.geometry import Pose2D
 
-FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
-PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
-Point3 = tuple[FiniteFloat, FiniteFloat, FiniteFloat]
-Point2 = tuple[FiniteFloat, FiniteFloat]
-Size3 = tuple[PositiveFloat, PositiveFloat, PositiveFloat]
-
 WORLD_FORMAT = "orchard-world/1"
+
+# --- limits: what the fleet can run (documented in the README, "Faults and bad input")
+MAX_WORLD_FILE_BYTES = 16 * 1024 * 1024  # a world at every count limit is about 1.5 MB
+MAX_TREES = 50
+MAX_FRUITS = 1000
+MAX_OBSTACLES = 200
+MAX_BRANCHES_PER_TREE = 20
+MAX_LEAVES_PER_TREE = 50
+# The simulator builds a PyBullet body for every trunk, branch, foliage clump, fruit and obstacle
+# and checks the robot's contacts against them 25 times a simulated second: 1.2 ms a check for a
+# generated world (~250 bodies), 17 ms at 2,000 (a dense row, 2-core machine), more than the
+# simulator can spend at its 5x real time; building them takes 1.4 s.
+MAX_SHAPES = 2000
+MAX_ID_LENGTH = 64
+MAX_NAME_LENGTH = 200
+MAX_SEED = 2**63 - 1
+# Navigation's occupancy grid has a cell per 5 cm: 400 cells per square metre. 1,000 m^2 is about
+# 0.41 M cells with the border, 1.6 MB of int32 labels and 3.3 MB of float64 clearance.
+MAX_BOUNDS_SIDE_M = 100.0
+MAX_BOUNDS_AREA_M2 = 1000.0
+MAX_COORDINATE_M = 1000.0  # |x|, |y| of anything: the map origin is at the orchard
+MAX_HEIGHT_M = 10.0  # z of any point, and the height of a trunk or an obstacle
+TRUNK_RADIUS_M = (0.01, 0.5)
+TRUNK_HEIGHT_M = (0.1, MAX_HEIGHT_M)
+MAX_CANOPY_RADIUS_M = 5.0
+MAX_BRANCH_RADIUS_M = 0.3
+MAX_LEAF_RADIUS_M = 1.0
+FRUIT_RADIUS_M = (0.005, 0.2)
+MAX_YAW_RAD = 2 * math.pi
+# The Husky's footprint at a nominal stop keeps navigation's default margin clear (a goal closer
+# than that to an obstacle is refused); at the start the bare footprint must be clear.
+STOP_CLEARANCE_M = 0.10
+
+
+def _finite(low: float, high: float, *, gt: bool = False) -> Any:
+    """A strict, finite float in [low, high] (or (low, high] with `gt`): "0.1" and true are not
+    numbers."""
+    if gt:
+        return Field(strict=True, allow_inf_nan=False, gt=low, le=high)
+    return Field(strict=True, allow_inf_nan=False, ge=low, le=high)
+
+
+Coordinate = Annotated[float, _finite(-MAX_COORDINATE_M, MAX_COORDINATE_M)]
+Height = Annotated[float, _finite(0.0, MAX_HEIGHT_M)]
+Point3 = tuple[Coordinate, Coordinate, Height]
+Point2 = tuple[Coordinate, Coordinate]
+
+
+def _plain(text: str) -> str:
+    if any(unicodedata.category(c) == "Cc" for c in text):
+        raise ValueError("must not contain control characters (line breaks, tabs, ...)")
+    return text
+
+
+def _identifier(text: str) -> str:
+    _plain(text)
+    if "," in text:
+        raise ValueError("must not contain a comma (`orchard run --trees` separates ids by one)")
+    if text != text.strip():
+        raise ValueError("must not begin or end with whitespace")
+    return text
+
+
+Id = Annotated[str, Field(min_length=1, max_length=MAX_ID_LENGTH), AfterValidator(_identifier)]
+Name = Annotated[str, Field(max_length=MAX_NAME_LENGTH), AfterValidator(_plain)]
 
 
 class Trunk(Strict):
     position: Point2
-    radius: PositiveFloat
-    height: PositiveFloat
+    radius: Annotated[float, _finite(*TRUNK_RADIUS_M)]
+    height: Annotated[float, _finite(*TRUNK_HEIGHT_M)]
+
+
+CanopyRadius = Annotated[float, _finite(0.0, MAX_CANOPY_RADIUS_M, gt=True)]
 
 
 class Canopy(Strict):
     """An ellipsoid of foliage around the upper trunk."""
 
     center: Point3
-    radii: Size3
+    radii: tuple[CanopyRadius, CanopyRadius, CanopyRadius]
 
 
 class Branch(Strict):
     start: Point3
     end: Point3
-    radius: PositiveFloat
+    radius: Annotated[float, _finite(0.0, MAX_BRANCH_RADIUS_M, gt=True)]
 
 
 class Leaf(Strict):
     """A clump of foliage: a sphere the camera cannot see through and the arm can push aside."""
 
     center: Point3
-    radius: PositiveFloat
+    radius: Annotated[float, _finite(0.0, MAX_LEAF_RADIUS_M, gt=True)]
 
 
 class Tree(Strict):
-    id: str = Field(min_length=1)
+    id: Id
     trunk: Trunk
     canopy: Canopy
-    branches: list[Branch] = []
-    foliage: list[Leaf] = []
+    branches: list[Branch] = Field(default=[], max_length=MAX_BRANCHES_PER_TREE)
+    foliage: list[Leaf] = Field(default=[], max_length=MAX_LEAVES_PER_TREE)
     nominal_stop: Pose2D = Field(description="Where the Husky base_link stops to harvest this tree")
 
 
 class Fruit(Strict):
-    id: str = Field(min_length=1)
-    tree_id: str
+    id: Id
+    tree_id: Id
     position: Point3
-    radius: PositiveFloat
+    radius: Annotated[float, _finite(*FRUIT_RADIUS_M)]
     placement: Literal["front", "behind", "high", "deep"] | None = Field(
         default=None, description="How the generator placed it, for evaluation by category")
+
+
+ObstacleSide = Annotated[float, _finite(0.0, MAX_BOUNDS_SIDE_M, gt=True)]
+ObstacleHeight = Annotated[float, _finite(0.0, MAX_HEIGHT_M, gt=True)]
 
 
 class Obstacle(Strict):
     """A box on the ground (posts, the row's edges): navigation keeps the footprint clear of it."""
 
-    id: str = Field(min_length=1)
-    kind: str = "box"
+    id: Id
+    kind: Id = "box"
     center: Point3
-    size: Size3
-    yaw: FiniteFloat = 0.0
+    size: tuple[ObstacleSide, ObstacleSide, ObstacleHeight]
+    yaw: Annotated[float, _finite(-MAX_YAW_RAD, MAX_YAW_RAD)] = 0.0
 
 
 class Bounds(Strict):
-    x_min: FiniteFloat
-    x_max: FiniteFloat
-    y_min: FiniteFloat
-    y_max: FiniteFloat
+    x_min: Coordinate
+    x_max: Coordinate
+    y_min: Coordinate
+    y_max: Coordinate
 
     @model_validator(mode="after")
     def _ordered(self) -> Self:
         if self.x_min >= self.x_max or self.y_min >= self.y_max:
             raise ValueError("bounds must have x_min < x_max and y_min < y_max")
+        width, depth = self.x_max - self.x_min, self.y_max - self.y_min
+        if max(width, depth) > MAX_BOUNDS_SIDE_M:
+            raise ValueError(f"bounds are {width:.1f} m x {depth:.1f} m: at most "
+                             f"{MAX_BOUNDS_SIDE_M:g} m along each axis")
+        if width * depth > MAX_BOUNDS_AREA_M2:
+            raise ValueError(f"bounds cover {width * depth:.0f} m^2: at most "
+                             f"{MAX_BOUNDS_AREA_M2:g} m^2 (navigation's 5 cm grid)")
         return self
 
     def contains(self, x: float, y: float) -> bool:
@@ -94,19 +176,23 @@ class Bounds(Strict):
 
 
 class World(Strict):
-    format: str = WORLD_FORMAT
-    name: str
-    seed: int
+    format: str = Field(default=WORLD_FORMAT, max_length=32)
+    name: Name
+    seed: int = Field(strict=True, ge=0, le=MAX_SEED)
     bounds: Bounds
     robot_start: Pose2D
-    trees: list[Tree] = Field(min_length=1)
-    fruits: list[Fruit] = []
-    obstacles: list[Obstacle] = []
+    trees: list[Tree] = Field(min_length=1, max_length=MAX_TREES)
+    fruits: list[Fruit] = Field(default=[], max_length=MAX_FRUITS)
+    obstacles: list[Obstacle] = Field(default=[], max_length=MAX_OBSTACLES)
 
     @model_validator(mode="after")
     def _consistent(self) -> Self:
         if self.format != WORLD_FORMAT:
             raise ValueError(f"format must be {WORLD_FORMAT!r}, got {self.format!r}")
+        shapes = self.shape_count()
+        if shapes > MAX_SHAPES:
+            raise ValueError(f"{shapes} shapes (trunks, branches, foliage, fruits and obstacles): "
+                             f"at most {MAX_SHAPES}, what the simulator can run")
         _unique("trees", [t.id for t in self.trees])
         _unique("fruits", [f.id for f in self.fruits])
         _unique("obstacles", [o.id for o in self.obstacles])
@@ -114,18 +200,101 @@ class World(Strict):
         for i, fruit in enumerate(self.fruits):
             if fruit.tree_id not in tree_ids:
                 raise ValueError(f"fruits.{i}.tree_id: unknown tree {fruit.tree_id!r}")
-        for label, pose in self._named_poses():
+        for i, tree in enumerate(self.trees):
+            if not self.bounds.contains(*tree.trunk.position):
+                raise ValueError(f"trees.{i}.trunk.position: {_xy(tree.trunk.position)} lies "
+                                 "outside bounds")
+        for label, pose, clearance in self._named_poses():
+            _check_pose(label, pose)
             if not self.bounds.contains(pose.x, pose.y):
                 raise ValueError(f"{label}: ({pose.x:.2f}, {pose.y:.2f}) lies outside bounds")
+            problem = self._footprint_problem(pose, clearance)
+            if problem:
+                raise ValueError(f"{label}: the Husky's footprint at ({pose.x:.2f}, "
+                                 f"{pose.y:.2f}){_with(clearance)} {problem}")
         return self
 
-    def _named_poses(self) -> list[tuple[str, Pose2D]]:
-        poses = [("robot_start", self.robot_start)]
-        poses += [(f"trees.{i}.nominal_stop", t.nominal_stop) for i, t in enumerate(self.trees)]
+    def _named_poses(self) -> list[tuple[str, Pose2D, float]]:
+        poses = [("robot_start", self.robot_start, 0.0)]
+        poses += [(f"trees.{i}.nominal_stop", t.nominal_stop, STOP_CLEARANCE_M)
+                  for i, t in enumerate(self.trees)]
         return poses
+
+    def _footprint_problem(self, pose: Pose2D, clearance: float) -> str | None:
+        """What the footprint at `pose`, grown by `clearance`, overlaps or crosses; None: clear."""
+        box = _Box(pose.x, pose.y, pose.yaw, FOOTPRINT_LENGTH / 2 + clearance,
+                   FOOTPRINT_WIDTH / 2 + clearance)
+        b = self.bounds
+        if any(not b.contains(x, y) for x, y in box.corners()):
+            return "reaches outside bounds"
+        for tree in self.trees:
+            if box.meets_circle(*tree.trunk.position, tree.trunk.radius):
+                return f"overlaps the trunk of tree {tree.id!r}"
+        for obstacle in self.obstacles:
+            other = _Box(obstacle.center[0], obstacle.center[1], obstacle.yaw,
+                         obstacle.size[0] / 2, obstacle.size[1] / 2)
+            if box.meets_box(other):
+                return f"overlaps obstacle {obstacle.id!r}"
+        return None
 
     def tree(self, tree_id: str) -> Tree:
         return next(t for t in self.trees if t.id == tree_id)
+
+    def shape_count(self) -> int:
+        """The bodies the simulator builds for this world (besides the ground and the robot)."""
+        return (sum(1 + len(t.branches) + len(t.foliage) for t in self.trees) + len(self.fruits)
+                + len(self.obstacles))
+
+
+class _Box:
+    """A rectangle in the plane: centre, yaw and half extents along its own x and y."""
+
+    def __init__(self, x: float, y: float, yaw: float, half_x: float, half_y: float) -> None:
+        self.x, self.y, self.half_x, self.half_y = x, y, half_x, half_y
+        self.c, self.s = math.cos(yaw), math.sin(yaw)
+        self.radius = math.hypot(half_x, half_y)
+
+    def corners(self) -> list[tuple[float, float]]:
+        return [(self.x + self.c * u - self.s * v, self.y + self.s * u + self.c * v)
+                for u in (-self.half_x, self.half_x) for v in (-self.half_y, self.half_y)]
+
+    def meets_circle(self, cx: float, cy: float, r: float) -> bool:
+        dx, dy = cx - self.x, cy - self.y
+        if math.hypot(dx, dy) >= self.radius + r:
+            return False
+        u, v = self.c * dx + self.s * dy, -self.s * dx + self.c * dy
+        gap_u, gap_v = max(abs(u) - self.half_x, 0.0), max(abs(v) - self.half_y, 0.0)
+        return gap_u * gap_u + gap_v * gap_v < r * r
+
+    def meets_box(self, other: _Box) -> bool:
+        """The separating-axis test: touching edges do not count as overlap."""
+        dx, dy = other.x - self.x, other.y - self.y
+        if math.hypot(dx, dy) >= self.radius + other.radius:
+            return False
+        for ax, ay in ((self.c, self.s), (-self.s, self.c), (other.c, other.s),
+                       (-other.s, other.c)):
+            reach = self._reach(ax, ay) + other._reach(ax, ay)
+            if abs(dx * ax + dy * ay) >= reach:
+                return False
+        return True
+
+    def _reach(self, ax: float, ay: float) -> float:
+        """Half the box's extent along the unit axis (ax, ay)."""
+        return (self.half_x * abs(self.c * ax + self.s * ay)
+                + self.half_y * abs(-self.s * ax + self.c * ay))
+
+
+def _check_pose(label: str, pose: Pose2D) -> None:
+    if abs(pose.yaw) > MAX_YAW_RAD:
+        raise ValueError(f"{label}.yaw: {pose.yaw:.3g} rad, at most 2 pi either way")
+
+
+def _with(clearance: float) -> str:
+    return f" with {clearance:.2f} m clearance" if clearance else ""
+
+
+def _xy(point: tuple[float, float]) -> str:
+    return f"({point[0]:.2f}, {point[1]:.2f})"
 
 
 def _unique(field: str, ids: list[str]) -> None:
@@ -143,23 +312,52 @@ class WorldFileError(ValueError):
 def load_world(path: str | Path) -> World:
     path = Path(path)
     try:
-        text = path.read_text()
+        with path.open("rb") as stream:
+            data = stream.read(MAX_WORLD_FILE_BYTES + 1)
     except OSError as exc:
         raise WorldFileError(f"{path}: cannot read ({exc.strerror})") from exc
-    return parse_world(text, source=str(path))
+    if len(data) > MAX_WORLD_FILE_BYTES:
+        raise WorldFileError(f"{path}: larger than {MAX_WORLD_FILE_BYTES // 2**20} MiB, the "
+                             "limit of a world file")
+    return parse_world(data, source=str(path))
 
 
 def parse_world(text: str | bytes, source: str = "world") -> World:
+    if isinstance(text, bytes):
+        text = decode_text(text, source, WorldFileError)
     try:
-        return World.model_validate_json(text)
+        return World.model_validate_json(text, strict=True)
     except ValidationError as exc:
         raise WorldFileError(f"{source}: invalid world file\n{describe_errors(exc)}") from exc
 
 
-def describe_errors(exc: ValidationError) -> str:
-    """One line per problem, each naming the field by its dotted path."""
+def decode_text(data: bytes, source: str, error: type[Exception]) -> str:
+    """UTF-8 text, or `error` saying where the first byte that is not lies."""
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise error(f"{source}: not a UTF-8 text file (byte {exc.start} is 0x{data[exc.start]:02x})"
+                    ) from None
+
+
+MAX_ERRORS_SHOWN = 20
+
+
+def describe_errors(exc: ValidationError, limit: int = MAX_ERRORS_SHOWN) -> str:
+    """One line per problem, each naming the field by its dotted path; at most `limit` lines and
+    a count of the rest, so a huge bad input does not make a huge message."""
+    errors = exc.errors(include_url=False, include_input=False)
     lines = []
-    for err in exc.errors():
+    for err in errors[:limit]:
         where = ".".join(str(p) for p in err["loc"]) or "(root)"
-        lines.append(f"  {where}: {err['msg']}")
+        lines.append(f"  {where}: {_shorten(err['msg'])}")
+    if len(errors) > limit:
+        lines.append(f"  ... and {len(errors) - limit} more")
     return "\n".join(lines)
+
+
+_MAX_MESSAGE_CHARS = 300
+
+
+def _shorten(text: str) -> str:
+    return text if len(text) <= _MAX_MESSAGE_CHARS else text[:_MAX_MESSAGE_CHARS] + "..."

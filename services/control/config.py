@@ -7,12 +7,21 @@ from schemas.base import Strict
 
 class ControlConfig(Strict):
     world: str = Field(description="World file: the tour visits its trees' nominal stops")
-    stop_position_tolerance_m: float = Field(default=0.05, gt=0)
-    stop_yaw_tolerance_deg: float = Field(default=2.0, gt=0)
+    stop_position_tolerance_m: float = Field(default=0.05, gt=0, allow_inf_nan=False)
+    stop_yaw_tolerance_deg: float = Field(default=2.0, gt=0, allow_inf_nan=False)
     accept_position_error_m: float = Field(
-        default=0.10, gt=0, description="A stop counts as reached within this of its target")
-    accept_yaw_error_deg: float = Field(default=5.0, gt=0)
-    navigate_timeout_s: float = Field(default=120.0, gt=0, description="Wall seconds per stop")
+        default=0.10, gt=0, allow_inf_nan=False,
+        description="A stop counts as reached within this of its target")
+    accept_yaw_error_deg: float = Field(default=5.0, gt=0, allow_inf_nan=False)
+    navigate_timeout_s: float = Field(default=120.0, gt=0, allow_inf_nan=False,
+                                       description="Wall seconds per stop")
+    navigate_retries: int = Field(
+        default=3, ge=0, le=10,
+        description="Times a stop's goal is sent again after navigation or the simulator "
+                    "restarted under it")
+    service_return_timeout_s: float = Field(
+        default=10.0, gt=0, allow_inf_nan=False,
+        description="Wall seconds to wait for a restarting service before giving up a stop")
     look_at_stops: bool = Field(
         default=True, description="Take a camera frame at each reached stop, so the recording "
         "shows what the robot saw at every tree")

@@ -12,13 +12,20 @@ from fabric.node import Node, RequestError
 from schemas.action import GoalStatus
 from schemas.geometry import Pose2D
 from schemas.mission import MissionFeedback, MissionGoal, MissionResult, StopReport
-from schemas.navigation import NavigateFeedback, NavigateGoal, NavigateResult
+from schemas.navigation import SIM_RESTARTED, NavigateFeedback, NavigateGoal, NavigateResult
 from schemas.sim import BaseState, CameraFrame, CameraRequest, Clock
 from schemas.world import load_world
 from services.control.config import ControlConfig
 from services.control.tour import Stop, plan_tour, stop_errors
 
 log = logging.getLogger(__name__)
+
+REQUIRED_SERVICES = ("sim", "navigation")  # a tour cannot start without them
+# A goal that ended so, or was refused so, met a restart: the same goal can succeed again once
+# the restarted service is back (and has heard from the simulator).
+RESTARTED = ("lost the action server", SIM_RESTARTED, "no reply", "unknown goal",
+             "no base state received yet")
+SETTLE_S = 0.5  # after a restarted service's token is back, before the goal goes again
 
 
 class ControlService:
@@ -34,12 +41,25 @@ class ControlService:
         self._clock = node.subscribe(node.keys.clock, Clock, self._on_clock)
         self._navigate = ActionClient(node, node.keys.navigate, NavigateGoal, NavigateFeedback,
                                       NavigateResult)
+        self._alive: set[str] = set()
+        self._alive_changed = threading.Condition(self._lock)
+        self._liveliness = node.watch_liveliness(node.keys.alive_any, self._on_liveliness)
         self._mission = ActionServer(node, node.keys.mission, MissionGoal, MissionFeedback,
                                      MissionResult, self._execute, validate=self._validate)
 
     def run(self) -> None:
         self._node.announce()
         self._node.shutdown.wait()
+
+    def _on_liveliness(self, key: str, alive: bool) -> None:
+        service = key.split("/")[-2]
+        with self._alive_changed:
+            (self._alive.add if alive else self._alive.discard)(service)
+            self._alive_changed.notify_all()
+
+    def _wait_alive(self, service: str, timeout: float) -> bool:
+        with self._alive_changed:
+            return self._alive_changed.wait_for(lambda: service in self._alive, timeout)
 
     def _on_base_state(self, message: BaseState) -> None:
         with self._lock:
@@ -54,6 +74,11 @@ class ControlService:
             plan_tour(self._world, goal.tree_ids)
         except ValueError as exc:
             return str(exc)
+        with self._lock:
+            down = [s for s in REQUIRED_SERVICES if s not in self._alive]
+        if down:
+            return (f"{' and '.join(down)} not running (no liveliness token): "
+                    "`orchard status` shows why")
         return None if self._pose is not None else "no base state from the simulator yet"
 
     def _execute(self, goal: ServerGoal[MissionGoal, MissionFeedback]) -> MissionResult:
@@ -99,6 +124,24 @@ class ControlService:
         return True
 
     def _drive(self, goal: ServerGoal, stop: Stop, relay) -> tuple[GoalStatus, str]:
+        """Send the stop's goal; send it again, a bounded number of times, when navigation or
+        the simulator restarted under it (once the restarted service is back)."""
+        for attempt in range(self._config.navigate_retries + 1):
+            status, reason = self._drive_once(goal, stop, relay)
+            retryable = status is GoalStatus.ABORTED and any(r in reason for r in RESTARTED)
+            if not retryable or attempt == self._config.navigate_retries:
+                return status, reason
+            log.warning("stop %s: %s; sending the goal again (%d of %d)", stop.tree_id, reason,
+                        attempt + 1, self._config.navigate_retries)
+            for service in REQUIRED_SERVICES:
+                if not self._wait_alive(service, self._config.service_return_timeout_s):
+                    return status, (f"{reason}; {service} did not come back within "
+                                    f"{self._config.service_return_timeout_s:g} s")
+            if goal.cancel_requested.wait(SETTLE_S):
+                return GoalStatus.CANCELED, "mission canceled"
+        raise AssertionError("unreachable")
+
+    def _drive_once(self, goal: ServerGoal, stop: Stop, relay) -> tuple[GoalStatus, str]:
         request = NavigateGoal(
             target=stop.target,
             position_tolerance_m=self._config.stop_position_tolerance_m,

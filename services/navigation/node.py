@@ -16,6 +16,7 @@ from fabric.action import Aborted, ActionServer, ServerGoal
 from fabric.node import Node
 from schemas.geometry import Pose2D, Twist2D, compose
 from schemas.navigation import (
+    SIM_RESTARTED,
     NavigateFeedback,
     NavigateGoal,
     NavigateResult,
@@ -57,6 +58,8 @@ class NavigationService:
             self._subscriptions += [
                 node.subscribe(node.keys.scan, LaserScan, self._on_scan),
                 node.subscribe(node.keys.tf_static, FrameTransforms, self._on_tf_static)]
+        self._sim_starts = 0  # how often a simulator token appeared: a new one is a restart
+        self._sim_watch = node.watch_liveliness(node.keys.alive("sim"), self._on_sim_liveliness)
         self._navigate = ActionServer(node, node.keys.navigate, NavigateGoal, NavigateFeedback,
                                       NavigateResult, self._execute, validate=self._validate)
 
@@ -66,6 +69,10 @@ class NavigationService:
         while not self._node.shutdown.is_set():
             self._refresh_grid()
             self._node.shutdown.wait(self._config.grid_period_s)
+
+    def _on_sim_liveliness(self, _key: str, alive: bool) -> None:
+        if alive:
+            self._sim_starts += 1
 
     def _use_grid(self, grid: Grid) -> None:
         """Swap in a planner over a new grid; a running goal keeps the planner it took."""
@@ -145,6 +152,7 @@ class NavigationService:
         tolerances = Tolerances(request.position_tolerance_m, request.yaw_tolerance_rad)
         follower = PathFollower(plan.waypoints, tolerances, config.follower, plan.reversing)
         started, previous, next_feedback = state.sim_time, state.sim_time, 0.0
+        sim_starts = self._sim_starts
         while True:
             newer = self._states.wait_after(count, config.base_state_timeout_s,
                                             goal.cancel_requested)
@@ -154,6 +162,7 @@ class NavigationService:
             if newer is None:
                 raise Aborted(f"no base state for {config.base_state_timeout_s:.1f} s")
             count, state = newer
+            _check_same_simulator(previous, state.sim_time, sim_starts != self._sim_starts)
             if state.sim_time - started > config.goal_timeout_s:
                 left = math.hypot(request.target.x - state.pose.x, request.target.y - state.pose.y)
                 raise Aborted(f"timed out after {config.goal_timeout_s:.0f} sim s, "
@@ -175,6 +184,15 @@ class NavigationService:
 
     def _command(self, twist: Twist2D) -> None:
         self._node.publish(self._node.keys.cmd_vel, BaseCommand, twist=twist)
+
+
+def _check_same_simulator(previous_time: float, sim_time: float, new_token: bool) -> None:
+    """Abort a goal whose simulator restarted under it: its robot is not where the plan began."""
+    if new_token:
+        raise Aborted(f"{SIM_RESTARTED}: a new simulator announced itself during the goal")
+    if sim_time < previous_time - 1e-6:
+        raise Aborted(f"{SIM_RESTARTED}: its clock went back from {previous_time:.2f} s to "
+                      f"{sim_time:.2f} s")
 
 
 def _timed_grid(world: World, resolution_m: float) -> Grid:

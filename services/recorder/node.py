@@ -5,6 +5,7 @@ from __future__ import annotations
 import logging
 
 from fabric.node import Node
+from schemas.mission import RecordingStarted
 from services.recorder.config import RecorderConfig
 from services.recorder.files import log_counts, open_recording
 from services.recorder.recorder import Recorder
@@ -38,6 +39,8 @@ class RecorderService:
         try:
             self._node.announce()
             log.info("recording %s to %s", self._config.key, self._path)
+            self._node.publish(self._node.keys.recording, RecordingStarted,
+                               path=str(self._path.resolve()))
             self._recorder.run(self._node.shutdown)
         finally:
             self._subscription.close()

@@ -8,6 +8,8 @@ from pydantic import Field, model_validator
 
 from schemas.base import Strict
 
+DEFAULT_STATE_FILE = "run/sim-state-{robot}.json"  # beside the supervisor's run/logs/
+
 
 class CameraConfig(Strict):
     """The D435i colour stream at 640x480 (ROBOT.md), with a depth range for the z-buffer."""
@@ -22,6 +24,12 @@ class CameraConfig(Strict):
     far_m: float = Field(default=10.0, gt=0, description="Beyond this there is no depth")
     min_depth_m: float = Field(default=0.1, ge=0, description="Closer than this reads 0")
     jpeg_quality: int = Field(default=90, ge=1, le=100)
+    min_interval_s: float = Field(
+        default=0.5, ge=0,
+        description="Wall seconds from the end of one render to the start of the next (0: no "
+                    "limit): a render holds the sim loop (~0.06-0.1 s), so this bounds what "
+                    "captures can cost it. A capture asked for sooner gets the last frame again "
+                    "if nothing it shows has moved since, else a 'rate limited' error")
 
     @model_validator(mode="after")
     def _range(self) -> CameraConfig:
@@ -63,3 +71,11 @@ class SimConfig(Strict):
     arm_accel_limit: float = Field(default=4.0, gt=0, description="rad/s^2, every joint")
     request_timeout_s: float = Field(default=10.0, gt=0,
                                      description="Wall seconds a query waits for the sim loop")
+    state_file: str | None = Field(
+        default=DEFAULT_STATE_FILE, min_length=1,
+        description="Where the simulator keeps its state for a restart after a crash "
+                    "(services/sim/persist.py); '{robot}' is replaced by the robot id, a "
+                    "relative path is from the working directory; deleted on a clean shutdown; "
+                    "null: no state file")
+    state_period_s: float = Field(default=0.5, gt=0,
+                                  description="Sim seconds between writes of the state file")

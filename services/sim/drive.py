@@ -4,12 +4,16 @@ watchdog, and wheel odometry integrated from noisy wheel speeds."""
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TypeVar
 
 import numpy as np
 
 import description
 from schemas.geometry import Pose2D, Twist2D, wrap_angle
+
+H = TypeVar("H")
 
 
 @dataclass(frozen=True)
@@ -62,15 +66,30 @@ class DiffDrive:
         return (self._command_time is not None
                 and sim_time - self._command_time <= self.timeout_s)
 
-    def step(self, dt: float, sim_time: float) -> None:
-        """Ramp (v, w) toward the command (or toward rest if it is stale), then move."""
+    def step(self, dt: float, sim_time: float,
+             blocked: Callable[[Pose2D, Pose2D], H | None] | None = None) -> H | None:
+        """Ramp (v, w) toward the command (or toward rest if it is stale), then move, unless
+        `blocked(pose, next_pose)` names what the move runs into: then the base stops where it
+        is (both speeds zero) and that is returned."""
         target_v, target_w = self._command if self.command_is_fresh(sim_time) else (0.0, 0.0)
         lim = self.limits
         self.linear = _toward(self.linear, _clamp(target_v, lim.max_linear),
                               lim.max_linear_accel * dt)
         self.angular = _toward(self.angular, _clamp(target_w, lim.max_angular),
                                lim.max_angular_accel * dt)
-        self.pose = integrate(self.pose, self.linear, self.angular, dt)
+        if self.linear == 0.0 and self.angular == 0.0:
+            return None
+        pose = integrate(self.pose, self.linear, self.angular, dt)
+        hit = blocked(self.pose, pose) if blocked is not None else None
+        if hit is not None:
+            self.linear = self.angular = 0.0
+            return hit
+        self.pose = pose
+        return None
+
+    @property
+    def moving(self) -> bool:
+        return self.linear != 0.0 or self.angular != 0.0
 
     @property
     def wheel_speeds(self) -> tuple[float, float]:

@@ -4,6 +4,7 @@ and query handlers only hand work to that loop (PyBullet is not thread-safe)."""
 from __future__ import annotations
 
 import logging
+import threading
 import time
 from collections.abc import Callable
 from typing import TypeVar
@@ -38,9 +39,11 @@ from schemas.sim import (
 from schemas.world import load_world
 from services.sim import messages
 from services.sim.camera import encode_depth_png, encode_jpeg
+from services.sim.capture import CaptureLimiter, Frame, RateLimited
 from services.sim.config import SimConfig
 from services.sim.inbox import Inbox, InboxClosed
 from services.sim.pacing import Every, LoopStats, Pacer
+from services.sim.persist import StateFile, mismatch, parent_id, world_id
 from services.sim.simulator import Simulator
 from services.sim.trajectory import limit_violation
 
@@ -59,18 +62,28 @@ class SimService:
         self._node, self._config, self._keys = node, config, node.keys
         self._inbox = Inbox()
         self._stats = LoopStats()
-        self._schedules = {
-            "state": Every(1.0 / config.state_rate_hz),
-            "scan": Every(1.0 / config.scan_rate_hz),
-            "truth": Every(1.0 / config.truth_rate_hz),
-            "tf_static": Every(config.tf_static_period_s),
-            "stats": Every(STATS_PERIOD_S, first=STATS_PERIOD_S),
-        }
+        self._capture_lock = threading.Lock()  # one capture at a time: a queue of one
+        self._limiter = CaptureLimiter(config.camera.min_interval_s)
         world = load_world(config.world)
         self._sim = Simulator(world, config)
         log.info("world %r: %d trees, %d fruits, %d obstacles", world.name, len(world.trees),
                  len(world.fruits), len(world.obstacles))
+        self._world_id, self._parent = world_id(world), parent_id()
+        self._store: StateFile | None = None
         try:
+            if config.state_file is not None:
+                self._store = StateFile.open(config.state_file.replace("{robot}",
+                                                                       self._keys.robot))
+            if self._store is not None:
+                self._restore(self._store)
+            self._schedules = {
+                "state": Every(1.0 / config.state_rate_hz),
+                "scan": Every(1.0 / config.scan_rate_hz),
+                "truth": Every(1.0 / config.truth_rate_hz),
+                "tf_static": Every(config.tf_static_period_s),
+                "stats": Every(STATS_PERIOD_S, first=self._sim.time + STATS_PERIOD_S),
+                "persist": Every(config.state_period_s),
+            }
             self._cmd_vel = node.subscribe(self._keys.cmd_vel, BaseCommand, self._on_cmd_vel)
             self._capture = node.serve(self._keys.camera_capture, CameraRequest, self._on_capture)
             self._gripper = node.serve(self._keys.gripper, GripperRequest, self._on_gripper)
@@ -78,7 +91,10 @@ class SimService:
                                      ArmTrajectoryFeedback, ArmTrajectoryResult,
                                      self._execute_arm, self._validate_arm)
         except BaseException:
-            self._sim.close()  # a service that failed to build is never run, so never closed
+            # a service that failed to build is never run, so never closed
+            if self._store is not None:
+                self._store.close(discard=False)
+            self._sim.close()
             raise
 
     # --- the loop
@@ -86,11 +102,57 @@ class SimService:
         try:
             self._loop()
         finally:
+            # a shutdown that was asked for (a signal, `orchard down`, the supervisor gone) is
+            # clean: the next start is a fresh one. Anything else is a crash: the state stays
+            # for the restart.
+            clean = self._node.shutdown.is_set()
             self._inbox.close()
+            if self._store is not None:
+                self._store.close(discard=clean)
+                if clean:
+                    log.info("clean shutdown: removed the state file %s", self._store.path)
+                else:
+                    log.warning("stopping without a shutdown: kept the state file %s for a "
+                                "restart", self._store.path)
             self._sim.close()
 
+    def _restore(self, store: StateFile) -> None:
+        """Resume from the state file when it is this simulator's, else start fresh."""
+        state, why = store.load()
+        if state is not None:
+            why = mismatch(state, self._keys.robot, self._world_id, self._parent) or ""
+        if state is None or why:
+            log.info("starting fresh from the world's start pose: %s", why)
+            return
+        # a crash comes before the next write: the clock goes on from past the crash, never back
+        ahead = self._config.state_period_s + self._config.physics_step_s
+        try:
+            self._sim.restore(state, time_ahead_s=ahead)
+        except ValueError as exc:  # refused before anything changed
+            log.warning("starting fresh: the state file %s does not fit this world: %s",
+                        store.path, exc)
+            return
+        except Exception:  # half restored: fail this start, and make the next one fresh
+            log.exception("restoring from %s failed: removed it", store.path)
+            store.path.unlink(missing_ok=True)
+            raise
+        pose = state.base_pose
+        counts: dict[str, int] = {}
+        for fruit in state.fruits:
+            counts[fruit.state] = counts.get(fruit.state, 0) + 1
+        log.info("restored the state saved %.1f s ago in %s: sim time %.2f s, base at (%.3f, "
+                 "%.3f, %.3f rad), fruits %s", time.time() - state.saved_at, store.path,
+                 self._sim.time, pose.x, pose.y, pose.yaw,
+                 ", ".join(f"{n} {k}" for k, n in sorted(counts.items())) or "none")
+
+    def _save_state(self) -> None:
+        """On the loop's thread."""
+        if self._store is not None:
+            self._store.save(self._sim.snapshot(self._keys.robot, self._world_id, self._parent,
+                                                time.time()))
+
     def _loop(self) -> None:
-        pacer = Pacer(self._config.real_time_factor)
+        pacer = Pacer(self._config.real_time_factor, sim_start=self._sim.time)
         announced = False
         while not self._node.shutdown.is_set():
             delay = pacer.delay(self._sim.time)
@@ -121,10 +183,14 @@ class SimService:
         if due["truth"]:
             self._node.publish(self._keys.ground_truth, GroundTruth,
                                **messages.ground_truth(self._sim))
+        if due["persist"]:
+            self._save_state()
         if due["stats"]:
             s = self._stats
-            log.info("sim %.1f s: step %.3f ms mean, factor %.2f achieved, %d renders %.1f ms mean",
-                     t, s.mean_step_ms, s.achieved_factor, s.renders, s.mean_render_ms)
+            log.info("sim %.1f s: step %.3f ms mean, factor %.2f achieved, %d renders %.1f ms "
+                     "mean, %d captures answered with the last frame, %d rate limited", t,
+                     s.mean_step_ms, s.achieved_factor, s.renders, s.mean_render_ms,
+                     s.captures_reused, s.captures_limited)
 
     def _publish_state(self) -> None:
         sim, keys, publish = self._sim, self._keys, self._node.publish
@@ -156,30 +222,51 @@ class SimService:
 
     # --- camera
     def _on_capture(self, request: CameraRequest) -> CameraFrame:
-        def render() -> tuple:
+        with self._capture_lock:  # whatever the transport: one capture at a time
+            try:
+                last = self._limiter.admit(self._sim.scene_version)
+            except RateLimited as exc:
+                self._stats.captures_limited += 1
+                raise Rejected(str(exc)) from exc
+            if last is not None:
+                self._stats.captures_reused += 1
+                if request.include_depth and last.depth_png is None:
+                    last.depth_png = encode_depth_png(last.capture.depth_m)
+                return self._camera_frame(last, request.include_depth)
+            frame = self._render(request.include_depth)
+            self._limiter.rendered(frame)
+        message = self._camera_frame(frame, request.include_depth)
+        self._publish_image(self._keys.camera_image, message, frame.color_jpeg, "jpeg")
+        if message.depth_png is not None:
+            self._publish_image(self._keys.camera_depth, message, message.depth_png, "png")
+        return message
+
+    def _render(self, include_depth: bool) -> Frame:
+        def render() -> Frame:
             started = time.perf_counter()
+            version = self._sim.scene_version
             capture, pose = self._sim.capture()
             self._stats.renders += 1
             self._stats.render_seconds += time.perf_counter() - started
-            return capture, pose, self._sim.time
+            return Frame(capture, pose, self._sim.time, version, "", None)
 
-        capture, pose, sim_time = self._on_loop(render)
+        frame = self._on_loop(render)
+        frame.color_jpeg = encode_jpeg(frame.capture.rgb, self._config.camera.jpeg_quality)
+        if include_depth:
+            frame.depth_png = encode_depth_png(frame.capture.depth_m)
+        return frame
+
+    def _camera_frame(self, frame: Frame, include_depth: bool) -> CameraFrame:
         c = self._config.camera
-        color = encode_jpeg(capture.rgb, c.jpeg_quality)
-        depth = encode_depth_png(capture.depth_m) if request.include_depth else None
-        t, q = pose.translation, pose.quaternion
-        frame = CameraFrame(
-            header=self._node.header(self._keys.camera_capture), sim_time=sim_time,
+        t, q = frame.pose.translation, frame.pose.quaternion
+        return CameraFrame(
+            header=self._node.header(self._keys.camera_capture), sim_time=frame.sim_time,
             frame_id=description.CAMERA_OPTICAL_FRAME,
             intrinsics=CameraIntrinsics(width=c.width, height=c.height, fx=c.fx, fy=c.fy,
                                         cx=c.cx, cy=c.cy),
             camera_pose=Pose(position=Vector3(x=t[0], y=t[1], z=t[2]),
                              orientation=Quaternion(x=q[0], y=q[1], z=q[2], w=q[3])),
-            color_jpeg=color, depth_png=depth)
-        self._publish_image(self._keys.camera_image, frame, color, "jpeg")
-        if depth is not None:
-            self._publish_image(self._keys.camera_depth, frame, depth, "png")
-        return frame
+            color_jpeg=frame.color_jpeg, depth_png=frame.depth_png if include_depth else None)
 
     def _publish_image(self, key: str, frame: CameraFrame, data: str, fmt: str) -> None:
         self._node.publish(key, CompressedImage, timestamp=frame.header.stamp,
@@ -188,7 +275,14 @@ class SimService:
     # --- gripper
     def _on_gripper(self, request: GripperRequest) -> GripperResponse:
         act = self._sim.grasp if request.action is GripperAction.GRASP else self._sim.release
-        outcome = self._on_loop(act)
+
+        def act_and_save():  # a fruit's new state is written at once, not at the next period
+            outcome = act()
+            if outcome.ok:
+                self._save_state()
+            return outcome
+
+        outcome = self._on_loop(act_and_save)
         log.info("gripper %s: ok=%s %s", request.action.value, outcome.ok, outcome.reason)
         return GripperResponse(header=self._node.header(self._keys.gripper), ok=outcome.ok,
                                holding=outcome.holding, reason=outcome.reason)

@@ -15,12 +15,13 @@ from dataclasses import dataclass
 
 class Pacer:
     def __init__(self, real_time_factor: float, max_lag_s: float = 0.5,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+                 clock: Callable[[], float] = time.monotonic, sim_start: float = 0.0) -> None:
+        """`sim_start`: the sim time the loop starts at (a restored simulator's is not 0)."""
         self.factor = real_time_factor
         self.max_lag_s = max_lag_s
         self._clock = clock
         self._wall0 = clock()
-        self._sim0 = 0.0
+        self._sim0 = sim_start
         self.resyncs = 0
 
     def delay(self, sim_time: float) -> float:
@@ -63,6 +64,8 @@ class LoopStats:
     step_seconds: float = 0.0
     renders: int = 0
     render_seconds: float = 0.0
+    captures_reused: int = 0  # answered with the last frame (nothing had moved)
+    captures_limited: int = 0  # refused: too soon after the last render
     achieved_factor: float = 0.0
 
     @property

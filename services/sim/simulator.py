@@ -7,6 +7,7 @@ requests from other threads to that loop).
 from __future__ import annotations
 
 import logging
+import math
 import threading
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -19,12 +20,14 @@ import description
 from schemas.geometry import Pose2D, Vector3, wrap_angle
 from schemas.sim import Contact
 from schemas.world import World
+from services.sim.bumper import Bumper, Hit
 from services.sim.camera import Capture, render
 from services.sim.config import SimConfig
 from services.sim.drive import DiffDrive, WheelOdometry
 from services.sim.frames import Transform
 from services.sim.fruits import Fruits, Outcome
 from services.sim.lidar import Scan, cast
+from services.sim.persist import FruitState, ParentId, SimState, WorldId
 from services.sim.robot import Robot
 from services.sim.scene import SceneBuilder
 from services.sim.trajectory import Trajectory
@@ -60,14 +63,25 @@ class Simulator:
         self.scene = SceneBuilder(self.client).build(world)
         self.robot = Robot(self.client, world.robot_start, description.STOW_JOINTS)
         self.drive = DiffDrive(world.robot_start, config.cmd_timeout_s)
+        self.bumper = Bumper(world)
+        # what the base was stopped at, reported as a contact until it has moved clear of it
+        self.base_contact: Hit | None = None
+        # a contact lasts while the footprint is within this of it: more than one step's travel
+        lim = self.drive.limits
+        corner = math.hypot(self.bumper.half_length, self.bumper.half_width)
+        self._touch_m = max(0.02, 2 * config.physics_step_s
+                            * (lim.max_linear + lim.max_angular * corner))
         odom_seed, localization_seed = np.random.SeedSequence(config.seed).spawn(2)
-        self.odometry = WheelOdometry(config.odom_noise, np.random.default_rng(odom_seed))
+        self._odometry_rng = np.random.default_rng(odom_seed)
+        self.odometry = WheelOdometry(config.odom_noise, self._odometry_rng)
         self._localization_rng = np.random.default_rng(localization_seed)
         self.fruits = Fruits(world.fruits, self.scene.fruits)
         self.bin_box = description.bin_box()
         self.time = 0.0
         self.arm_motion: ArmMotion | None = None
         self.arm_velocities = np.zeros(len(self.robot.arm_indices))
+        # counts every change the camera could see (base, arm, fruits): equal counts, same image
+        self.scene_version = 0
 
     def close(self) -> None:
         self.client.disconnect()
@@ -75,17 +89,32 @@ class Simulator:
     # --- stepping
     def step(self) -> None:
         dt = self.config.physics_step_s
-        self.drive.step(dt, self.time)
+        self._bump(self.drive.step(dt, self.time, self.bumper.blocked))
         self.odometry.step(*self.drive.wheel_speeds, dt)
         self.robot.set_base(self.drive.pose)
-        self._advance_arm(dt)
+        arm_moved = self._advance_arm(dt)
+        if self.drive.moving or arm_moved:
+            self.scene_version += 1
         self._carry_fruits()
         self.time += dt
 
-    def _advance_arm(self, dt: float) -> None:
+    def _bump(self, hit: Hit | None) -> None:
+        """Keep `base_contact` up to date after a drive step that was refused (`hit`) or not."""
+        contact = self.base_contact
+        if hit is not None:
+            if contact is None or contact.what != hit.what:
+                log.warning("sim %.2f s: the base stopped at %s", self.time, hit.describe())
+            self.base_contact = hit
+        elif contact is not None and self.drive.moving and not self.bumper.touches(
+                self.drive.pose, contact.what, self._touch_m):
+            log.info("sim %.2f s: the base is clear of %s", self.time, contact.what)
+            self.base_contact = None
+
+    def _advance_arm(self, dt: float) -> bool:
+        """Play the arm's motion on by dt; whether the arm moved."""
         motion = self.arm_motion
         if motion is None or motion.done:
-            return
+            return False
         motion.elapsed += dt
         finished = motion.elapsed >= motion.trajectory.duration
         positions, velocities = motion.trajectory.sample(motion.elapsed)
@@ -93,6 +122,7 @@ class Simulator:
         self.robot.set_arm(positions, self.arm_velocities)
         if finished:
             motion.finished.set()
+        return True
 
     def _carry_fruits(self) -> None:
         carriers = self.fruits.carriers()
@@ -134,6 +164,7 @@ class Simulator:
             self.arm_motion.finished.set()
         self.arm_velocities = np.zeros_like(self.arm_velocities)
         self.robot.set_arm(self.robot.arm_positions())
+        self.scene_version += 1
 
     # --- sensors
     def scan(self) -> Scan:
@@ -146,9 +177,16 @@ class Simulator:
         return capture, Transform.from_pose(position, quaternion)
 
     def contacts(self) -> list[Contact]:
-        """Robot links touching trunks, branches or obstacles."""
+        """Robot links touching trunks, branches or obstacles, and what the base was stopped at
+        (`blocked`: a trunk, an obstacle or the map edge) while it is still there."""
         self.client.performCollisionDetection()
         found = []
+        if self.base_contact is not None:
+            hit = self.base_contact
+            found.append(Contact(body_a=description.BASE_FRAME, body_b=hit.what,
+                                 position=Vector3(x=hit.x, y=hit.y,
+                                                  z=description.BASE_LINK_HEIGHT),
+                                 normal_force=0.0, penetration_m=0.0, blocked=True))
         for point in self.client.getContactPoints(bodyA=self.robot.body):
             other = point[2]
             if other not in self.scene.solids:
@@ -162,7 +200,9 @@ class Simulator:
     # --- gripper
     def grasp(self) -> Outcome:
         tcp = Transform.from_pose(*self.robot.link_pose(description.TOOL_FRAME))
-        return self.fruits.grasp(tcp, description.TOOL_FRAME, self.config.grasp_radius_m)
+        outcome = self.fruits.grasp(tcp, description.TOOL_FRAME, self.config.grasp_radius_m)
+        self.scene_version += 1
+        return outcome
 
     def release(self) -> Outcome:
         tcp = Transform.from_pose(*self.robot.link_pose(description.TOOL_FRAME))
@@ -173,4 +213,61 @@ class Simulator:
                 self.client.resetBasePositionAndOrientation(fruit.body, fruit.position.tolist(),
                                                             [0, 0, 0, 1])
         self._carry_fruits()
+        self.scene_version += 1
         return outcome
+
+    # --- saved state (services/sim/persist.py)
+    def snapshot(self, robot: str, world: WorldId, parent: ParentId | None,
+                 saved_at: float) -> SimState:
+        fruits = [FruitState(id=fruit_id, state=f.state,  # type: ignore[arg-type]
+                             position=_triple(f.position), carrier=f.carrier,
+                             offset=None if f.offset is None else _triple(f.offset))
+                  for fruit_id, f in self.fruits.items.items()]
+        return SimState(robot=robot, world=world, parent=parent, saved_at=saved_at,
+                        sim_time=self.time, base_pose=self.drive.pose,
+                        odom_pose=self.odometry.pose,
+                        arm_positions=self.robot.arm_positions().tolist(), fruits=fruits,
+                        rng={"odometry": self._odometry_rng.bit_generator.state,
+                             "localization": self._localization_rng.bit_generator.state})
+
+    def restore(self, state: SimState, time_ahead_s: float = 0.0) -> None:
+        """Put the robot, its odometry and the fruits where `state` has them, at rest, and set
+        the clock to its sim time plus `time_ahead_s`. Raises ValueError, changing nothing,
+        for a state that does not fit this world."""
+        saved = {f.id: f for f in state.fruits}
+        if set(saved) != set(self.fruits.items):
+            raise ValueError("its fruits are not this world's")
+        unknown = {f.carrier for f in state.fruits if f.carrier is not None} - set(self.robot.links)
+        if unknown:
+            raise ValueError(f"its fruits ride on unknown links {sorted(unknown)}")
+        if len([f for f in state.fruits if f.state == "in_gripper"]) > 1:
+            raise ValueError("it holds more than one fruit in the gripper")
+        self.stop_arm()
+        self.time = state.sim_time + time_ahead_s
+        self.drive = DiffDrive(state.base_pose, self.config.cmd_timeout_s, self.drive.limits)
+        self.base_contact = None
+        self.odometry.pose = state.odom_pose
+        self.robot.set_base(state.base_pose)
+        self.robot.set_arm(state.arm_positions)
+        self.fruits.holding = None
+        for fruit_id, fruit in self.fruits.items.items():
+            s = saved[fruit_id]
+            fruit.state, fruit.position, fruit.carrier = s.state, np.array(s.position), s.carrier
+            fruit.offset = None if s.offset is None else np.array(s.offset)
+            if s.state == "in_gripper":
+                self.fruits.holding = fruit_id
+            self.client.resetBasePositionAndOrientation(fruit.body, list(s.position),
+                                                        [0, 0, 0, 1])
+        self._carry_fruits()
+        for name, rng in (("odometry", self._odometry_rng),
+                          ("localization", self._localization_rng)):
+            if name in state.rng:
+                try:
+                    rng.bit_generator.state = state.rng[name]
+                except (TypeError, ValueError, KeyError):
+                    log.warning("the saved %s noise stream does not fit: reseeded", name)
+        self.scene_version += 1
+
+
+def _triple(values: np.ndarray) -> tuple[float, float, float]:
+    return float(values[0]), float(values[1]), float(values[2])

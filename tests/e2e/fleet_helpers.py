@@ -5,6 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, TypeVar
 
+from deploy.access import CLI_USER, find_credentials
+from deploy.client import SupervisorUnreachable, query_status
 from deploy.fleet import Fleet
 from schemas.mission import FleetStatus, ServiceState
 
@@ -52,3 +54,19 @@ def processes_mentioning(text: str) -> list[int]:
         if text in cmdline and running(int(entry.name)):
             found.append(int(entry.name))
     return found
+
+
+def fleet_status(endpoint: str, run_dir: Path, robot: str = "husky1") -> FleetStatus | None:
+    """The status of the fleet `orchard up` started on `endpoint`, asked with the CLI's
+    credentials from its run directory; None until it answers."""
+    credentials = find_credentials(run_dir, endpoint, CLI_USER)
+    if credentials is None:
+        return None
+    try:
+        return query_status(endpoint, robot, timeout=1.0, credentials=credentials)
+    except SupervisorUnreachable:
+        return None
+
+
+def alive_pids(status: FleetStatus | None) -> dict[str, int]:
+    return {s.name: s.pid for s in status.services if s.alive and s.pid} if status else {}

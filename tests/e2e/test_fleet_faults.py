@@ -7,9 +7,11 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
+from deploy.access import CLI_USER, find_credentials
 from deploy.client import SupervisorUnreachable, query_status
 from fabric.config import zenoh_config
 from fabric.node import Node, error_text
@@ -26,11 +28,16 @@ ROBOT = "husky1"  # the fleet file's
 GARBAGE = (b"\xff\xfe\x00 not json", b'{"definitely": ["not", "this", "schema"]}')
 
 
-def _status(endpoint: str) -> dict | None:
+def _status(endpoint: str, run_dir: Path) -> dict | None:
     """The fleet's status as `orchard status --json` prints it, asked in-process (each CLI
-    start costs a cold Python and Zenoh start: too slow to time a restart with)."""
+    start costs a cold Python and Zenoh start: too slow to time a restart with) with the CLI's
+    credentials from the fleet's run directory."""
+    credentials = find_credentials(run_dir, endpoint, CLI_USER)
+    if credentials is None:  # not written before the router is up
+        return None
     try:
-        return query_status(endpoint, ROBOT, timeout=1.0).model_dump(mode="json")
+        return query_status(endpoint, ROBOT, timeout=1.0,
+                            credentials=credentials).model_dump(mode="json")
     except SupervisorUnreachable:
         return None
 
@@ -50,9 +57,11 @@ def fleet(tmp_path):
          "--record", str(recording)], cwd=tmp_path, stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT, text=True)
     try:
-        status = wait_for(lambda: (s := _status(endpoint)) and len(_pids(s)) == 4 and s, 90)
+        run_dir = tmp_path / "run"
+        status = wait_for(lambda: (s := _status(endpoint, run_dir)) and len(_pids(s)) == 4 and s,
+                          90)
         assert status["robot"] == ROBOT
-        yield endpoint, process, recording, status
+        yield endpoint, process, recording, status, run_dir
     finally:
         if process.poll() is None:
             process.send_signal(signal.SIGINT)
@@ -60,9 +69,11 @@ def fleet(tmp_path):
 
 
 def test_fleet_survives_bad_input_and_kill_9_and_stops_cleanly(fleet) -> None:
-    endpoint, process, recording, status = fleet
+    endpoint, process, recording, status, run_dir = fleet
     pids = _pids(status)
-    transport = ZenohTransport(zenoh_config(connect=[endpoint]))
+    # the CLI's credentials: the one user that may query every key
+    transport = ZenohTransport(zenoh_config(
+        connect=[endpoint], credentials=find_credentials(run_dir, endpoint, CLI_USER)))
     node = Node("tester", status["robot"], transport)
     keys = node.keys
     query_keys = [keys.camera_capture, keys.gripper, *keys.arm.queryables,
@@ -79,18 +90,19 @@ def test_fleet_survives_bad_input_and_kill_9_and_stops_cleanly(fleet) -> None:
     finally:
         node.close()
         transport.close()
-    assert _pids(_status(endpoint)) == pids, "a service died of bad input"
+    assert _pids(_status(endpoint, run_dir)) == pids, "a service died of bad input"
 
     os.kill(pids["navigation"], signal.SIGKILL)
     killed = time.monotonic()
-    back = wait_for(lambda: (s := _status(endpoint)) and
+    back = wait_for(lambda: (s := _status(endpoint, run_dir)) and
                        _pids(s).get("navigation") not in (None, pids["navigation"]) and s, 15)
     assert time.monotonic() - killed < 5.0
     assert next(s for s in back["services"] if s["name"] == "navigation")["restarts"] == 1
-    shown = orchard("status", "--json", "--endpoint", endpoint, timeout=30)
+    shown = orchard("status", "--json", "--endpoint", endpoint, "--run-dir", str(run_dir),
+                    timeout=30)
     assert shown.returncode == 0 and _pids(last_json(shown.stdout)) == _pids(back)
 
-    down = orchard("down", "--endpoint", endpoint, timeout=60)
+    down = orchard("down", "--endpoint", endpoint, "--run-dir", str(run_dir), timeout=60)
     assert down.returncode == 0, down.stderr
     assert process.wait(30) == 0
     for pid in pids.values():

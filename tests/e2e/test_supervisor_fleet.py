@@ -9,6 +9,7 @@ from collections.abc import Iterator
 
 import pytest
 
+from deploy.access import CLI_USER, find_credentials
 from deploy.client import SupervisorUnreachable, query_status, request_shutdown
 from deploy.supervisor import FleetStartError, Supervisor
 from fabric.config import loopback, zenoh_config
@@ -38,7 +39,7 @@ def supervisors(endpoint: str, tmp_path) -> Iterator:
 
     def make(overrides: dict | None = None, **services: dict) -> Supervisor:
         supervisor = Supervisor(heartbeat_fleet(endpoint, **services), overrides=overrides,
-                                log_dir=tmp_path / "logs")
+                                run_dir=tmp_path)
         made.append(supervisor)
         return supervisor
 
@@ -57,7 +58,7 @@ def test_fleet_starts_in_order_and_reports_alive_services(supervisors, endpoint,
     assert all(s.pid and running(s.pid) for s in status.services)
     assert 0 < seconds < 20
 
-    remote = query_status(endpoint, ROBOT)
+    remote = query_status(endpoint, ROBOT, credentials=supervisor.credentials(CLI_USER))
     assert [(s.name, s.pid) for s in remote.services] == [(s.name, s.pid) for s in status.services]
     assert '"rate_hz":25.0' in (tmp_path / "logs" / "b.log").read_text()
 
@@ -65,7 +66,8 @@ def test_fleet_starts_in_order_and_reports_alive_services(supervisors, endpoint,
 def test_status_query_with_a_bad_body_gets_an_error_reply(supervisors, endpoint) -> None:
     supervisor = supervisors(a={})
     supervisor.start()
-    client = ZenohTransport(zenoh_config(connect=[endpoint]))
+    client = ZenohTransport(zenoh_config(connect=[endpoint],
+                                         credentials=supervisor.credentials(CLI_USER)))
     try:
         for body in (b"[1, 2]", b'{"verbose": true}', b"\xff"):
             replies = client.query(supervisor.keys.fleet_status, body, timeout=2.0)
@@ -106,13 +108,14 @@ def test_shutdown_request_stops_every_child(supervisors, endpoint) -> None:
     supervisor = supervisors(a={}, b={})
     supervisor.start()
     pids = [s.pid for s in supervisor.status().services]
-    reply = request_shutdown(endpoint, ROBOT, timeout=20.0)
+    cli = supervisor.credentials(CLI_USER)
+    reply = request_shutdown(endpoint, ROBOT, timeout=20.0, credentials=cli)
     assert [s.state for s in reply.services] == ["stopped", "stopped"]
     assert supervisor.wait(timeout=5.0)
     assert not any(running(pid) for pid in pids)
     supervisor.stop()
     with pytest.raises(SupervisorUnreachable, match="is the fleet up"):
-        query_status(endpoint, ROBOT, timeout=1.0)
+        query_status(endpoint, ROBOT, timeout=1.0, credentials=cli)
 
 
 def test_service_that_exits_at_start_fails_the_start_naming_its_log(supervisors) -> None:
@@ -128,10 +131,15 @@ def test_service_that_never_announces_times_out(supervisors) -> None:
         supervisor.start()
 
 
-def test_second_fleet_on_a_busy_endpoint_is_refused(supervisors) -> None:
-    supervisors(a={}).start()
+def test_second_fleet_on_a_busy_endpoint_is_refused(supervisors, endpoint, tmp_path) -> None:
+    first = supervisors(a={})
+    first.start()
     with pytest.raises(FleetStartError, match="another fleet"):
         supervisors(b={}).start()
+    # the refused start neither replaced nor removed the running fleet's credentials
+    cli = find_credentials(tmp_path, endpoint, CLI_USER)
+    assert cli == first.credentials(CLI_USER)
+    assert [s.name for s in query_status(endpoint, ROBOT, credentials=cli).services] == ["a"]
 
 
 def _alive_with_new_pid(supervisor: Supervisor, name: str, old_pid: int):

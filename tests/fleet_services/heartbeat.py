@@ -2,7 +2,8 @@
 
 Several heartbeats can run in one fleet: each announces under its `name` (the fleet's name for it).
 `crash_after_s` makes it die abruptly (no clean close, as a segfault would) to exercise restarts;
-`announce_delay_s` makes it slow to become ready, to exercise start timeouts.
+`announce_delay_s` makes it slow to become ready, to exercise start timeouts; `chatter` makes it
+log a long line on every beat, to exercise log rotation.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ class HeartbeatConfig(Strict):
     rate_hz: float = Field(default=10.0, gt=0)
     crash_after_s: float | None = Field(default=None, ge=0)
     announce_delay_s: float = Field(default=0.0, ge=0)
+    chatter: int = Field(default=0, ge=0, description="log a line this long on every beat")
 
 
 class Beat(Message):
@@ -62,6 +64,8 @@ class HeartbeatService:
                 log.error("crashing on purpose after %.2f s", uptime)
                 os._exit(CRASH_EXIT_CODE)
             self._node.publish(self._key, Beat, count=count, uptime_s=uptime)
+            if self._config.chatter:
+                log.info("beat %d %s", count, "x" * self._config.chatter)
             count += 1
 
 

@@ -36,8 +36,12 @@ STALE_S = 0.5
 def crate_world() -> World:
     """Three trees along +x; a crate in the lane between the first and the last stop."""
     crate = Obstacle(id="crate1", kind="crate", center=(3.5, -1.5, 0.2), size=(0.6, 0.6, 0.4))
+    # the crate stands where t2's nominal stop would be, and a world may not put a stop in an
+    # obstacle: t2 is harvested from behind the crate
+    t2 = tree("t2", 3.5).model_copy(update={"nominal_stop": Pose2D(x=3.5, y=-2.6,
+                                                                   yaw=math.pi / 2)})
     return World(name="crate", seed=0, bounds=Bounds(x_min=-2, x_max=9, y_min=-4.5, y_max=1.5),
-                 robot_start=START, trees=[tree("t1", 0.0), tree("t2", 3.5), tree("t3", 7.0)],
+                 robot_start=START, trees=[tree("t1", 0.0), t2, tree("t3", 7.0)],
                  obstacles=[crate])
 
 

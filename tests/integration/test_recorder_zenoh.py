@@ -56,11 +56,13 @@ def test_recorder_records_every_robot_and_finishes_the_file(make_node, tmp_path:
     counts = {c["topic"]: c["count"] for c in report["channels"]}
     assert report["complete"]
     assert counts[sim.keys.cmd_vel] == MESSAGES and counts[other.keys.tf] == MESSAGES
-    assert set(counts) == {sim.keys.clock, sim.keys.cmd_vel, other.keys.tf}
+    # the recorder's own RecordingStarted is a publication like any other
+    assert set(counts) == {sim.keys.clock, sim.keys.cmd_vel, other.keys.tf, sim.keys.recording}
+    assert counts[sim.keys.recording] == 1
     schemas = {c["topic"]: c["schema"] for c in report["channels"]}
     assert schemas[other.keys.tf] == "foxglove.FrameTransforms"
     assert f"recording orchard/** to {path}" in caplog.text
-    assert f"wrote {report['message_count']} messages on 3 keys to {path}" in caplog.text
+    assert f"wrote {report['message_count']} messages on 4 keys to {path}" in caplog.text
 
 
 @pytest.mark.parametrize("stop_signal", [signal.SIGTERM, signal.SIGINT])

@@ -1,11 +1,15 @@
-"""`orchard replay` republishes a recording onto a live fabric, and says so when there is none."""
+"""`orchard replay` republishes a recording under `replay/` by default, onto its own keys only with
+`--into-live` and only where no running fleet owns them, and says so when there is no router."""
 
 from __future__ import annotations
 
 import threading
+import time
+from pathlib import Path
 
 import pytest
 
+from schemas.keys import replayed
 from schemas.sim import BaseCommand
 from services.recorder.writer import RecordingWriter
 from tests.conftest import free_port
@@ -14,25 +18,66 @@ from tests.unit.services.recorder.test_writer import command, encoded
 
 pytestmark = pytest.mark.integration
 
+ROBOT = "replayed"
+KEY = f"orchard/{ROBOT}/navigation/cmd_vel"
 
-def test_replay_republishes_every_message_on_its_key(tmp_path, zenoh_endpoint, make_node) -> None:
-    path = tmp_path / "r.mcap"
+
+def _recording(path: Path, count: int = 5) -> Path:
     writer = RecordingWriter.create(path)
-    key = "orchard/replayed/navigation/cmd_vel"
-    for i in range(5):
-        writer.write(key, encoded(command(i, 1_000_000_000 + i * 10_000_000)),
+    for i in range(count):
+        writer.write(KEY, encoded(command(i, 1_000_000_000 + i * 10_000_000)),
                      1_000_000_000 + i * 10_000_000)
     writer.close()
+    return path
 
-    listener = make_node("listener", robot="replayed")
-    got: list[int] = []
-    done = threading.Event()
-    listener.subscribe(key, BaseCommand, lambda m: (got.append(m.header.sequence),
-                                                    len(got) == 5 and done.set()))
+
+class _Listener:
+    def __init__(self, node, key: str, expected: int = 5) -> None:
+        self.sequences: list[int] = []
+        self.done = threading.Event()
+        node.subscribe(key, BaseCommand, self._on_command)
+        self._expected = expected
+
+    def _on_command(self, message: BaseCommand) -> None:
+        self.sequences.append(message.header.sequence)
+        if len(self.sequences) == self._expected:
+            self.done.set()
+
+
+def test_replay_republishes_every_message_under_the_replay_prefix(tmp_path, zenoh_endpoint,
+                                                                  make_node) -> None:
+    path = _recording(tmp_path / "r.mcap")
+    under_prefix = _Listener(make_node("listener", robot=ROBOT), replayed(KEY))
+    live = _Listener(make_node("robot", robot=ROBOT), KEY)
     run = orchard("replay", str(path), "--speed", "10", "--endpoint", zenoh_endpoint, "--json")
     assert run.returncode == 0, run.stderr
-    assert last_json(run.stdout) == {"replayed": 5}
-    assert done.wait(5) and got == [0, 1, 2, 3, 4]
+    assert last_json(run.stdout) == {"replayed": 5, "prefix": "replay/"}
+    assert under_prefix.done.wait(5) and under_prefix.sequences == [0, 1, 2, 3, 4]
+    assert live.sequences == [], "a default replay published on the robot's own keys"
+
+
+def test_into_live_publishes_on_the_recorded_keys_where_no_fleet_owns_them(
+        tmp_path, zenoh_endpoint, make_node) -> None:
+    path = _recording(tmp_path / "r.mcap")
+    live = _Listener(make_node("listener", robot=ROBOT), KEY)
+    run = orchard("replay", str(path), "--speed", "10", "--endpoint", zenoh_endpoint,
+                  "--into-live", "--json")
+    assert run.returncode == 0, run.stderr
+    assert last_json(run.stdout) == {"replayed": 5, "prefix": None}
+    assert live.done.wait(5) and live.sequences == [0, 1, 2, 3, 4]
+
+
+def test_into_live_is_refused_where_the_recorded_robot_is_alive(tmp_path, zenoh_endpoint,
+                                                                make_node) -> None:
+    path = _recording(tmp_path / "r.mcap")
+    make_node("sim", robot=ROBOT).announce()  # a fleet of that robot is running here
+    live = _Listener(make_node("listener", robot=ROBOT), KEY)
+    run = orchard("replay", str(path), "--endpoint", zenoh_endpoint, "--into-live")
+    assert run.returncode == 2
+    assert "a running fleet owns the recorded keys" in run.stderr
+    assert f"orchard/{ROBOT}/sim/alive" in run.stderr
+    time.sleep(0.3)
+    assert live.sequences == []
 
 
 def test_replay_without_a_router_or_with_a_bad_file_fails_clearly(tmp_path) -> None:

@@ -76,7 +76,8 @@ def sim_client(make_node, tmp_path):
     world_file = tmp_path / "world.json"
     world_file.write_text(one_tree_world().model_dump_json())
     sim_node, client = make_node("sim"), make_node("client")
-    config = SimConfig(world=str(world_file), real_time_factor=5.0)
+    config = SimConfig(world=str(world_file), real_time_factor=5.0,
+                       state_file=str(tmp_path / "sim-state.json"))
     thread = threading.Thread(target=SimService(sim_node, config).run, name="sim-run")
     clock = Latest(client, client.keys.clock, Clock)
     thread.start()
@@ -219,14 +220,64 @@ def test_the_service_process_announces_publishes_and_stops_on_sigint(make_node, 
     clock = Latest(client, client.keys.clock, Clock)
     alive = threading.Event()
     client.transport.watch_liveliness(client.keys.alive("sim"), lambda _, up: up and alive.set())
-    process = _start_service(zenoh_endpoint, {"world": str(world_file), "real_time_factor": 5})
+    state_file = tmp_path / "sim-state.json"
+    process = _start_service(zenoh_endpoint, {"world": str(world_file), "real_time_factor": 5,
+                                              "state_file": str(state_file)})
     try:
         assert alive.wait(30)
         clock.wait_for(lambda m: m.sim_time > 1.0, timeout=30)
+        assert state_file.exists()
     finally:
         process.send_signal(signal.SIGINT)
         code = process.wait(30)
     assert code == 0
+    assert not state_file.exists()  # a clean stop: the next start is a fresh one
+
+
+def test_a_simulator_killed_and_restarted_puts_the_robot_back(make_node, zenoh_endpoint,
+                                                              tmp_path) -> None:
+    """kill -9 mid-mission, then the same command again (as the supervisor restarts it)."""
+    world_file = tmp_path / "world.json"
+    world_file.write_text(one_tree_world().model_dump_json())
+    state_file = tmp_path / "sim-state-{robot}.json"
+    config = {"world": str(world_file), "real_time_factor": 5, "state_file": str(state_file)}
+    client = make_node("client")
+    state = Latest(client, client.keys.base_state, BaseState)
+    clock = Latest(client, client.keys.clock, Clock)
+    process = _start_service(zenoh_endpoint, config)
+    try:
+        start = state.wait_for(lambda m: True, timeout=30).pose
+        deadline = time.monotonic() + 20
+        while (abs(state.message.pose.yaw - start.yaw) < 0.5 or state.message.pose.x < start.x + 0.3
+               ) and time.monotonic() < deadline:  # turn left while driving: x, y and yaw change
+            client.publish(client.keys.cmd_vel, BaseCommand, twist=Twist2D(linear=0.6, angular=0.6))
+            time.sleep(0.01)
+        stopped = state.wait_for(lambda m: m.velocity.linear == 0.0 and m.velocity.angular == 0.0)
+        # a few writes later (every 0.5 sim s, 0.1 s of wall time at 5x)
+        before = state.wait_for(lambda m: m.sim_time > stopped.sim_time + 2.0)
+        last_time = clock.wait_for(lambda m: True).sim_time
+        assert before.pose.x > start.x + 0.3 and abs(before.pose.yaw - start.yaw) > 0.5
+    finally:
+        process.kill()
+        process.wait(30)
+    written = tmp_path / "sim-state-test.json"
+    assert written.exists(), "kill -9 must leave the state file"
+
+    clocks_after = Latest(client, client.keys.clock, Clock)
+    after_state = Latest(client, client.keys.base_state, BaseState)
+    process = _start_service(zenoh_endpoint, config)
+    try:
+        after = after_state.wait_for(lambda m: True, timeout=30)
+        first_clock = clocks_after.wait_for(lambda m: True)
+    finally:
+        process.send_signal(signal.SIGINT)
+        code = process.wait(30)
+    assert code == 0
+    assert after.pose.x == pytest.approx(before.pose.x, abs=0.003)
+    assert after.pose.y == pytest.approx(before.pose.y, abs=0.003)
+    assert after.pose.yaw == pytest.approx(before.pose.yaw, abs=0.003)
+    assert first_clock.sim_time >= last_time  # the clock went on: navigation's timeouts hold
+    assert not written.exists()  # the clean stop deleted it
 
 
 def test_the_service_process_refuses_a_missing_world(zenoh_endpoint, tmp_path) -> None:

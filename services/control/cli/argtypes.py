@@ -3,7 +3,15 @@
 from __future__ import annotations
 
 import argparse
+import os
+import tempfile
 from pathlib import Path
+
+from pydantic import ValidationError
+
+from fabric.endpoint import check_endpoint
+from schemas.mission import MissionGoal
+from schemas.world import MAX_SEED, describe_errors
 
 
 def positive_float(text: str) -> float:
@@ -41,3 +49,79 @@ def existing_file(text: str) -> Path:
     if not path.is_file():
         raise argparse.ArgumentTypeError(f"no such file: {text}")
     return path
+
+
+def endpoint(text: str) -> str:
+    """A Zenoh endpoint, `<protocol>/<host>:<port>` (e.g. tcp/127.0.0.1:7447)."""
+    try:
+        return check_endpoint(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def seed(text: str) -> int:
+    """A random seed: an integer in 0..2^63-1 (numpy takes no negative seed)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{_quote(text)} is not an integer") from None
+    if not 0 <= value <= MAX_SEED:
+        raise argparse.ArgumentTypeError(f"must be an integer in 0..2^63-1, got {_quote(text)}")
+    return value
+
+
+def output_file(text: str) -> Path:
+    """A file to write (or overwrite): not a directory, in a directory that exists and is
+    writable or can be created."""
+    path = Path(text)
+    if path.is_dir():
+        raise argparse.ArgumentTypeError(f"{_quote(text)} is a directory, not a file")
+    if path.exists() and not os.access(path, os.W_OK):
+        raise argparse.ArgumentTypeError(f"{_quote(text)} is not writable")
+    _check_parent(path, text)
+    return path
+
+
+def new_file(text: str) -> Path:
+    """A file to create that must not exist yet (a recording is never overwritten)."""
+    path = Path(text)
+    if path.is_dir():
+        raise argparse.ArgumentTypeError(f"{_quote(text)} is a directory, not a file")
+    if path.exists() or path.is_symlink():
+        raise argparse.ArgumentTypeError(f"{_quote(text)} exists: a recording is never "
+                                         "overwritten; remove it or choose another name")
+    _check_parent(path, text)
+    return path
+
+
+def tree_ids(text: str) -> list[str]:
+    """Comma-separated tree ids, as a mission goal takes them: at least one."""
+    ids = [t.strip() for t in text.split(",") if t.strip()]
+    if not ids:
+        raise argparse.ArgumentTypeError("no tree id given: name at least one, or leave out "
+                                         "--trees to visit every tree")
+    try:
+        MissionGoal(tree_ids=ids)
+    except ValidationError as exc:
+        raise argparse.ArgumentTypeError(describe_errors(exc, limit=3).strip()) from None
+    return ids
+
+
+def _check_parent(path: Path, text: str) -> None:
+    """The nearest existing ancestor must be a directory this process can create files in."""
+    parent = path.absolute().parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir():
+        raise argparse.ArgumentTypeError(f"cannot create {_quote(text)}: {parent} is not a "
+                                         "directory")
+    try:  # os.access says yes to root on /proc and other places no file can be made
+        with tempfile.TemporaryFile(dir=parent):
+            pass
+    except OSError as exc:
+        raise argparse.ArgumentTypeError(f"cannot create {_quote(text)}: {parent} is not "
+                                         f"writable ({exc.strerror})") from None
+
+
+def _quote(text: str, limit: int = 80) -> str:
+    return repr(text if len(text) <= limit else text[:limit] + "...")

@@ -56,6 +56,8 @@ def status_table(fleet: FleetStatus) -> Table:
         table.add_column(column)
     for s in fleet.services:
         table.add_row(s.name, s.state, str(s.pid or "-"), str(s.restarts))
+    if fleet.recordings:
+        table.caption = "recording to " + ", then ".join(fleet.recordings)
     return table
 
 

@@ -7,22 +7,28 @@ import logging
 import signal
 import threading
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
+import zenoh
 from pydantic import ValidationError
 from rich.console import Console
 from rich.logging import RichHandler
 
+from deploy.access import CLI_USER, find_credentials
 from deploy.client import query_status, request_shutdown
 from deploy.fleet import Fleet, FleetFileError, default_fleet_path, load_fleet
 from deploy.supervisor import FleetStartError, Supervisor, run_fleet
 from fabric.action import ActionClient, GoalRejected
 from fabric.config import free_endpoint, zenoh_config
+from fabric.credentials import Credentials, CredentialsError
 from fabric.node import Node, RequestError
 from fabric.transport import ZenohTransport
 from schemas.mission import FleetStatus, MissionFeedback, MissionGoal, MissionResult
 from schemas.world import describe_errors, load_world
+from services.control.cli.argtypes import endpoint, new_file, tree_ids
 from services.control.cli.display import TourDisplay, emit, report_table, status_table
 from services.control.cli.errors import FleetError, InputError
 from services.control.cli.world import DEFAULT_WORLD_SEED, default_world
@@ -41,15 +47,21 @@ class Launch:
     record: Path | None
     default_seed: int
     gui: bool = False
+    run_dir: Path = RUN_DIR
 
 
 def fleet_options() -> argparse.ArgumentParser:
     """Where the fleet is: the options every command that talks to it shares."""
     fleet = argparse.ArgumentParser(add_help=False)
     fleet.add_argument("--fleet", type=Path, default=None, help="fleet file (deploy/fleet.toml)")
-    fleet.add_argument("--endpoint", default=None, help="the router's Zenoh endpoint")
+    fleet.add_argument("--endpoint", type=endpoint, default=None,
+                       help="the router's Zenoh endpoint, e.g. tcp/127.0.0.1:7447")
     fleet.add_argument("--robot", default=None, help="robot id (default: the fleet file's)")
     fleet.add_argument("--json", action="store_true", help="end stdout with a JSON line")
+    fleet.add_argument("--run-dir", type=Path, default=RUN_DIR,
+                       help="where `orchard up` keeps its logs and, while the fleet runs, its "
+                            "credentials (auth/, 0600), which the other commands read "
+                            f"(default: {RUN_DIR}/)")
     return fleet
 
 
@@ -58,14 +70,15 @@ def add_parsers(subparsers) -> None:
     launch = argparse.ArgumentParser(add_help=False)
     launch.add_argument("--world", type=Path, default=None,
                         help=f"world file (default: generated with seed {DEFAULT_WORLD_SEED})")
-    launch.add_argument("--record", type=Path, default=None,
+    launch.add_argument("--record", type=new_file, default=None,
                         help="MCAP file to record to (default: recordings/<start time>.mcap)")
     launch.add_argument("--gui", action="store_true",
                         help="open the PyBullet window (needs a display); default headless")
     tour = argparse.ArgumentParser(add_help=False)
     tour.add_argument("--tour", action="store_true", required=True,
                       help="drive to every tree's nominal stop in order")
-    tour.add_argument("--trees", default=None, help="comma-separated tree ids (default: all)")
+    tour.add_argument("--trees", type=tree_ids, default=None,
+                      help="comma-separated tree ids (default: all)")
 
     subparsers.add_parser("up", parents=[fleet, launch], help="start the fleet and supervise it"
                           ).set_defaults(handler=_up)
@@ -77,6 +90,9 @@ def add_parsers(subparsers) -> None:
                           ).set_defaults(handler=_run)
     subparsers.add_parser("demo", parents=[fleet, launch, tour], help="up + run + down, headless"
                           ).set_defaults(handler=_demo)
+    subparsers.add_parser("cancel", parents=[fleet],
+                          help="cancel the running mission, wherever it was started"
+                          ).set_defaults(handler=_cancel)
 
 
 # --- handlers
@@ -92,16 +108,18 @@ def _up(args: argparse.Namespace, console: Console) -> int:
 
 def _down(args: argparse.Namespace, console: Console) -> int:
     fleet = load(args.fleet, args.robot)
+    endpoint = args.endpoint or fleet.router.listen
+    credentials = cli_credentials(args.run_dir, endpoint)
     try:
-        status = request_shutdown(args.endpoint or fleet.router.listen, fleet.robot)
+        status = request_shutdown(endpoint, fleet.robot, credentials=credentials)
     except RuntimeError as exc:
-        raise FleetError(str(exc)) from exc
+        raise FleetError(_with_hint(str(exc), credentials, args.run_dir, endpoint)) from exc
     emit(args, console, status.model_dump(mode="json"), "fleet stopped")
     return 0
 
 
 def _status(args: argparse.Namespace, console: Console) -> int:
-    status = fleet_status(args.fleet, args.endpoint, args.robot)
+    status = fleet_status(args.fleet, args.endpoint, args.robot, args.run_dir)
     if not args.json:
         console.print(status_table(status))
     emit(args, console, status.model_dump(mode="json"), None)
@@ -110,8 +128,25 @@ def _status(args: argparse.Namespace, console: Console) -> int:
 
 def _run(args: argparse.Namespace, console: Console) -> int:
     fleet = load(args.fleet, args.robot)
-    result = mission(args.endpoint or fleet.router.listen, fleet.robot, _trees(args), console)
+    endpoint = args.endpoint or fleet.router.listen
+    credentials = cli_credentials(args.run_dir, endpoint)
+    try:
+        result = mission(endpoint, fleet.robot, _trees(args), console, credentials)
+    except FleetError as exc:
+        raise FleetError(_with_hint(str(exc), credentials, args.run_dir, endpoint)) from exc
     return _finish(args, console, tour_report(result))
+
+
+def _cancel(args: argparse.Namespace, console: Console) -> int:
+    fleet = load(args.fleet, args.robot)
+    endpoint = args.endpoint or fleet.router.listen
+    credentials = cli_credentials(args.run_dir, endpoint)
+    try:
+        goal_id = cancel_mission(endpoint, fleet.robot, credentials)
+    except FleetError as exc:
+        raise FleetError(_with_hint(str(exc), credentials, args.run_dir, endpoint)) from exc
+    emit(args, console, {"canceled": goal_id}, f"mission {goal_id} canceled")
+    return 0
 
 
 def _demo(args: argparse.Namespace, console: Console) -> int:
@@ -127,11 +162,11 @@ def _launch(args: argparse.Namespace) -> Launch:
         load_world(world)  # reject a bad world before anything starts
     return Launch(fleet_file=args.fleet, endpoint=args.endpoint, robot=args.robot, world=world,
                   record=args.record.resolve() if args.record else None,
-                  default_seed=DEFAULT_WORLD_SEED, gui=args.gui)
+                  default_seed=DEFAULT_WORLD_SEED, gui=args.gui, run_dir=args.run_dir)
 
 
 def _trees(args: argparse.Namespace) -> list[str] | None:
-    return [t.strip() for t in args.trees.split(",") if t.strip()] if args.trees else None
+    return args.trees  # argtypes.tree_ids: at least one id, or None for every tree
 
 
 def _finish(args: argparse.Namespace, console: Console, report: dict) -> int:
@@ -161,26 +196,48 @@ def load(fleet_file: Path | None, robot: str | None) -> Fleet:
 def supervisor_for(launch: Launch, endpoint: str | None = None) -> tuple[Supervisor, Path]:
     """The supervisor for this launch, and the MCAP file its recorder will write."""
     fleet = load(launch.fleet_file, launch.robot)
-    world = str(launch.world or default_world(launch.default_seed, RUN_DIR / "worlds"))
+    world = str(launch.world or default_world(launch.default_seed, launch.run_dir / "worlds"))
     overrides: dict[str, dict] = {name: {"world": world} for name in WORLD_READERS}
     if launch.record is not None and launch.record.exists():
         raise InputError(f"{launch.record} exists: a recording is never overwritten; "
                          "remove it or choose another --record")
     record = launch.record or default_recording_path().resolve()
     overrides["recorder"] = {"path": str(record)}
+    # the simulator's restart state lives with the fleet's other run files
+    overrides["sim"]["state_file"] = str(launch.run_dir.resolve() / f"sim-state-{fleet.robot}.json")
     if launch.gui:
         overrides["sim"]["gui"] = True
     supervisor = Supervisor(fleet, overrides=overrides, endpoint=endpoint or launch.endpoint,
-                            log_dir=RUN_DIR / "logs")
+                            run_dir=launch.run_dir)
     return supervisor, record
 
 
-def fleet_status(fleet_file: Path | None, endpoint: str | None, robot: str | None) -> FleetStatus:
+def fleet_status(fleet_file: Path | None, endpoint: str | None, robot: str | None,
+                 run_dir: Path = RUN_DIR) -> FleetStatus:
     fleet = load(fleet_file, robot)
+    endpoint = endpoint or fleet.router.listen
+    credentials = cli_credentials(run_dir, endpoint)
     try:
-        return query_status(endpoint or fleet.router.listen, fleet.robot)
+        return query_status(endpoint, fleet.robot, credentials=credentials)
     except RuntimeError as exc:
-        raise FleetError(str(exc)) from exc
+        raise FleetError(_with_hint(str(exc), credentials, run_dir, endpoint)) from exc
+
+
+def cli_credentials(run_dir: Path, endpoint: str) -> Credentials | None:
+    """The CLI's credentials for the fleet on `endpoint` that `orchard up` started with this
+    run directory; None where there is none (the router will then refuse the connection)."""
+    try:
+        return find_credentials(run_dir, endpoint, CLI_USER)
+    except CredentialsError as exc:
+        raise InputError(str(exc)) from exc
+
+
+def _with_hint(message: str, credentials: Credentials | None, run_dir: Path,
+               endpoint: str) -> str:
+    if credentials is not None:
+        return message
+    return (f"{message}\n(no fleet credentials for {endpoint} under {run_dir}/auth: "
+            "run this where `orchard up` runs, or give its --run-dir)")
 
 
 def demo(launch: Launch, tree_ids: list[str] | None, console: Console) -> dict:
@@ -191,12 +248,15 @@ def demo(launch: Launch, tree_ids: list[str] | None, console: Console) -> dict:
     try:
         startup = supervisor.start()
         console.print(f"fleet up in {startup:.1f} s")
-        result = mission(supervisor.endpoint, supervisor.fleet.robot, tree_ids, console)
+        result = mission(supervisor.endpoint, supervisor.fleet.robot, tree_ids, console,
+                         supervisor.credentials(CLI_USER))
+        recordings = supervisor.status().recordings
     except FleetStartError as exc:
         raise FleetError(str(exc)) from exc
     finally:
         supervisor.stop()
     report = tour_report(result)
+    report["recordings"] = recordings  # more than one where the recorder restarted
     report["map_seconds"] = round(map_seconds, 2)
     report["fleet_startup_seconds"] = round(startup, 2)
     report["fleet_seconds"] = round(time.monotonic() - started, 2)
@@ -206,7 +266,7 @@ def demo(launch: Launch, tree_ids: list[str] | None, console: Console) -> dict:
 
 def ensure_map(console: Console) -> float:
     """Load the reachability map, building it first if there is none for this URDF (the cache is
-    keyed by the URDF's sha256); returns the seconds it took."""
+    keyed by the URDF's and the map code's sha256); returns the seconds it took."""
     # Pinocchio and the map code load only for the commands that need them.
     from services.harvest.reach.cache import load_or_build_map
     from services.harvest.reach.map_file import DEFAULT_MAP_PATH
@@ -218,14 +278,29 @@ def ensure_map(console: Console) -> float:
     return time.monotonic() - started
 
 
-def mission(endpoint: str, robot: str, tree_ids: list[str] | None,
-            console: Console) -> MissionResult:
-    """Send the tour to the mission executor and follow it; Ctrl-C cancels it."""
-    transport = ZenohTransport(zenoh_config(connect=[endpoint]))
+@contextmanager
+def cli_node(endpoint: str, robot: str, credentials: Credentials | None) -> Iterator[Node]:
+    """A session of the CLI's own on the fleet's router, closed on leaving."""
+    try:
+        transport = ZenohTransport(zenoh_config(connect=[endpoint], credentials=credentials))
+    except zenoh.ZError as exc:
+        raise FleetError(f"cannot connect to a fleet on {endpoint}: start one with `orchard up` "
+                         "(its router refuses every connection without its credentials)"
+                         ) from exc
     node = Node("cli", robot, transport)
     try:
         if not transport.wait_for_router(timeout=5.0):
             raise FleetError(f"no fleet on {endpoint}: start one with `orchard up`")
+        yield node
+    finally:
+        node.close()
+        transport.close()
+
+
+def mission(endpoint: str, robot: str, tree_ids: list[str] | None, console: Console,
+            credentials: Credentials | None = None) -> MissionResult:
+    """Send the tour to the mission executor and follow it; Ctrl-C or SIGTERM cancels it."""
+    with cli_node(endpoint, robot, credentials) as node:
         client = ActionClient(node, node.keys.mission, MissionGoal, MissionFeedback,
                               MissionResult)
         with TourDisplay(console) as display:
@@ -235,9 +310,20 @@ def mission(endpoint: str, robot: str, tree_ids: list[str] | None,
             raise FleetError(f"mission {outcome.status.value}: {outcome.reason}")
         console.print(report_table(outcome.result))
         return outcome.result
-    finally:
-        node.close()
-        transport.close()
+
+
+def cancel_mission(endpoint: str, robot: str, credentials: Credentials | None) -> str:
+    """Cancel the mission the fleet is running, whoever started it; returns its goal id."""
+    with cli_node(endpoint, robot, credentials) as node:
+        client = ActionClient(node, node.keys.mission, MissionGoal, MissionFeedback,
+                              MissionResult)
+        try:
+            response = client.cancel_active()
+        except RequestError as exc:
+            raise FleetError(f"the mission executor did not answer: {exc}") from exc
+    if not response.accepted:
+        raise FleetError(f"nothing to cancel: {response.reason or 'no mission is running'}")
+    return response.goal_id
 
 
 def _send_with_retry(client: ActionClient, goal: MissionGoal, on_feedback, tries: int = 20):
@@ -254,7 +340,8 @@ def _send_with_retry(client: ActionClient, goal: MissionGoal, on_feedback, tries
 
 def _follow(handle):
     interrupted = threading.Event()
-    previous = signal.signal(signal.SIGINT, lambda *_: interrupted.set())
+    previous = {sig: signal.signal(sig, lambda *_: interrupted.set())
+                for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         while not handle.wait(0.2):
             if interrupted.is_set():
@@ -265,7 +352,8 @@ def _follow(handle):
                     raise FleetError(f"could not cancel the mission: {exc}") from exc
         return handle.result(timeout=5.0)
     finally:
-        signal.signal(signal.SIGINT, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 def tour_report(result: MissionResult) -> dict:

@@ -14,7 +14,14 @@ import numpy as np
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-from services.control.cli.argtypes import existing_file, percentile, positive_float, positive_int
+from services.control.cli.argtypes import (
+    existing_file,
+    output_file,
+    percentile,
+    positive_float,
+    positive_int,
+    seed,
+)
 from services.control.cli.errors import InputError
 
 INDEX_CHOICES = ("ri", "mi", "hi", "crs", "manipulability")
@@ -47,9 +54,9 @@ def add_parsers(subparsers) -> None:
     build.add_argument("--orientations", type=positive_int, default=50)
     build.add_argument("--roll", choices=("free", "fixed"), default="free")
     build.add_argument("--weights", type=_weights, default=(5.0, 3.0, 2.0), help="HI,RI,MI")
-    build.add_argument("--seed", type=int, default=0)
+    build.add_argument("--seed", type=seed, default=0)
     build.add_argument("--format", choices=("npz", "json"), default="npz")
-    build.add_argument("--out", type=Path, default=None,
+    build.add_argument("--out", type=output_file, default=None,
                        help="output file (default maps/indy7_husky.npz or .json)")
     build.set_defaults(handler=_build)
 
@@ -61,7 +68,7 @@ def add_parsers(subparsers) -> None:
     query.set_defaults(handler=_query)
 
     show = sub.add_parser("show", parents=[map_file], help="draw the map (Figure 11) to a PNG")
-    show.add_argument("--out", type=Path, default=Path("rm.png"))
+    show.add_argument("--out", type=output_file, default=Path("rm.png"))
     show.add_argument("--index", choices=INDEX_CHOICES, default="crs")
     show.set_defaults(handler=_show)
 
@@ -69,7 +76,7 @@ def add_parsers(subparsers) -> None:
                             help="precision and recall against a many-restart oracle")
     verify.add_argument("--samples", type=positive_int, default=2000)
     verify.add_argument("--restarts", type=positive_int, default=256)
-    verify.add_argument("--seed", type=int, default=0)
+    verify.add_argument("--seed", type=seed, default=0)
     verify.set_defaults(handler=_verify)
 
 

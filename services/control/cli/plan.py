@@ -14,6 +14,7 @@ from pathlib import Path
 from rich.console import Console
 
 from schemas.world import WORLD_FORMAT, WorldFileError, load_world
+from services.control.cli.argtypes import output_file
 from services.control.cli.errors import InputError
 
 
@@ -30,7 +31,7 @@ def add_parsers(subparsers) -> None:
                        help="reachability map (default maps/indy7_husky.npz, built if absent)")
     bases.add_argument("--method", choices=("cover", "paper"), default="cover")
     bases.add_argument("--json", action="store_true", help="end stdout with a JSON line")
-    bases.add_argument("--plot", type=Path, default=None, help="draw the plan to this PNG")
+    bases.add_argument("--plot", type=output_file, default=None, help="draw the plan to this PNG")
     bases.set_defaults(handler=_bases)
 
 

@@ -1,20 +1,32 @@
-"""`orchard replay FILE`: a recording's channels and counts, or its messages published again."""
+"""`orchard replay FILE`: a recording's channels and counts, or its messages published again.
+
+A replay never actuates a robot. By default it republishes every recorded key under `replay/`
+(`orchard/husky1/navigation/cmd_vel` -> `replay/orchard/husky1/navigation/cmd_vel`), on a session of
+its own with the fleet's `replay` credentials, which the router lets publish nowhere else.
+`--into-live` publishes on the recorded keys themselves, and is refused (exit 2) wherever a
+running fleet owns them: on a fleet's router, or where a recorded robot's services are alive.
+"""
 
 from __future__ import annotations
 
 import argparse
 import signal
 import threading
+from collections.abc import Callable
 from pathlib import Path
 
+import zenoh
 from rich.console import Console
 
+from deploy.access import REPLAY_USER, find_credentials
 from fabric.config import zenoh_config
+from fabric.credentials import Credentials, CredentialsError
 from fabric.transport import ZenohTransport
+from schemas.keys import REPLAY_PREFIX, Keys, replayed, split
 from services.control.cli.argtypes import positive_float
 from services.control.cli.display import emit, summary_table
 from services.control.cli.errors import FleetError, InputError
-from services.control.cli.fleet import fleet_options, load
+from services.control.cli.fleet import RUN_DIR, fleet_options, load
 from services.recorder import replay as recording
 
 
@@ -24,6 +36,9 @@ def add_parsers(subparsers) -> None:
     replay.add_argument("file", type=Path)
     replay.add_argument("--speed", type=positive_float, default=1.0)
     replay.add_argument("--summary", action="store_true", help="print channels and counts only")
+    replay.add_argument("--into-live", action="store_true",
+                        help=f"publish on the recorded keys, not under {REPLAY_PREFIX}/; refused "
+                             "where a running fleet owns them")
     replay.set_defaults(handler=_replay)
 
 
@@ -34,8 +49,12 @@ def _replay(args: argparse.Namespace, console: Console) -> int:
             console.print(summary_table(summary))
         emit(args, console, summary, None)
         return 0
-    count = replay_recording(args.file, args.speed, args.fleet, args.endpoint, console)
-    emit(args, console, {"replayed": count}, f"replayed {count} messages")
+    count = replay_recording(args.file, args.speed, args.fleet, args.endpoint, console,
+                             into_live=args.into_live, run_dir=args.run_dir)
+    prefix = None if args.into_live else f"{REPLAY_PREFIX}/"
+    where = "on the recorded keys" if prefix is None else f"under {prefix}"
+    emit(args, console, {"replayed": count, "prefix": prefix},
+         f"replayed {count} messages {where}")
     return 0
 
 
@@ -47,19 +66,60 @@ def summarize_recording(path: Path) -> dict:
 
 
 def replay_recording(path: Path, speed: float, fleet_file: Path | None, endpoint: str | None,
-                     console: Console) -> int:
-    summarize_recording(path)  # a bad file is an input error before anything is published
+                     console: Console, into_live: bool = False,
+                     run_dir: Path = RUN_DIR) -> int:
+    summary = summarize_recording(path)  # a bad file is an input error before anything is sent
     fleet = load(fleet_file, None)
     endpoint = endpoint or fleet.router.listen
-    transport = ZenohTransport(zenoh_config(connect=[endpoint]))
-    if not transport.wait_for_router(timeout=5.0):
-        transport.close()
-        raise FleetError(f"no Zenoh router on {endpoint}: start the fleet or give --endpoint")
+    try:
+        credentials = find_credentials(run_dir, endpoint, REPLAY_USER)
+    except CredentialsError as exc:
+        raise InputError(str(exc)) from exc
+    try:
+        transport = ZenohTransport(zenoh_config(connect=[endpoint], credentials=credentials))
+    except zenoh.ZError as exc:
+        raise FleetError(f"no Zenoh router on {endpoint} (or it refused this connection): "
+                         "start the fleet or give --endpoint") from exc
     stop = threading.Event()
     previous = signal.signal(signal.SIGINT, lambda *_: stop.set())
     try:
-        console.print(f"replaying {path} at {speed}x")
-        return recording.replay(path, transport.publish, speed=speed, stop=stop)
+        publish: Callable[[str, bytes], None]
+        if into_live:
+            _refuse_owned_keys(transport, endpoint, credentials, summary)
+            publish = transport.publish
+            console.print(f"replaying {path} at {speed}x onto its own keys")
+        else:
+            def publish(key: str, payload: bytes) -> None:
+                transport.publish(replayed(key), payload)
+            console.print(f"replaying {path} at {speed}x under {REPLAY_PREFIX}/")
+        return recording.replay(path, publish, speed=speed, stop=stop)
     finally:
         signal.signal(signal.SIGINT, previous)
         transport.close()
+
+
+def _refuse_owned_keys(transport: ZenohTransport, endpoint: str,
+                       credentials: Credentials | None, summary: dict) -> None:
+    """InputError where a running fleet owns keys of the recording: never actuate a robot."""
+    if credentials is not None:
+        raise InputError(f"--into-live: {endpoint} is a running fleet's router, which owns its "
+                         f"robot's keys (and lets replay publish only under {REPLAY_PREFIX}/); "
+                         "replay without --into-live, or stop the fleet first")
+    alive = [token for keys in _recorded_robots(summary)
+             for token in transport.live_tokens(keys.alive_any)]
+    if alive:
+        raise InputError(f"--into-live: a running fleet owns the recorded keys ({', '.join(alive)}"
+                         f" alive on {endpoint}); replay without --into-live, or stop the fleet "
+                         "first")
+
+
+def _recorded_robots(summary: dict) -> list[Keys]:
+    robots = set()
+    for channel in summary["channels"]:
+        parts = split(channel["topic"])
+        if parts is not None:
+            try:
+                robots.add(Keys(parts[0]))
+            except ValueError:  # no fleet can run under a name that is not a robot id
+                continue
+    return sorted(robots, key=lambda keys: keys.robot)

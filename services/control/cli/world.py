@@ -8,6 +8,7 @@ from pathlib import Path
 from rich.console import Console
 
 from schemas.world import load_world
+from services.control.cli.argtypes import output_file, seed
 from services.sim.worldgen import generate_world
 
 DEFAULT_WORLD_SEED = 11
@@ -17,8 +18,8 @@ def add_parsers(subparsers) -> None:
     world = subparsers.add_parser("world", help="generate and check world files")
     sub = world.add_subparsers(dest="world_command", required=True)
     generate = sub.add_parser("generate", help="write a generated orchard")
-    generate.add_argument("--seed", type=int, required=True)
-    generate.add_argument("--out", type=Path, required=True)
+    generate.add_argument("--seed", type=seed, required=True)
+    generate.add_argument("--out", type=output_file, required=True)
     generate.set_defaults(handler=_generate)
     check = sub.add_parser("check", help="validate a world file")
     check.add_argument("file", type=Path)

@@ -86,3 +86,21 @@ def test_missing_file_is_named(tmp_path) -> None:
 def test_fleet_model_is_strict() -> None:
     with pytest.raises(ValueError, match="restart_window_s"):
         Fleet.model_validate({"services": {"a": {"module": "m", "restart_window_s": "60"}}})
+
+
+@pytest.mark.parametrize("content", [bytes(range(256)), TWO_SERVICES.encode("utf-16"),
+                                     b'robot = "\xe9"\n'])
+def test_a_binary_or_non_utf8_fleet_file_is_a_fleet_file_error(tmp_path, content: bytes) -> None:
+    path = tmp_path / "fleet.toml"
+    path.write_bytes(content)
+    with pytest.raises(FleetFileError, match=r"fleet\.toml: not a UTF-8 text file"):
+        load_fleet(path)
+
+
+@pytest.mark.parametrize("listen", ["garbage", "tcp/127.0.0.1", "tcp/127.0.0.1:0",
+                                    "tcp/127.0.0.1:70000", "carrier-pigeon/host:7447",
+                                    "tcp/300.1.1.1:7447", "tcp/exa mple:7447"])
+def test_a_bad_router_endpoint_is_named(listen: str) -> None:
+    text = TWO_SERVICES.replace("tcp/127.0.0.1:7999", listen)
+    with pytest.raises(FleetFileError, match=r"router\.listen: "):
+        parse_fleet(text)

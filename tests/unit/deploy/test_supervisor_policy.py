@@ -7,6 +7,7 @@ import pytest
 from deploy.fleet import Fleet, ServiceSpec
 from deploy.policy import MAX_BACKOFF_S, RestartHistory, Verdict, judge_exit
 from deploy.supervisor import Supervisor
+from tests.clocks import FakeClock
 
 KILLED = -9
 
@@ -59,14 +60,6 @@ def test_a_stopped_supervisor_does_not_start_again() -> None:
     supervisor.stop()
     with pytest.raises(RuntimeError, match="only once"):
         supervisor.start()
-
-
-class FakeClock:
-    def __init__(self) -> None:
-        self.now = 100.0
-
-    def __call__(self) -> float:
-        return self.now
 
 
 def test_restart_delays_double_from_half_a_second() -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import threading
+import time
 
 import pytest
 
@@ -150,3 +151,20 @@ def test_a_goal_whose_server_dies_ends_aborted_instead_of_hanging(nodes, monkeyp
     result = handle.result(timeout=5, poll=0.02)
     release.set()
     assert result.status is GoalStatus.ABORTED and "lost the action server" in result.reason
+
+
+def test_the_servers_liveliness_token_going_ends_its_goals_at_once() -> None:
+    bus = MemoryBus()  # the mission is control's action: its server is the control service
+    server_node = Node("control", "r1", MemoryTransport(bus))
+    server_node.announce()
+    release = threading.Event()
+    _, client = _pair((server_node, Node("client", "r1", MemoryTransport(bus))),
+                      lambda g: (release.wait(5), _result())[1])
+    handle = client.send_goal(MissionGoal())
+    started = time.monotonic()
+    server_node.close()  # its token goes with it, as after a SIGKILL (TCP close)
+    result = handle.result(timeout=5, poll=0.02)
+    release.set()
+    assert time.monotonic() - started < 1.0  # not after the unanswered result fetches (~6 s)
+    assert result.status is GoalStatus.ABORTED
+    assert result.reason == f"lost the action server: {server_node.name} stopped"

@@ -79,3 +79,27 @@ def test_docs_schemas_are_in_step_with_the_models() -> None:
     stale = [name for name, text in schema_files().items()
              if not (folder / name).exists() or (folder / name).read_text() != text]
     assert not stale, f"run `python -m schemas.export docs/schemas`: stale {stale}"
+
+
+def test_a_nan_tolerance_is_not_a_finite_number() -> None:
+    from schemas.navigation import NavigateGoal
+
+    for field in ("position_tolerance_m", "yaw_tolerance_rad"):
+        with pytest.raises(ValidationError, match=f"{field}\n  Input should be a finite number"):
+            NavigateGoal.model_validate_json(
+                f'{{"target": {{"x": 0, "y": 0, "yaw": 0}}, "{field}": NaN}}')
+
+
+def test_control_tolerances_refuse_nan_as_not_finite() -> None:
+    from services.control.config import ControlConfig
+
+    with pytest.raises(ValidationError, match="finite number"):
+        ControlConfig(world="w.json", accept_position_error_m=float("nan"))
+
+
+def test_a_mission_of_no_trees_is_refused() -> None:
+    from schemas.mission import MissionGoal
+
+    with pytest.raises(ValidationError, match="tree_ids\n  List should have at least 1 item"):
+        MissionGoal(tree_ids=[])
+    assert MissionGoal().tree_ids is None  # no list: every tree

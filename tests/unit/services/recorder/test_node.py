@@ -37,7 +37,8 @@ def test_the_service_records_until_shutdown_and_leaves_a_finished_file(tmp_path:
     assert not thread.is_alive()
     assert not bus.subscribers  # the subscription went with the recorder
     report = summarize(path)
-    assert report["complete"] and report["message_count"] == 10
+    counts = {c["topic"]: c["count"] for c in report["channels"]}
+    assert report["complete"] and counts == {sim.keys.cmd_vel: 10, sim.keys.recording: 1}
 
 
 def test_default_path_is_named_after_the_utc_start_and_never_reused(

@@ -8,14 +8,7 @@ import pytest
 
 from services.sim.inbox import Inbox, InboxClosed
 from services.sim.pacing import Every, Pacer
-
-
-class FakeClock:
-    def __init__(self) -> None:
-        self.now = 100.0
-
-    def __call__(self) -> float:
-        return self.now
+from tests.clocks import FakeClock
 
 
 def test_pacer_keeps_deadlines_from_the_start() -> None:
@@ -36,6 +29,15 @@ def test_pacer_restarts_after_a_long_stall_and_runs_flat_out_at_zero() -> None:
     assert pacer.delay(1.0) == 0.0 and pacer.resyncs == 1
     assert pacer.delay(2.0) == pytest.approx(0.5)
     assert Pacer(0.0, clock=clock).delay(1e6) == 0.0
+
+
+def test_pacer_goes_on_from_a_restored_sim_time() -> None:
+    clock = FakeClock()
+    pacer = Pacer(5.0, clock=clock, sim_start=1000.0)  # a simulator that resumed at 1000 s
+    assert pacer.delay(1000.0) == 0.0
+    assert pacer.delay(1001.0) == pytest.approx(0.2)  # not 200 s
+    clock.now += 0.2
+    assert pacer.achieved_factor(1001.0) == pytest.approx(5.0)
 
 
 def test_every_fires_once_per_period() -> None:

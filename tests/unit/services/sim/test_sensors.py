@@ -81,7 +81,9 @@ def test_lidar_measures_the_trunk_and_ignores_the_robot(make_sim) -> None:
 
 def test_contacts_report_the_chassis_against_a_post_but_not_foliage(make_sim) -> None:
     post = Obstacle(id="post1", center=(0.55, 0.0, 0.5), size=(0.2, 0.2, 1.0))
-    sim = make_sim(one_tree_world(obstacles=[post], start=Pose2D(x=0.0, y=0.0, yaw=0.0)))
+    # a world file may not start the robot in a post (schemas.world refuses it): put it there
+    sim = make_sim(one_tree_world(obstacles=[post]))
+    sim.robot.set_base(Pose2D(x=0.0, y=0.0, yaw=0.0))
     contacts = sim.contacts()
     assert contacts and {c.body_b for c in contacts} == {"post1"}
     assert "base_link" in {c.body_a for c in contacts}

@@ -1,0 +1,183 @@
+"""Who may do what on a fleet's fabric: credentials generated at every start, and the router's
+access control.
+
+Every process of the fleet is a Zenoh client of the supervisor's router and authenticates with a
+user and password of its own (Zenoh's usrpwd: the router sends a nonce, the client answers with
+an HMAC of its password, so the password itself never crosses the link). The router refuses a
+connection without valid credentials, and its access control (default deny) lets through only:
+
+- a service (user `service-<name>`): publish, serve queries, reply and declare liveliness tokens
+  on its own keys `orchard/<robot>/<name>/**`; subscribe to and watch `orchard/**`; query the
+  fleet's services (never the supervisor);
+- the CLI (`cli`): subscribe to, watch and query `orchard/<robot>/**` (the supervisor too) and
+  watch `replay/**`; it publishes nothing, so it moves the robot only through a mission goal;
+- replay (`replay`): publish under `replay/**` only, and ask which services are alive.
+
+The credentials live in `<run_dir>/auth/<endpoint>/<user>.json` (directory 0700, files 0600)
+while the fleet runs; the router's `user:password` list exists only while the router opens.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import re
+import secrets
+import shutil
+import tempfile
+from collections.abc import Iterable, Iterator, Sequence
+from pathlib import Path
+from typing import Any
+
+from fabric.config import ROUTER_CONFIG, zenoh_config
+from fabric.credentials import (
+    PRIVATE_DIR,
+    Credentials,
+    CredentialsError,
+    load_credentials,
+    write_private,
+)
+from fabric.transport import ZenohTransport
+from schemas.keys import ALL, REPLAY_ALL, Keys
+
+CLI_USER = "cli"
+REPLAY_USER = "replay"
+AUTH_DIR = "auth"
+
+# What a client sends (ingress) and what the router hands it (egress), by Zenoh ACL message kind.
+WRITE = ["put", "delete", "declare_queryable", "reply", "liveliness_token"]
+READ = ["declare_subscriber", "declare_liveliness_subscriber", "liveliness_query"]
+DELIVER = ["put", "delete", "reply", "liveliness_token"]
+
+
+def service_user(name: str) -> str:
+    """The Zenoh user of the fleet's service `name` (prefixed: no service can be `cli`)."""
+    return f"service-{name}"
+
+
+def auth_dir(run_dir: Path, endpoint: str) -> Path:
+    """Where the credentials of the fleet whose router listens on `endpoint` live."""
+    return Path(run_dir) / AUTH_DIR / re.sub(r"[^A-Za-z0-9.-]", "_", endpoint)
+
+
+def find_credentials(run_dir: Path, endpoint: str, user: str) -> Credentials | None:
+    """`user`'s credentials for the fleet on `endpoint` started from `run_dir`; None where there
+    is no such fleet (or it was started from another directory)."""
+    path = auth_dir(run_dir, endpoint) / f"{user}.json"
+    try:
+        return load_credentials(path)
+    except CredentialsError:
+        if path.exists():
+            raise
+        return None
+
+
+class FleetAuth:
+    """The credentials of one fleet start: generated in memory, written out only once the router
+    holds its endpoint (a failed start never overwrites a running fleet's files)."""
+
+    def __init__(self, robot: str, services: Sequence[str]) -> None:
+        self.robot = robot
+        self.services = list(services)
+        users = [service_user(name) for name in self.services] + [CLI_USER, REPLAY_USER]
+        self._credentials = {user: Credentials(user, secrets.token_urlsafe(24))
+                             for user in users}
+        self.directory: Path | None = None
+
+    def credentials(self, user: str) -> Credentials:
+        return self._credentials[user]
+
+    def path(self, user: str) -> Path:
+        if self.directory is None:
+            raise RuntimeError("the fleet's credentials are not written yet")
+        return self.directory / f"{user}.json"
+
+    def access_control(self) -> dict[str, Any]:
+        return access_control(self.robot, self.services)
+
+    def open_router(self, run_dir: Path, endpoint: str) -> ZenohTransport:
+        """The fleet's router on `endpoint`, refusing every connection without these credentials
+        and applying their access control; then each user's file is written (only now that the
+        endpoint is ours: a start that fails leaves a running fleet's files be). Raises
+        zenoh.ZError where it cannot listen on `endpoint`."""
+        with self.users_file(run_dir) as users:
+            router = ZenohTransport(zenoh_config(ROUTER_CONFIG, listen=[endpoint],
+                                                 users_file=users,
+                                                 access_control=self.access_control()))
+        try:
+            self.write(run_dir, endpoint)
+        except BaseException:
+            router.close()
+            raise
+        return router
+
+    @contextlib.contextmanager
+    def users_file(self, run_dir: Path) -> Iterator[Path]:
+        """The router's `user:password` list, in a 0600 file that exists only inside the
+        `with` (Zenoh reads it once, when the router opens)."""
+        parent = _private_dir(Path(run_dir) / AUTH_DIR)
+        fd, name = tempfile.mkstemp(prefix=".users-", dir=parent)  # mode 0600
+        try:
+            with os.fdopen(fd, "w") as stream:
+                stream.writelines(f"{c.user}:{c.password}\n" for c in self._credentials.values())
+            yield Path(name)
+        finally:
+            Path(name).unlink(missing_ok=True)
+
+    def write(self, run_dir: Path, endpoint: str) -> Path:
+        """Each user's credentials in its own 0600 file; returns the directory."""
+        _private_dir(Path(run_dir) / AUTH_DIR)  # the parent too: not even the names show
+        directory = _private_dir(auth_dir(run_dir, endpoint))
+        for user, credentials in self._credentials.items():
+            write_private(directory / f"{user}.json", credentials.to_json())
+        self.directory = directory
+        return directory
+
+    def remove(self) -> None:
+        directory, self.directory = self.directory, None
+        if directory is not None:
+            shutil.rmtree(directory, ignore_errors=True)
+
+
+def access_control(robot: str, services: Iterable[str]) -> dict[str, Any]:
+    """The router's `access_control` for this fleet: default deny, one policy per user."""
+    keys = Keys(robot)
+    services = list(services)
+    fleet = keys.of("**")
+    grants: dict[str, list[tuple[str, list[str], list[str]]]] = {}
+    for name in services:
+        own = [keys.of(name, "**")]
+        grants[service_user(name)] = [
+            ("ingress", WRITE, own),
+            ("ingress", READ, [ALL]),
+            ("ingress", ["query"], [keys.of(other, "**") for other in services]),
+            ("egress", DELIVER, [ALL]),
+            ("egress", ["query"], own),
+        ]
+    grants[CLI_USER] = [
+        ("ingress", [*READ, "query"], [fleet]),
+        ("ingress", READ, [REPLAY_ALL]),
+        ("egress", DELIVER, [fleet, REPLAY_ALL]),
+    ]
+    grants[REPLAY_USER] = [
+        ("ingress", ["put", "delete"], [REPLAY_ALL]),
+        ("ingress", ["liveliness_query"], [ALL]),
+        ("egress", ["liveliness_token"], [ALL]),
+    ]
+    rules, subjects, policies = [], [], []
+    for user, user_grants in grants.items():
+        ids = []
+        for index, (flow, messages, key_exprs) in enumerate(user_grants):
+            ids.append(f"{user}/{index}")
+            rules.append({"id": ids[-1], "permission": "allow", "flows": [flow],
+                          "messages": messages, "key_exprs": key_exprs})
+        subjects.append({"id": user, "usernames": [user]})
+        policies.append({"id": user, "rules": ids, "subjects": [user]})
+    return {"enabled": True, "default_permission": "deny", "rules": rules,
+            "subjects": subjects, "policies": policies}
+
+
+def _private_dir(path: Path) -> Path:
+    path.mkdir(parents=True, exist_ok=True, mode=PRIVATE_DIR)
+    path.chmod(PRIVATE_DIR)
+    return path

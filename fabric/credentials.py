@@ -1,0 +1,60 @@
+"""Zenoh user/password credentials: one per fleet process, in files only their owner can read.
+
+The supervisor generates them at every fleet start (deploy/access.py); a service finds its own
+through the file named by `ORCHARD_CREDENTIALS` (a path, never the secret itself, so neither
+`ps` nor the service's log shows it), the CLI through the fleet's run directory.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+ENV_VAR = "ORCHARD_CREDENTIALS"
+PRIVATE_FILE = 0o600
+PRIVATE_DIR = 0o700
+
+
+class CredentialsError(ValueError):
+    """A credentials file that cannot be read or is not one."""
+
+
+@dataclass(frozen=True)
+class Credentials:
+    user: str
+    password: str
+
+    def __repr__(self) -> str:  # never the password, even in a traceback
+        return f"Credentials(user={self.user!r}, password='***')"
+
+    def to_json(self) -> str:
+        return json.dumps({"user": self.user, "password": self.password})
+
+
+def load_credentials(path: str | Path) -> Credentials:
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text())
+        return Credentials(user=str(data["user"]), password=str(data["password"]))
+    except OSError as exc:
+        raise CredentialsError(f"{path}: cannot read credentials ({exc.strerror})") from exc
+    except (ValueError, KeyError, TypeError) as exc:
+        raise CredentialsError(f"{path}: not a credentials file ({exc})") from exc
+
+
+def credentials_from_environment() -> Credentials | None:
+    """The credentials in the file `ORCHARD_CREDENTIALS` names; None where it is not set."""
+    path = os.environ.get(ENV_VAR)
+    return load_credentials(path) if path else None
+
+
+def write_private(path: Path, text: str) -> None:
+    """Write `text` to a new file that only its owner can read or write (0600 from the start:
+    no moment when it is readable by others)."""
+    flags = os.O_WRONLY | os.O_CREAT | os.O_TRUNC | getattr(os, "O_NOFOLLOW", 0)
+    fd = os.open(path, flags, PRIVATE_FILE)
+    with os.fdopen(fd, "w") as stream:
+        os.fchmod(fd, PRIVATE_FILE)  # a file that existed keeps its mode otherwise
+        stream.write(text)

@@ -1,0 +1,185 @@
+"""The fleet's router as the supervisor opens it (deploy.access): a connection without the fleet's
+credentials is refused, and each user gets through only what its access control allows."""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+from collections.abc import Callable, Iterator
+
+import pytest
+import zenoh
+
+from deploy.access import CLI_USER, REPLAY_USER, FleetAuth, service_user
+from fabric.config import free_endpoint, zenoh_config
+from fabric.credentials import Credentials
+from fabric.transport import Reply, ZenohTransport
+from schemas.keys import Keys, replayed
+from tests.waiting import wait_for
+
+pytestmark = pytest.mark.integration
+
+ROBOT = "acl"
+SERVICES = ("recorder", "sim", "navigation", "control")
+KEYS = Keys(ROBOT)
+
+
+class Fleet:
+    def __init__(self, endpoint: str, auth: FleetAuth, router: ZenohTransport) -> None:
+        self.endpoint, self.auth, self.router = endpoint, auth, router
+        self._opened: list[ZenohTransport] = []
+
+    def client(self, user: str | None, password: str | None = None) -> ZenohTransport:
+        credentials = None
+        if user is not None:
+            credentials = Credentials(user, password or self.auth.credentials(user).password)
+        transport = ZenohTransport(zenoh_config(connect=[self.endpoint], credentials=credentials))
+        self._opened.append(transport)
+        return transport
+
+    def service(self, name: str) -> ZenohTransport:
+        return self.client(service_user(name))
+
+    def close(self) -> None:
+        for transport in reversed(self._opened):
+            transport.close()
+        self.router.close()
+        self.auth.remove()
+
+
+@pytest.fixture
+def fleet(tmp_path) -> Iterator[Fleet]:
+    endpoint = free_endpoint()
+    auth = FleetAuth(ROBOT, SERVICES)
+    fleet = Fleet(endpoint, auth, auth.open_router(tmp_path, endpoint))
+    yield fleet
+    fleet.close()
+
+
+class Inbox:
+    """What one subscription received, as payloads."""
+
+    def __init__(self, transport: ZenohTransport, key: str) -> None:
+        self.payloads: list[bytes] = []
+        self._lock = threading.Lock()
+        self._subscription = transport.subscribe(key, self._on_sample)
+
+    def _on_sample(self, _: str, payload: bytes) -> None:
+        with self._lock:
+            self.payloads.append(payload)
+
+    def __contains__(self, payload: bytes) -> bool:
+        with self._lock:
+            return payload in self.payloads
+
+
+def delivered(send: Callable[[], None], inbox: Inbox, payload: bytes) -> None:
+    """Send until `payload` arrives: a new subscription takes a moment to reach the router."""
+    def arrived() -> bool:
+        send()
+        return payload in inbox
+    wait_for(arrived, 10, f"{payload!r} delivered")
+
+
+def answered(transport: ZenohTransport, key: str) -> list[Reply]:
+    return [r for r in transport.query(key, b"{}", timeout=1.0) if r.payload != b"Timeout"]
+
+
+def _serve(transport: ZenohTransport, key: str, payload: bytes):
+    return transport.serve(key, lambda k, _: Reply(k, payload, ok=True))
+
+
+def test_a_connection_without_the_fleets_credentials_is_refused(fleet: Fleet) -> None:
+    for user, password in ((None, None), (CLI_USER, "not-the-password"),
+                           ("intruder", "whatever")):
+        with pytest.raises(zenoh.ZError):
+            fleet.client(user, password)
+    # A default Zenoh peer pointed at the router opens, but no link to the router is ever made:
+    # what it publishes or asks reaches nobody.
+    sim = fleet.service("sim")
+    camera = _serve(sim, KEYS.camera_capture, b"frame")
+    commands = Inbox(sim, KEYS.cmd_vel)
+    navigation = fleet.service("navigation")
+    delivered(lambda: navigation.publish(KEYS.cmd_vel, b"legit"), commands, b"legit")
+    config = zenoh.Config()
+    config.insert_json5("connect/endpoints", json.dumps([fleet.endpoint]))
+    config.insert_json5("scouting/multicast/enabled", "false")
+    with zenoh.open(config) as intruder:
+        time.sleep(0.5)
+        assert list(intruder.info.routers_zid()) == []
+        intruder.put(KEYS.cmd_vel, b"intruder")
+        assert list(intruder.get(KEYS.camera_capture, timeout=1.0)) == []
+    assert b"intruder" not in commands
+    camera.close()
+
+
+def test_each_service_publishes_only_its_own_keys(fleet: Fleet) -> None:
+    sim, navigation, recorder = (fleet.service(n) for n in ("sim", "navigation", "recorder"))
+    at_sim = Inbox(sim, KEYS.cmd_vel)
+    at_recorder = Inbox(recorder, "orchard/**")  # the recorder's default key
+    delivered(lambda: sim.publish(KEYS.base_state, b"pose"), at_recorder, b"pose")
+    # sessions of their own: a session hands its own publications to its own subscribers
+    for name in ("recorder", "control", "sim"):
+        fleet.service(name).publish(KEYS.cmd_vel, b"spoofed")
+    delivered(lambda: navigation.publish(KEYS.cmd_vel, b"legit"), at_sim, b"legit")
+    assert b"legit" in at_recorder
+    time.sleep(0.3)
+    assert b"spoofed" not in at_sim and b"spoofed" not in at_recorder
+
+
+def test_each_service_serves_only_its_own_queryables(fleet: Fleet) -> None:
+    sim, navigation, control = (fleet.service(n) for n in ("sim", "navigation", "control"))
+    _serve(sim, KEYS.camera_capture, b"frame")
+    _serve(navigation, KEYS.gripper, b"forged")  # sim's key
+    replies = wait_for(lambda: answered(control, KEYS.camera_capture), 10, "camera answers")
+    assert [r.payload for r in replies] == [b"frame"]
+    assert answered(control, KEYS.gripper) == []
+
+
+def test_only_the_cli_asks_the_supervisor_and_it_publishes_nothing(fleet: Fleet) -> None:
+    shutdowns: list[str] = []
+
+    def on_shutdown(key: str, _: bytes) -> Reply:
+        shutdowns.append(key)
+        return Reply(key, b"stopping", ok=True)
+
+    fleet.router.serve(KEYS.fleet_shutdown, on_shutdown)
+    for name in SERVICES:
+        assert answered(fleet.service(name), KEYS.fleet_shutdown) == [], name
+    assert answered(fleet.client(REPLAY_USER), KEYS.fleet_shutdown) == []
+    assert shutdowns == []
+    cli = fleet.client(CLI_USER)
+    assert [r.payload for r in answered(cli, KEYS.fleet_shutdown)] == [b"stopping"]
+
+    sim, navigation = fleet.service("sim"), fleet.service("navigation")
+    at_sim = Inbox(sim, KEYS.cmd_vel)
+    cli.publish(KEYS.cmd_vel, b"from the cli")
+    delivered(lambda: navigation.publish(KEYS.cmd_vel, b"legit"), at_sim, b"legit")
+    time.sleep(0.3)
+    assert b"from the cli" not in at_sim
+
+
+def test_liveliness_tokens_only_on_a_services_own_keys(fleet: Fleet) -> None:
+    alive: list[str] = []
+    fleet.router.watch_liveliness(KEYS.alive_any, lambda key, up: up and alive.append(key))
+    # kept: a token is undeclared once nothing holds it
+    forged = fleet.service("navigation").declare_token(KEYS.alive("control"))
+    own = fleet.service("sim").declare_token(KEYS.alive("sim"))
+    wait_for(lambda: KEYS.alive("sim") in alive, 10, "sim alive")
+    time.sleep(0.3)
+    assert alive == [KEYS.alive("sim")]
+    assert fleet.client(CLI_USER).live_tokens(KEYS.alive_any) == [KEYS.alive("sim")]
+    own.close()
+    forged.close()
+
+
+def test_replay_publishes_only_under_the_replay_prefix(fleet: Fleet) -> None:
+    replay, cli, sim = fleet.client(REPLAY_USER), fleet.client(CLI_USER), fleet.service("sim")
+    watched = Inbox(cli, replayed(KEYS.cmd_vel))
+    at_sim = Inbox(sim, KEYS.cmd_vel)
+    replay.publish(KEYS.cmd_vel, b"replayed live")
+    delivered(lambda: replay.publish(replayed(KEYS.cmd_vel), b"replayed"), watched, b"replayed")
+    delivered(lambda: fleet.service("navigation").publish(KEYS.cmd_vel, b"legit"), at_sim,
+              b"legit")
+    assert b"replayed live" not in at_sim
