@@ -27,8 +27,8 @@ def test_a_chatty_service_log_is_rotated_while_it_runs(tmp_path, monkeypatch) ->
         supervisor.start()
         oldest = log.with_name(f"{log.name}.{logs.MAX_LOG_BACKUPS}")
         wait_for(oldest.exists, timeout=30, what="three rotations")
-        wait_for(lambda: log.with_name(f"{log.name}.1").stat().st_mtime > oldest.stat().st_mtime,
-                 timeout=30, what="a fourth rotation")
+        wait_for(lambda: _newer(log.with_name(f"{log.name}.1"), oldest), timeout=30,
+                 what="a fourth rotation")
     finally:
         supervisor.stop()
     assert processes_mentioning(endpoint) == []
@@ -38,3 +38,11 @@ def test_a_chatty_service_log_is_rotated_while_it_runs(tmp_path, monkeypatch) ->
     assert log.stat().st_size < 3 * LIMIT
     assert "\0" not in log.read_text()  # appended at the new end, not at the old offset
     assert "beat " in log.with_name("chatty.log.1").read_text()
+
+
+def _newer(a, b) -> bool:
+    """a modified after b; False while a rotation has one of them moved away."""
+    try:
+        return a.stat().st_mtime > b.stat().st_mtime
+    except FileNotFoundError:
+        return False
