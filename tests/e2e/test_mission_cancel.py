@@ -69,8 +69,10 @@ def test_orchard_cancel_stops_a_mission_started_elsewhere(fleet) -> None:
 
 
 def _assert_canceled(tour: subprocess.Popen) -> None:
-    """The mission ended at the stop it was driving to, that stop saying why."""
+    """The mission ended early, canceled: at the stop it was driving to (that stop saying why)
+    or, canceled between two stops, before the next."""
     out, err = tour.communicate(timeout=30)
     assert tour.returncode == 1, err[-2000:]
-    stops = last_json(out)["stops"]
-    assert len(stops) < 6 and stops[-1]["reason"] == "mission canceled", stops
+    report = last_json(out)
+    assert report["canceled"] and len(report["stops"]) < 6, report
+    assert all(s["reached"] or s["reason"] == "mission canceled" for s in report["stops"])

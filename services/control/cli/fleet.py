@@ -26,6 +26,7 @@ from fabric.config import free_endpoint, zenoh_config
 from fabric.credentials import Credentials, CredentialsError
 from fabric.node import Node, RequestError
 from fabric.transport import ZenohTransport
+from schemas.action import GoalStatus
 from schemas.mission import FleetStatus, MissionFeedback, MissionGoal, MissionResult
 from schemas.world import describe_errors, load_world
 from services.control.cli.argtypes import endpoint, new_file, tree_ids
@@ -131,10 +132,10 @@ def _run(args: argparse.Namespace, console: Console) -> int:
     endpoint = args.endpoint or fleet.router.listen
     credentials = cli_credentials(args.run_dir, endpoint)
     try:
-        result = mission(endpoint, fleet.robot, _trees(args), console, credentials)
+        result, canceled = mission(endpoint, fleet.robot, _trees(args), console, credentials)
     except FleetError as exc:
         raise FleetError(_with_hint(str(exc), credentials, args.run_dir, endpoint)) from exc
-    return _finish(args, console, tour_report(result))
+    return _finish(args, console, tour_report(result, canceled))
 
 
 def _cancel(args: argparse.Namespace, console: Console) -> int:
@@ -171,12 +172,15 @@ def _trees(args: argparse.Namespace) -> list[str] | None:
 
 def _finish(args: argparse.Namespace, console: Console, report: dict) -> int:
     closing = f"{report['reached']}/{len(report['stops'])} stops reached"
+    if report["canceled"]:
+        closing += " before the mission was canceled"
     if "recording" in report:
         closing += (f"; fleet up in {report['fleet_startup_seconds']:.1f} s, "
                     f"{report['total_wall_seconds']:.1f} s in all; recording {report['recording']}"
                     f" (orchard replay {report['recording']} --summary)")
     emit(args, console, report, closing)
-    return 0 if all(stop["reached"] for stop in report["stops"]) else 1
+    done = not report["canceled"] and all(stop["reached"] for stop in report["stops"])
+    return 0 if done else 1
 
 
 # --- what they do
@@ -248,14 +252,14 @@ def demo(launch: Launch, tree_ids: list[str] | None, console: Console) -> dict:
     try:
         startup = supervisor.start()
         console.print(f"fleet up in {startup:.1f} s")
-        result = mission(supervisor.endpoint, supervisor.fleet.robot, tree_ids, console,
-                         supervisor.credentials(CLI_USER))
+        result, canceled = mission(supervisor.endpoint, supervisor.fleet.robot, tree_ids,
+                                   console, supervisor.credentials(CLI_USER))
         recordings = supervisor.status().recordings
     except FleetStartError as exc:
         raise FleetError(str(exc)) from exc
     finally:
         supervisor.stop()
-    report = tour_report(result)
+    report = tour_report(result, canceled)
     report["recordings"] = recordings  # more than one where the recorder restarted
     report["map_seconds"] = round(map_seconds, 2)
     report["fleet_startup_seconds"] = round(startup, 2)
@@ -298,8 +302,9 @@ def cli_node(endpoint: str, robot: str, credentials: Credentials | None) -> Iter
 
 
 def mission(endpoint: str, robot: str, tree_ids: list[str] | None, console: Console,
-            credentials: Credentials | None = None) -> MissionResult:
-    """Send the tour to the mission executor and follow it; Ctrl-C or SIGTERM cancels it."""
+            credentials: Credentials | None = None) -> tuple[MissionResult, bool]:
+    """Send the tour to the mission executor and follow it; Ctrl-C or SIGTERM cancels it.
+    Returns the result and whether the mission was canceled (its result then ends early)."""
     with cli_node(endpoint, robot, credentials) as node:
         client = ActionClient(node, node.keys.mission, MissionGoal, MissionFeedback,
                               MissionResult)
@@ -309,7 +314,7 @@ def mission(endpoint: str, robot: str, tree_ids: list[str] | None, console: Cons
         if outcome.result is None:
             raise FleetError(f"mission {outcome.status.value}: {outcome.reason}")
         console.print(report_table(outcome.result))
-        return outcome.result
+        return outcome.result, outcome.status is GoalStatus.CANCELED
 
 
 def cancel_mission(endpoint: str, robot: str, credentials: Credentials | None) -> str:
@@ -356,10 +361,11 @@ def _follow(handle):
             signal.signal(sig, handler)
 
 
-def tour_report(result: MissionResult) -> dict:
+def tour_report(result: MissionResult, canceled: bool = False) -> dict:
     return {
         "stops": [s.model_dump(mode="json") for s in result.stops],
         "reached": sum(s.reached for s in result.stops),
+        "canceled": canceled,
         "sim_seconds": result.sim_seconds,
         "wall_seconds": result.wall_seconds,
     }
