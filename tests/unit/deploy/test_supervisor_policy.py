@@ -113,3 +113,20 @@ def test_the_supervisor_restarts_a_crashed_service_only_once_its_backoff_has_pas
     clock.now += 0.1
     supervisor._check(child)
     assert spawned == [clock.now] and child.restarts == 1
+
+
+def test_a_fresh_history_has_no_backoff_pending_and_a_clean_exit_is_not_restarted() -> None:
+    clock = FakeClock(now=0.5)
+    history = RestartHistory(ServiceSpec(module="m", restart="on-failure"), clock)
+    assert history.due()
+    assert history.on_exit(0) == Verdict("stopped")
+
+
+def test_a_restart_exactly_one_window_ago_still_counts() -> None:
+    clock = FakeClock()
+    spec = ServiceSpec(module="m", restart="always", backoff_s=0.5, max_restarts=1,
+                       restart_window_s=10.0)
+    history = RestartHistory(spec, clock)
+    assert history.on_exit(1).state == "restarting"
+    clock.now += 10.0  # the window is inclusive: "within restart_window_s"
+    assert history.on_exit(1) == Verdict("failed")

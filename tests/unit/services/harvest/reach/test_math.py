@@ -166,3 +166,26 @@ def test_any_roll_check_is_conservative(kinematics):
     rolled[:, 5] = rng.uniform(kinematics.lower[5], kinematics.upper[5], len(rolled))
     assert (checker.arm_free(rolled) & checker.hand_free(rolled)).all()
     assert np.array_equal(checker.collision_free(q), exact)
+
+
+def test_pose_errors_measure_distance_and_axis_angle_by_pinocchio(kinematics, random_q):
+    """Errors of configurations against targets moved and turned by known amounts."""
+    model, data = kinematics.model, kinematics.model.createData()
+    tcp, base = model.getFrameId("tcp"), kinematics.base_in_root.inverse()
+    rng = np.random.default_rng(RNG_SEED)
+    positions, axes, distances, angles = [], [], [], []
+    for q in random_q:
+        pin.framesForwardKinematics(model, data, q)
+        pose = base * data.oMf[tcp]
+        offset, angle = rng.normal(size=3), rng.uniform(0.0, np.pi)
+        offset *= rng.uniform(0.0, 0.2) / np.linalg.norm(offset)
+        approach = pose.rotation[:, 2]
+        turn = pin.exp3(angle * pose.rotation[:, 0])  # about an axis normal to the approach
+        positions.append(pose.translation + offset)
+        axes.append(turn @ approach)
+        distances.append(np.linalg.norm(offset))
+        angles.append(angle)
+    position_error, angle_error = ik.pose_errors(kinematics, random_q, np.array(positions),
+                                                 np.array(axes))
+    assert np.allclose(position_error, distances, atol=1e-9)
+    assert np.allclose(angle_error, angles, atol=1e-6)
