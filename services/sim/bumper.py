@@ -15,20 +15,8 @@ from dataclasses import dataclass
 from description import FOOTPRINT_LENGTH, FOOTPRINT_WIDTH
 from schemas.geometry import Pose2D
 from schemas.world import World
-
-MAP_EDGE = "the map edge"  # the same words as worldmap.grid's
-
-
-@dataclass(frozen=True)
-class Hit:
-    """What the footprint met, and the point of the footprint nearest it (map frame)."""
-
-    what: str
-    x: float
-    y: float
-
-    def describe(self) -> str:
-        return f"{self.what} at ({self.x:.2f}, {self.y:.2f})"
+from worldmap.footprint import Contact
+from worldmap.grid import MAP_EDGE
 
 
 @dataclass(frozen=True)
@@ -78,7 +66,7 @@ class Bumper:
         self._near: list[_Circle | _Box] = []
         self._near_at: tuple[float, float] | None = None
 
-    def hits(self, pose: Pose2D, margin: float = 0.0) -> list[Hit]:
+    def hits(self, pose: Pose2D, margin: float = 0.0) -> list[Contact]:
         """Everything the footprint at `pose`, grown by `margin`, overlaps or crosses (touching
         edges do not count)."""
         hx, hy = self.half_length + margin, self.half_width + margin
@@ -100,7 +88,7 @@ class Bumper:
                 found.append(_nearest_point(shape.what, pose, c, s, hx, hy, shape.x, shape.y))
         return found
 
-    def blocked(self, before: Pose2D, after: Pose2D) -> Hit | None:
+    def blocked(self, before: Pose2D, after: Pose2D) -> Contact | None:
         """What a step from `before` to `after` runs into: something the footprint overlaps at
         `after` but did not at `before` (a base placed in contact may still drive out)."""
         hits = self.hits(after)
@@ -121,7 +109,7 @@ class Bumper:
             self._near_at = (pose.x, pose.y)
         return self._near
 
-    def _edge(self, pose: Pose2D, c: float, s: float, hx: float, hy: float) -> Hit | None:
+    def _edge(self, pose: Pose2D, c: float, s: float, hx: float, hy: float) -> Contact | None:
         """The footprint corner furthest outside the bounds, clamped onto them; None inside."""
         b = self.bounds
         worst, point = 0.0, None
@@ -133,8 +121,8 @@ class Bumper:
                     worst, point = out, (x, y)
         if point is None:
             return None
-        return Hit(MAP_EDGE, min(max(point[0], b.x_min), b.x_max),
-                   min(max(point[1], b.y_min), b.y_max))
+        return Contact(what=MAP_EDGE, x=min(max(point[0], b.x_min), b.x_max),
+                   y=min(max(point[1], b.y_min), b.y_max))
 
 
 def _meets_circle(dx: float, dy: float, c: float, s: float, hx: float, hy: float,
@@ -155,9 +143,9 @@ def _meets_box(dx: float, dy: float, c: float, s: float, hx: float, hy: float,
 
 
 def _nearest_point(what: str, pose: Pose2D, c: float, s: float, hx: float, hy: float,
-                   x: float, y: float) -> Hit:
+                   x: float, y: float) -> Contact:
     """The point of the footprint nearest (x, y)."""
     dx, dy = x - pose.x, y - pose.y
     u = min(max(c * dx + s * dy, -hx), hx)
     v = min(max(-s * dx + c * dy, -hy), hy)
-    return Hit(what, pose.x + c * u - s * v, pose.y + s * u + c * v)
+    return Contact(what=what, x=pose.x + c * u - s * v, y=pose.y + s * u + c * v)

@@ -20,7 +20,7 @@ import description
 from schemas.geometry import Pose2D, Vector3, wrap_angle
 from schemas.sim import Contact
 from schemas.world import World
-from services.sim.bumper import Bumper, Hit
+from services.sim.bumper import Bumper
 from services.sim.camera import Capture, render
 from services.sim.config import SimConfig
 from services.sim.drive import DiffDrive, WheelOdometry
@@ -31,6 +31,7 @@ from services.sim.persist import FruitState, ParentId, SimState, WorldId
 from services.sim.robot import Robot
 from services.sim.scene import SceneBuilder
 from services.sim.trajectory import Trajectory
+from worldmap.footprint import Contact as FootprintContact
 
 log = logging.getLogger(__name__)
 
@@ -65,7 +66,7 @@ class Simulator:
         self.drive = DiffDrive(world.robot_start, config.cmd_timeout_s)
         self.bumper = Bumper(world)
         # what the base was stopped at, reported as a contact until it has moved clear of it
-        self.base_contact: Hit | None = None
+        self.base_contact: FootprintContact | None = None
         # a contact lasts while the footprint is within this of it: more than one step's travel
         lim = self.drive.limits
         corner = math.hypot(self.bumper.half_length, self.bumper.half_width)
@@ -98,7 +99,7 @@ class Simulator:
         self._carry_fruits()
         self.time += dt
 
-    def _bump(self, hit: Hit | None) -> None:
+    def _bump(self, hit: FootprintContact | None) -> None:
         """Keep `base_contact` up to date after a drive step that was refused (`hit`) or not."""
         contact = self.base_contact
         if hit is not None:

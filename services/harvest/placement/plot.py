@@ -22,6 +22,7 @@ from scipy.spatial import ConvexHull, QhullError
 from description import FOOTPRINT_LENGTH, FOOTPRINT_WIDTH
 from schemas.world import World
 from services.harvest.placement.plan import BasePlan, FruitTarget
+from services.harvest.reach.plot import save_figure
 
 
 def _world(axes, world: World, fruits: list[FruitTarget]) -> None:
@@ -74,12 +75,7 @@ def draw_plan(plan: BasePlan, world: World, fruits: list[FruitTarget], out: Path
             _hull(panel, grouping.cloud.xy[region.points], "red", 0.5)
         panel.set_title(f"K-Means clusters and {len(grouping.regions)} overlap regions (red)")
     _stations(axes[-1], plan, world, fruits)
-    figure.tight_layout()
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    figure.savefig(out, dpi=110)
-    plt.close(figure)
-    return out
+    return save_figure(figure, out)
 
 
 def _stations(axes, plan: BasePlan, world: World, fruits: list[FruitTarget]) -> None:

@@ -40,6 +40,11 @@ def draw_map(rmap: ReachabilityMap, out: Path, index: str = "crs") -> Path:
         _slice(figure.add_subplot(2, 3, position), rmap, values, axis, name, low, high)
     figure.suptitle(f"Reachability map ({rmap.meta['roll']} roll, {rmap.meta['resolution']} m "
                     f"voxels, {rmap.meta['orientations']} orientations)")
+    return save_figure(figure, out)
+
+
+def save_figure(figure, out: Path) -> Path:
+    """Lay the figure out, write it as `out` (its folder made if need be) and free it."""
     figure.tight_layout()
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)

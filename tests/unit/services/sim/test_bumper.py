@@ -11,11 +11,12 @@ import pytest
 import description
 from schemas.geometry import Pose2D
 from schemas.world import Obstacle
-from services.sim.bumper import MAP_EDGE, Bumper
+from services.sim.bumper import Bumper
 from services.sim.config import SimConfig
 from services.sim.drive import DiffDrive
 from services.sim.simulator import Simulator
 from tests.sim_worlds import one_tree_world
+from worldmap.grid import MAP_EDGE
 
 HALF_LENGTH = description.FOOTPRINT_LENGTH / 2
 HALF_WIDTH = description.FOOTPRINT_WIDTH / 2
