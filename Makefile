@@ -7,6 +7,7 @@ CORE_MATH := services/harvest/arm/kinematics.py services/harvest/arm/ik.py \
 	services/harvest/reach/workspace.py services/harvest/reach/build.py \
 	services/harvest/reach/map_file.py services/harvest/reach/cache.py worldmap \
 	services/navigation/planner.py services/navigation/follower.py \
+	services/perception/camera_calibration.py services/perception/hand_eye.py \
 	services/sim/drive.py services/sim/trajectory.py
 
 .PHONY: demo test lint typecheck bench mutate clean

@@ -137,6 +137,17 @@ class Keys:
         """Evaluation only: no planning service may read it."""
         return self.of("sim", "evaluation", "ground_truth")
 
+    @property
+    def camera_truth(self) -> str:
+        """Evaluation only: the true camera (CameraTruth) of every capture reply."""
+        return self.of("sim", "evaluation", "camera_truth")
+
+    @property
+    def calibration_board(self) -> str:
+        """Queryable, for calibration tests: a CalibrationBoardRequest in, a
+        CalibrationBoardResponse out."""
+        return self.of("sim", "calibration", "board")
+
     # navigation
     @property
     def cmd_vel(self) -> str:

@@ -42,6 +42,8 @@ def _by_subject() -> dict[tuple[str, str], type[BaseModel]]:
         k.camera_depth: sim.CompressedImage,
         k.gripper: sim.GripperRequest,
         k.ground_truth: sim.GroundTruth,
+        k.camera_truth: sim.CameraTruth,
+        k.calibration_board: sim.CalibrationBoardRequest,
         k.cmd_vel: sim.BaseCommand,
         k.path: navigation.Path,
         k.grid: navigation.OccupancyGrid,

@@ -80,12 +80,13 @@ class CameraIntrinsics(Strict):
 
 
 class CameraFrame(Message):
-    """One RGB-D capture and the optical-frame pose (z forward) it was taken from, in `map`."""
+    """One RGB-D capture from the optical frame `frame_id` (z forward), with the camera's nominal
+    intrinsics (what the fleet knows). Where the camera was is for tf (`sim/tf`) to say: the
+    true pose is ground truth (`CameraTruth`, evaluation only)."""
 
     sim_time: float
     frame_id: str
     intrinsics: CameraIntrinsics
-    camera_pose: Pose
     color_jpeg: str = Field(description="base64 JPEG",
                             json_schema_extra={"contentEncoding": "base64"})
     depth_png: str | None = Field(
@@ -93,6 +94,43 @@ class CameraFrame(Message):
         description="base64 16-bit PNG, depth in millimetres along the optical axis",
         json_schema_extra={"contentEncoding": "base64"},
     )
+
+
+class CameraTruth(Message):
+    """Evaluation only: the camera as built, for one capture reply (its `stamp` and `sim_time`).
+    No planning service may subscribe to this."""
+
+    sim_time: float = Field(description="The capture's sim_time")
+    stamp: Time = Field(description="The capture reply's header stamp")
+    frame_id: str
+    camera_pose: Pose = Field(description="The true optical frame (z forward) in `map`")
+    mount_offset: Pose = Field(description="The true optical frame in the URDF's nominal one")
+    intrinsics: CameraIntrinsics = Field(description="The true pinhole")
+    distortion_model: Literal["plumb_bob"] = "plumb_bob"
+    distortion: list[float] = Field(min_length=5, max_length=5,
+                                    description="k1, k2, p1, p2, k3 (OpenCV)")
+    depth_noise_per_m2: float = Field(ge=0, description="Depth noise 1 sigma / distance^2")
+
+
+class CalibrationBoardRequest(Strict):
+    """Place a checkerboard in the world (replacing any) or remove it: for calibration tests.
+
+    The board's frame is OpenCV's: the origin at the first inner corner, x along a row of
+    `columns` corners, y along a column of `rows`, z into the board; the pattern faces -z, so
+    corner (i, j) is at (i * square_m, j * square_m, 0). One square more than the corners each
+    way, in a white margin of one square."""
+
+    remove: bool = False
+    pose: Pose | None = Field(default=None, description="The board's frame in `map`")
+    columns: int = Field(default=9, ge=2, le=30, description="Inner corners along x")
+    rows: int = Field(default=6, ge=2, le=30, description="Inner corners along y")
+    square_m: float = Field(default=0.025, gt=0.002, le=0.2)
+
+
+class CalibrationBoardResponse(Message):
+    ok: bool
+    placed: bool = Field(description="Whether a board is in the world now")
+    reason: str = ""
 
 
 class CompressedImage(Message):

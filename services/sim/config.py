@@ -24,6 +24,24 @@ class CameraConfig(Strict):
     far_m: float = Field(default=10.0, gt=0, description="Beyond this there is no depth")
     min_depth_m: float = Field(default=0.1, ge=0, description="Closer than this reads 0")
     jpeg_quality: int = Field(default=90, ge=1, le=100)
+    # The sensor as built differs from the nominal figures above (what the fleet knows): a truth
+    # drawn from the simulator's seed (services/sim/lens.py), published for evaluation only.
+    ideal: bool = Field(default=False,
+                        description="An ideal sensor: the nominal intrinsics and mount exactly, "
+                                    "no distortion, no depth noise (overrides the fields below)")
+    intrinsics_error: float = Field(
+        default=0.01, ge=0, le=0.05,
+        description="The true fx, fy, cx, cy differ from the nominal by up to this share")
+    distortion: bool = Field(default=True, description="Plumb-bob lens distortion in the images")
+    depth_noise_per_m2: float = Field(
+        default=0.01, ge=0,
+        description="Depth noise, 1 sigma, is this times the distance squared (m): 0.01 gives "
+                    "2 % at 2 m, as a D435i; 0: none")
+    mount_error_m: float = Field(default=0.005, ge=0, le=0.05,
+                                 description="The true optical frame is up to this far from the "
+                                             "URDF's, along each axis")
+    mount_error_rad: float = Field(default=0.0175, ge=0, le=0.1,
+                                   description="and turned from it by up to this much")
     min_interval_s: float = Field(
         default=0.5, ge=0,
         description="Wall seconds from the end of one render to the start of the next (0: no "

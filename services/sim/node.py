@@ -21,9 +21,12 @@ from schemas.sim import (
     ArmTrajectoryResult,
     BaseCommand,
     BaseState,
+    CalibrationBoardRequest,
+    CalibrationBoardResponse,
     CameraFrame,
     CameraIntrinsics,
     CameraRequest,
+    CameraTruth,
     Clock,
     CompressedImage,
     Contacts,
@@ -41,6 +44,7 @@ from services.sim import messages
 from services.sim.camera import encode_depth_png, encode_jpeg
 from services.sim.capture import CaptureLimiter, Frame, RateLimited
 from services.sim.config import SimConfig
+from services.sim.frames import Transform
 from services.sim.inbox import Inbox, InboxClosed
 from services.sim.pacing import Every, LoopStats, Pacer
 from services.sim.persist import StateFile, mismatch, parent_id, world_id
@@ -87,6 +91,8 @@ class SimService:
             self._cmd_vel = node.subscribe(self._keys.cmd_vel, BaseCommand, self._on_cmd_vel)
             self._capture = node.serve(self._keys.camera_capture, CameraRequest, self._on_capture)
             self._gripper = node.serve(self._keys.gripper, GripperRequest, self._on_gripper)
+            self._board = node.serve(self._keys.calibration_board, CalibrationBoardRequest,
+                                     self._on_board)
             self._arm = ActionServer(node, self._keys.arm, ArmTrajectoryGoal,
                                      ArmTrajectoryFeedback, ArmTrajectoryResult,
                                      self._execute_arm, self._validate_arm)
@@ -232,10 +238,13 @@ class SimService:
                 self._stats.captures_reused += 1
                 if request.include_depth and last.depth_png is None:
                     last.depth_png = encode_depth_png(last.capture.depth_m)
-                return self._camera_frame(last, request.include_depth)
+                message = self._camera_frame(last, request.include_depth)
+                self._publish_truth(last, message)
+                return message
             frame = self._render(request.include_depth)
             self._limiter.rendered(frame)
         message = self._camera_frame(frame, request.include_depth)
+        self._publish_truth(frame, message)
         self._publish_image(self._keys.camera_image, message, frame.color_jpeg, "jpeg")
         if message.depth_png is not None:
             self._publish_image(self._keys.camera_depth, message, message.depth_png, "png")
@@ -258,19 +267,44 @@ class SimService:
 
     def _camera_frame(self, frame: Frame, include_depth: bool) -> CameraFrame:
         c = self._config.camera
-        t, q = frame.pose.translation, frame.pose.quaternion
         return CameraFrame(
             header=self._node.header(self._keys.camera_capture), sim_time=frame.sim_time,
             frame_id=description.CAMERA_OPTICAL_FRAME,
             intrinsics=CameraIntrinsics(width=c.width, height=c.height, fx=c.fx, fy=c.fy,
                                         cx=c.cx, cy=c.cy),
-            camera_pose=Pose(position=Vector3(x=t[0], y=t[1], z=t[2]),
-                             orientation=Quaternion(x=q[0], y=q[1], z=q[2], w=q[3])),
             color_jpeg=frame.color_jpeg, depth_png=frame.depth_png if include_depth else None)
+
+    def _publish_truth(self, frame: Frame, message: CameraFrame) -> None:
+        """The true camera behind a capture reply, on the evaluation key."""
+        truth, c = self._sim.camera_truth, self._config.camera
+        self._node.publish(
+            self._keys.camera_truth, CameraTruth, sim_time=frame.sim_time,
+            stamp=message.header.stamp, frame_id=message.frame_id,
+            camera_pose=_pose(frame.pose), mount_offset=_pose(truth.mount),
+            intrinsics=CameraIntrinsics(width=c.width, height=c.height, fx=truth.fx,
+                                        fy=truth.fy, cx=truth.cx, cy=truth.cy),
+            distortion=list(truth.distortion), depth_noise_per_m2=truth.depth_noise_per_m2)
 
     def _publish_image(self, key: str, frame: CameraFrame, data: str, fmt: str) -> None:
         self._node.publish(key, CompressedImage, timestamp=frame.header.stamp,
                            frame_id=frame.frame_id, data=data, format=fmt)
+
+    # --- calibration board
+    def _on_board(self, request: CalibrationBoardRequest) -> CalibrationBoardResponse:
+        header = self._node.header(self._keys.calibration_board)
+        if request.remove:
+            removed = self._on_loop(self._sim.remove_board)
+            return CalibrationBoardResponse(header=header, ok=True, placed=False,
+                                            reason="" if removed else "there was no board")
+        if request.pose is None:
+            raise Rejected("a board needs a pose (or remove: true)")
+        p, q = request.pose.position, request.pose.orientation
+        board = Transform.from_pose((p.x, p.y, p.z), (q.x, q.y, q.z, q.w))
+        self._on_loop(lambda: self._sim.place_board(board, request.columns, request.rows,
+                                                    request.square_m))
+        log.info("calibration board %dx%d of %.3f m squares placed", request.columns,
+                 request.rows, request.square_m)
+        return CalibrationBoardResponse(header=header, ok=True, placed=True)
 
     # --- gripper
     def _on_gripper(self, request: GripperRequest) -> GripperResponse:
@@ -315,3 +349,9 @@ class SimService:
         return ArmTrajectoryResult(reached=not motion.stopped, positions=positions,
                                    duration_s=motion.elapsed,
                                    reason="stopped before the end" if motion.stopped else "")
+
+
+def _pose(transform: Transform) -> Pose:
+    t, q = transform.translation, transform.quaternion
+    return Pose(position=Vector3(x=t[0], y=t[1], z=t[2]),
+                orientation=Quaternion(x=q[0], y=q[1], z=q[2], w=q[3]))

@@ -133,3 +133,38 @@ class SceneBuilder:
     def _obstacle(self, obstacle: Obstacle) -> None:
         body = _box(self.client, obstacle.center, obstacle.size, obstacle.yaw, OBSTACLE)
         self._add(body, obstacle.id, SOLID)
+
+
+BOARD_WHITE = (0.95, 0.95, 0.95, 1.0)
+BOARD_BLACK = (0.03, 0.03, 0.03, 1.0)
+BOARD_THICKNESS_M = 0.004
+_BOARD_INK_M = 0.0005  # the black squares stand this far off the white face
+
+
+def checkerboard(client: BulletClient, position, quaternion_xyzw, columns: int, rows: int,
+                 square_m: float) -> list[int]:
+    """A thin checkerboard of `columns` x `rows` inner corners in OpenCV's board frame (origin at
+    the first inner corner, z into the board, the pattern on the -z face): visual only, so it
+    stops nothing and no ray sees it. Returns its bodies (white backing first)."""
+    pose_rotation = Rotation.from_quat(quaternion_xyzw)
+    origin = np.asarray(position, float)
+
+    def place(local, half, rgba) -> int:
+        visual = client.createVisualShape(pybullet.GEOM_BOX, halfExtents=list(half),
+                                          rgbaColor=rgba)
+        return client.createMultiBody(baseMass=0, baseCollisionShapeIndex=-1,
+                                      baseVisualShapeIndex=visual,
+                                      basePosition=(origin + pose_rotation.apply(local)).tolist(),
+                                      baseOrientation=list(quaternion_xyzw))
+
+    # squares span [-1, columns] x [-1, rows] in square units; a square's margin around them
+    width, height = (columns + 3) * square_m, (rows + 3) * square_m
+    centre = ((columns - 1) / 2 * square_m, (rows - 1) / 2 * square_m, BOARD_THICKNESS_M / 2)
+    bodies = [place(centre, (width / 2, height / 2, BOARD_THICKNESS_M / 2), BOARD_WHITE)]
+    half = (square_m / 2, square_m / 2, _BOARD_INK_M / 2)
+    for i in range(-1, columns):
+        for j in range(-1, rows):
+            if (i + j) % 2 == 0:
+                local = ((i + 0.5) * square_m, (j + 0.5) * square_m, -_BOARD_INK_M / 2)
+                bodies.append(place(local, half, BOARD_BLACK))
+    return bodies

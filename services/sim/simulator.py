@@ -21,15 +21,16 @@ from schemas.geometry import Pose2D, Vector3, wrap_angle
 from schemas.sim import Contact
 from schemas.world import World
 from services.sim.bumper import Bumper
-from services.sim.camera import Capture, render
+from services.sim.camera import Capture
 from services.sim.config import SimConfig
 from services.sim.drive import DiffDrive, WheelOdometry
 from services.sim.frames import Transform
 from services.sim.fruits import Fruits, Outcome
+from services.sim.lens import Lens, draw_truth
 from services.sim.lidar import Scan, cast
 from services.sim.persist import FruitState, ParentId, SimState, WorldId
 from services.sim.robot import Robot
-from services.sim.scene import SceneBuilder
+from services.sim.scene import SceneBuilder, checkerboard
 from services.sim.trajectory import Trajectory
 from worldmap.footprint import Contact as FootprintContact
 
@@ -72,10 +73,14 @@ class Simulator:
         corner = math.hypot(self.bumper.half_length, self.bumper.half_width)
         self._touch_m = max(0.02, 2 * config.physics_step_s
                             * (lim.max_linear + lim.max_angular * corner))
-        odom_seed, localization_seed = np.random.SeedSequence(config.seed).spawn(2)
+        odom_seed, localization_seed, truth_seed, noise_seed = (
+            np.random.SeedSequence(config.seed).spawn(4))
         self._odometry_rng = np.random.default_rng(odom_seed)
         self.odometry = WheelOdometry(config.odom_noise, self._odometry_rng)
         self._localization_rng = np.random.default_rng(localization_seed)
+        # the camera as built: drawn once from the seed; depth noise from a stream of its own
+        self.camera_truth = draw_truth(config.camera, np.random.default_rng(truth_seed))
+        self.lens = Lens(config.camera, self.camera_truth, np.random.default_rng(noise_seed))
         self.fruits = Fruits(world.fruits, self.scene.fruits)
         self.bin_box = description.bin_box()
         self.time = 0.0
@@ -83,6 +88,7 @@ class Simulator:
         self.arm_velocities = np.zeros(len(self.robot.arm_indices))
         # counts every change the camera could see (base, arm, fruits): equal counts, same image
         self.scene_version = 0
+        self.board: list[int] = []  # the calibration checkerboard's bodies, when one is placed
 
     def close(self) -> None:
         self.client.disconnect()
@@ -172,10 +178,27 @@ class Simulator:
         return cast(self.client, self.config.lidar, *self.robot.link_pose(description.LIDAR_FRAME))
 
     def capture(self) -> tuple[Capture, Transform]:
-        """An RGB-D render from the optical frame, and that frame's pose in `map`."""
-        position, quaternion = self.robot.link_pose(description.CAMERA_OPTICAL_FRAME)
-        capture = render(self.client, self.config.camera, position, quaternion)
-        return capture, Transform.from_pose(position, quaternion)
+        """What the true camera sees, and its true optical frame's pose in `map` (the URDF's
+        optical frame moved by the true mount offset): ground truth, for evaluation only."""
+        nominal = Transform.from_pose(*self.robot.link_pose(description.CAMERA_OPTICAL_FRAME))
+        return self.lens.render(self.client, nominal)
+
+    def place_board(self, board: Transform, columns: int, rows: int, square_m: float) -> None:
+        """Put a calibration checkerboard in the world (scene.checkerboard), replacing any."""
+        self.remove_board()
+        self.board = checkerboard(self.client, board.translation, board.quaternion, columns, rows,
+                                  square_m)
+        self.scene_version += 1
+
+    def remove_board(self) -> bool:
+        """Whether there was one."""
+        if not self.board:
+            return False
+        for body in self.board:
+            self.client.removeBody(body)
+        self.board = []
+        self.scene_version += 1
+        return True
 
     def contacts(self) -> list[Contact]:
         """Robot links touching trunks, branches or obstacles, and what the base was stopped at

@@ -11,8 +11,15 @@ import pytest
 
 from fabric.memory import MemoryTransport
 from fabric.node import Node, RequestError
-from schemas.geometry import Twist2D
-from schemas.sim import BaseCommand, CameraFrame, CameraRequest
+from schemas.geometry import Pose, Twist2D, Vector3
+from schemas.sim import (
+    BaseCommand,
+    CalibrationBoardRequest,
+    CalibrationBoardResponse,
+    CameraFrame,
+    CameraRequest,
+    CameraTruth,
+)
 from services.sim.camera import Capture
 from services.sim.capture import CaptureLimiter, Frame, RateLimited
 from services.sim.config import CameraConfig, SimConfig
@@ -115,3 +122,46 @@ def test_a_frame_is_answered_again_while_nothing_moved(sim_service) -> None:
     assert again.sim_time == first.sim_time and again.color_jpeg == first.color_jpeg
     assert first.depth_png is None and again.depth_png is not None  # depth made from the same
     assert service._stats.renders == 1 and service._stats.captures_reused == 1
+
+
+def test_every_capture_reply_has_its_truth_on_the_evaluation_key(sim_service) -> None:
+    service, client = sim_service
+    truths: list[CameraTruth] = []
+    arrived = threading.Event()
+
+    def on_truth(message: CameraTruth) -> None:
+        truths.append(message)
+        arrived.set()
+
+    client.subscribe(client.keys.camera_truth, CameraTruth, on_truth)
+    assert client.keys.camera_truth == "orchard/r/sim/evaluation/camera_truth"
+    frames = [client.request(client.keys.camera_capture, CameraRequest(), CameraFrame,
+                             timeout=10) for _ in range(2)]  # a render, then the same again
+    deadline = time.monotonic() + 5
+    while len(truths) < 2 and time.monotonic() < deadline:
+        arrived.wait(0.1)
+    assert [t.stamp for t in truths] == [f.header.stamp for f in frames]
+    assert [t.sim_time for t in truths] == [f.sim_time for f in frames]
+    frame, truth = frames[0], truths[0]
+    assert "camera_pose" not in frame.model_dump()
+    known, true = frame.intrinsics, truth.intrinsics
+    assert known.fx == 610.0 and true.fx != known.fx and abs(true.fx / known.fx - 1) <= 0.01
+    assert truth.distortion == list(service._sim.camera_truth.distortion)
+    assert truth.frame_id == frame.frame_id
+
+
+def test_a_calibration_board_is_placed_and_removed_by_query(sim_service) -> None:
+    service, client = sim_service
+    key = client.keys.calibration_board
+    pose = Pose(position=Vector3(x=1.0, y=0.0, z=1.0))
+    placed = client.request(key, CalibrationBoardRequest(pose=pose, square_m=0.03),
+                            CalibrationBoardResponse, timeout=10)
+    assert placed.ok and placed.placed and len(service._sim.board) == 1 + 5 * 7
+    removed = client.request(key, CalibrationBoardRequest(remove=True), CalibrationBoardResponse,
+                             timeout=10)
+    assert removed.ok and not removed.placed and not service._sim.board
+    again = client.request(key, CalibrationBoardRequest(remove=True), CalibrationBoardResponse,
+                           timeout=10)
+    assert again.ok and again.reason == "there was no board"
+    with pytest.raises(RequestError, match="needs a pose"):
+        client.request(key, CalibrationBoardRequest(), CalibrationBoardResponse, timeout=10)

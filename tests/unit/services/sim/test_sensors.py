@@ -11,7 +11,7 @@ import pytest
 import description
 from schemas.geometry import Pose2D
 from schemas.world import Fruit, Obstacle
-from services.sim.config import SimConfig
+from services.sim.config import CameraConfig, SimConfig
 from services.sim.frames import Transform
 from services.sim.fruits import BIN_DROP_HEIGHT_M
 from services.sim.simulator import Simulator
@@ -37,13 +37,15 @@ def _optical(sim: Simulator) -> Transform:
 
 
 def test_camera_projects_a_sphere_where_the_pinhole_model_says(make_sim) -> None:
-    probe = make_sim(one_tree_world(fruits=[]))
+    ideal = CameraConfig(ideal=True)  # the nominal pinhole and mount exactly (test_lens.py)
+    probe = make_sim(one_tree_world(fruits=[]), camera=ideal)
     camera = _optical(probe)  # the stowed camera looks ahead along +x
     in_camera = np.array([0.12, -0.08, 1.5])  # right of and above the optical axis
     centre = camera.apply(in_camera)
     radius = 0.05
     sim = make_sim(one_tree_world(fruits=[
-        Fruit(id="probe", tree_id="tree1", position=tuple(centre), radius=radius)]))
+        Fruit(id="probe", tree_id="tree1", position=tuple(centre), radius=radius)]),
+        camera=ideal)
     capture, pose = sim.capture()
     assert capture.rgb.shape == (480, 640, 3)
     np.testing.assert_allclose(pose.translation, camera.translation, atol=1e-9)

@@ -1,0 +1,135 @@
+"""The camera as built: a seeded truth apart from the nominal figures, distortion, depth noise,
+mount offset, and a checkerboard to calibrate it against."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+import description
+from schemas.world import Fruit
+from services.sim.config import CameraConfig, SimConfig
+from services.sim.frames import Transform
+from services.sim.lens import add_depth_noise, draw_truth, undistorted_pixels
+from services.sim.simulator import Simulator
+from tests.sim_worlds import one_tree_world
+
+
+@pytest.fixture
+def make_sim():
+    made: list[Simulator] = []
+
+    def make(world, **config) -> Simulator:
+        sim = Simulator(world, SimConfig(world="unused", **config))
+        made.append(sim)
+        return sim
+
+    yield make
+    for sim in made:
+        sim.close()
+
+
+def _truth(seed: int, **camera):
+    return draw_truth(CameraConfig(**camera), np.random.default_rng(seed))
+
+
+def test_the_truth_is_seeded_and_a_little_off_the_nominal() -> None:
+    nominal = CameraConfig()
+    a, b, other = _truth(7), _truth(7), _truth(8)
+    assert (a.fx, a.cy, a.distortion) == (b.fx, b.cy, b.distortion)
+    np.testing.assert_array_equal(a.mount.translation, b.mount.translation)
+    assert (a.fx, a.distortion) != (other.fx, other.distortion)
+    for seed in range(20):
+        t = _truth(seed)
+        for true, known in ((t.fx, nominal.fx), (t.fy, nominal.fy), (t.cx, nominal.cx),
+                            (t.cy, nominal.cy)):
+            assert true != known and abs(true / known - 1) <= 0.01
+        k1, k2, p1, p2, k3 = t.distortion
+        assert abs(k3) <= 0.02
+        assert 0.03 <= abs(k1) <= 0.12 and abs(k2) <= 0.08 and max(abs(p1), abs(p2)) <= 0.002
+        assert np.abs(t.mount.translation).max() <= 0.005
+        assert np.degrees(t.mount.rotation.magnitude()) == pytest.approx(0.75, abs=0.26)
+    ideal = _truth(7, ideal=True)
+    assert (ideal.fx, ideal.cx, ideal.distortion, ideal.depth_noise_per_m2) == (
+        610.0, 320.0, (0.0,) * 5, 0.0)
+    assert _truth(7, distortion=False).distortion == (0.0,) * 5
+
+
+def test_the_distortion_maps_invert_opencvs_projection() -> None:
+    truth = _truth(3)
+    map_x, map_y = undistorted_pixels(640, 480, truth)
+    k = truth.matrix
+    rows, cols = np.array([0, 0, 479, 240, 100]), np.array([0, 639, 639, 320, 500])
+    ideal = np.stack([map_x[rows, cols], map_y[rows, cols]], axis=1)
+    rays = np.hstack([(ideal - k[:2, 2]) / [k[0, 0], k[1, 1]], np.ones((len(ideal), 1))])
+    seen, _ = cv2.projectPoints(rays, np.zeros(3), np.zeros(3), k, np.array(truth.distortion))
+    np.testing.assert_allclose(seen.reshape(-1, 2), np.stack([cols, rows], axis=1), atol=1e-3)
+
+
+def test_depth_noise_grows_with_the_square_of_distance() -> None:
+    rng = np.random.default_rng(0)
+    config = CameraConfig()
+    for z, sigma in ((1.0, 0.01), (2.0, 0.04), (4.0, 0.16)):
+        noisy = add_depth_noise(np.full((200, 200), z), 0.01, config, rng)
+        assert noisy.std() == pytest.approx(sigma, rel=0.05)
+        assert noisy.mean() == pytest.approx(z, abs=0.01)
+    assert (add_depth_noise(np.zeros((4, 4)), 0.01, config, rng) == 0).all()
+
+
+def test_the_true_camera_renders_where_opencv_projects_with_the_truth(make_sim) -> None:
+    probe = make_sim(one_tree_world(fruits=[]))
+    nominal = Transform.from_pose(*probe.robot.link_pose(description.CAMERA_OPTICAL_FRAME))
+    true_pose = nominal * probe.camera_truth.mount
+    in_camera = np.array([0.35, -0.25, 1.5])  # well off axis, where distortion shows
+    radius = 0.05
+    sim = make_sim(one_tree_world(fruits=[
+        Fruit(id="probe", tree_id="tree1", position=tuple(true_pose.apply(in_camera)),
+              radius=radius)]), camera=CameraConfig(depth_noise_per_m2=0.0))
+    capture, pose = sim.capture()
+    np.testing.assert_allclose(pose.translation, true_pose.translation, atol=1e-9)
+    assert 0.001 < np.linalg.norm(pose.translation - nominal.translation) < 0.01
+    truth = sim.camera_truth
+    near = (capture.depth_m > 0) & (capture.depth_m < 2.0)
+    rows, cols = np.nonzero(near)
+    expected, _ = cv2.projectPoints(in_camera[None], np.zeros(3), np.zeros(3), truth.matrix,
+                                    np.array(truth.distortion))
+    u, v = expected.ravel()
+    assert cols.mean() == pytest.approx(u, abs=1.0) and rows.mean() == pytest.approx(v, abs=1.0)
+    c = sim.config.camera  # the nominal pinhole is several pixels off there
+    nominal_u = c.fx * in_camera[0] / in_camera[2] + c.cx
+    nominal_v = c.fy * in_camera[1] / in_camera[2] + c.cy
+    assert np.hypot(nominal_u - u, nominal_v - v) > 2.0
+
+
+def _board_before_camera(sim: Simulator, square: float, distance: float) -> Transform:
+    camera = Transform.from_pose(*sim.robot.link_pose(description.CAMERA_OPTICAL_FRAME))
+    # the board's frame as the camera's (z away from it), its corners centred in the view
+    return Transform(camera.apply((-4 * square, -2.5 * square, distance)), camera.rotation)
+
+
+def test_a_placed_checkerboard_is_found_where_the_truth_projects_it(make_sim) -> None:
+    sim = make_sim(one_tree_world(fruits=[]))
+    square = 0.025
+    board = _board_before_camera(sim, square, 0.6)
+    version = sim.scene_version
+    sim.place_board(board, 9, 6, square)
+    assert sim.scene_version > version
+    capture, pose = sim.capture()
+    gray = cv2.cvtColor(capture.rgb, cv2.COLOR_RGB2GRAY)
+    found, corners = cv2.findChessboardCorners(gray, (9, 6))
+    assert found
+    corners = cv2.cornerSubPix(gray, corners, (5, 5), (-1, -1),
+                               (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 1e-3))
+    points = np.array([(i * square, j * square, 0.0) for j in range(6) for i in range(9)])
+    board_in_camera = pose.inverse() * board
+    truth = sim.camera_truth
+    expected, _ = cv2.projectPoints(points, board_in_camera.rotation.as_rotvec(),
+                                    board_in_camera.translation, truth.matrix,
+                                    np.array(truth.distortion))
+    error = np.linalg.norm(expected.reshape(-1, 2) - corners.reshape(-1, 2), axis=1)
+    assert error.max() < 1.0, error.max()
+    assert sim.remove_board() and not sim.remove_board()
+    found, _ = cv2.findChessboardCorners(
+        cv2.cvtColor(sim.capture()[0].rgb, cv2.COLOR_RGB2GRAY), (9, 6))
+    assert not found
