@@ -7,10 +7,13 @@ an HMAC of its password, so the password itself never crosses the link). The rou
 connection without valid credentials, and its access control (default deny) lets through only:
 
 - a service (user `service-<name>`): publish, serve queries, reply and declare liveliness tokens
-  on its own keys `orchard/<robot>/<name>/**`; subscribe to and watch `orchard/**`; query the
-  fleet's services (never the supervisor);
-- the CLI (`cli`): subscribe to, watch and query `orchard/<robot>/**` (the supervisor too) and
-  watch `replay/**`; it publishes nothing, so it moves the robot only through a mission goal;
+  on its own keys `orchard/<robot>/<name>/**`; subscribe to and watch the fleet's keys except
+  the simulator's evaluation and calibration keys (the recorder: everything, it keeps the run);
+  query only the services it drives (QUERIES: the mission executor asks navigation and the
+  simulator), never the supervisor;
+- the CLI (`cli`): subscribe to and watch `orchard/<robot>/**` and `replay/**`; query only the
+  mission action and the supervisor; it publishes nothing, so it moves the robot only through a
+  mission goal;
 - replay (`replay`): publish under `replay/**` only, and ask which services are alive.
 
 The credentials live in `<run_dir>/auth/<endpoint>/<user>.json` (directory 0700, files 0600)
@@ -43,6 +46,11 @@ from schemas.keys import ALL, REPLAY_ALL, Keys
 CLI_USER = "cli"
 REPLAY_USER = "replay"
 AUTH_DIR = "auth"
+
+# The services a service may query: the mission executor drives navigation and asks the
+# simulator for camera frames (and, with harvesting, the arm and the gripper).
+QUERIES = {"control": ("navigation", "sim")}
+RECORDER = "recorder"  # subscribes to everything: the recording is for evaluation too
 
 # What a client sends (ingress) and what the router hands it (egress), by Zenoh ACL message kind.
 WRITE = ["put", "delete", "declare_queryable", "reply", "liveliness_token"]
@@ -149,14 +157,18 @@ def access_control(robot: str, services: Iterable[str]) -> dict[str, Any]:
         own = [keys.of(name, "**")]
         grants[service_user(name)] = [
             ("ingress", WRITE, own),
-            ("ingress", READ, [ALL]),
-            ("ingress", ["query"], [keys.of(other, "**") for other in services]),
+            ("ingress", READ, [ALL] if name == RECORDER else _planning_keys(keys, services)),
             ("egress", DELIVER, [ALL]),
             ("egress", ["query"], own),
         ]
+        targets = [key for other in QUERIES.get(name, ()) if other in services
+                   for key in _served(keys, other)]
+        if targets:
+            grants[service_user(name)].append(("ingress", ["query"], targets))
     grants[CLI_USER] = [
-        ("ingress", [*READ, "query"], [fleet]),
-        ("ingress", READ, [REPLAY_ALL]),
+        ("ingress", READ, [fleet, REPLAY_ALL]),
+        ("ingress", ["query"], [*keys.mission.queryables, keys.fleet_status,
+                                keys.fleet_shutdown]),
         ("egress", DELIVER, [fleet, REPLAY_ALL]),
     ]
     grants[REPLAY_USER] = [
@@ -175,6 +187,18 @@ def access_control(robot: str, services: Iterable[str]) -> dict[str, Any]:
         policies.append({"id": user, "rules": ids, "subjects": [user]})
     return {"enabled": True, "default_permission": "deny", "rules": rules,
             "subjects": subjects, "policies": policies}
+
+
+def _planning_keys(keys: Keys, services: Sequence[str]) -> list[str]:
+    """What a service other than the recorder may subscribe to: every service's keys but the
+    simulator's evaluation and calibration ones (ground truth is for the judge alone)."""
+    return [keys.alive_any, *(key for name in services for key in _served(keys, name))]
+
+
+def _served(keys: Keys, name: str) -> list[str]:
+    if name != "sim":
+        return [keys.of(name, "**")]
+    return [keys.of("sim", "*"), keys.of("sim", "camera", "**"), keys.of("sim", "arm", "**")]
 
 
 def _private_dir(path: Path) -> Path:

@@ -11,11 +11,12 @@ from pathlib import Path
 
 import pytest
 
-from deploy.access import CLI_USER, find_credentials
+from deploy.access import CLI_USER, find_credentials, service_user
 from deploy.client import SupervisorUnreachable, query_status
 from fabric.config import zenoh_config
-from fabric.node import Node, error_text
+from fabric.node import error_text
 from fabric.transport import ZenohTransport
+from schemas.keys import Keys
 from services.recorder.replay import summarize
 from tests.conftest import free_port
 from tests.e2e.conftest import last_json, orchard
@@ -71,25 +72,30 @@ def fleet(tmp_path):
 def test_fleet_survives_bad_input_and_kill_9_and_stops_cleanly(fleet) -> None:
     endpoint, process, recording, status, run_dir = fleet
     pids = _pids(status)
-    # the CLI's credentials: the one user that may query every key
-    transport = ZenohTransport(zenoh_config(
-        connect=[endpoint], credentials=find_credentials(run_dir, endpoint, CLI_USER)))
-    node = Node("tester", status["robot"], transport)
-    keys = node.keys
-    query_keys = [keys.camera_capture, keys.gripper, *keys.arm.queryables,
-                  *keys.navigate.queryables, *keys.mission.queryables, keys.fleet_status,
-                  keys.fleet_shutdown]
+    # each queryable asked by a user that may ask it: the CLI the mission and the supervisor,
+    # the mission executor's credentials navigation and the simulator
+    askers = {}
+    for user in (CLI_USER, service_user("control")):
+        askers[user] = ZenohTransport(zenoh_config(
+            connect=[endpoint], credentials=find_credentials(run_dir, endpoint, user)))
+    keys = Keys(status["robot"])
+    by_user = {CLI_USER: [*keys.mission.queryables, keys.fleet_status, keys.fleet_shutdown],
+               service_user("control"): [keys.camera_capture, keys.gripper,
+                                         *keys.arm.queryables, *keys.navigate.queryables]}
     try:
-        for key in query_keys:
-            for payload in GARBAGE:
-                # a new session needs a moment before its first query finds a route
-                replies = wait_for(lambda k=key, p=payload: transport.query(k, p, 2), 10)
-                assert len(replies) == 1, f"{key}: {len(replies)} replies"
-                assert not replies[0].ok, f"{key} accepted {payload!r}"
-                assert error_text(replies[0].payload), key
+        for user, query_keys in by_user.items():
+            transport = askers[user]
+            for key in query_keys:
+                for payload in GARBAGE:
+                    # a new session needs a moment before its first query finds a route
+                    replies = wait_for(lambda k=key, p=payload, t=transport: t.query(k, p, 2),
+                                       10, f"a reply on {key}")
+                    assert len(replies) == 1, f"{key}: {len(replies)} replies"
+                    assert not replies[0].ok, f"{key} accepted {payload!r}"
+                    assert error_text(replies[0].payload), key
     finally:
-        node.close()
-        transport.close()
+        for transport in askers.values():
+            transport.close()
     assert _pids(_status(endpoint, run_dir)) == pids, "a service died of bad input"
 
     os.kill(pids["navigation"], signal.SIGKILL)

@@ -5,6 +5,7 @@ the running fleet never moves the robot."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -187,6 +188,52 @@ def test_a_services_credentials_publish_only_its_own_keys(fleet: RunningFleet,
         recorder.close()
     watch.assert_still(mark)
     assert fleet.status() == fleet.pids
+
+
+def _goal_body(key: str) -> bytes:
+    return encode(GoalRequest[MissionGoal](  # type: ignore[valid-type]
+        header=Header(stamp=Time.now(), source="attacker", sequence=0), goal_id="g1",
+        goal=MissionGoal()))
+
+
+def test_only_the_mission_executor_may_send_navigation_goals(fleet: RunningFleet,
+                                                             watch: Watch) -> None:
+    """The recorder's and the CLI's credentials get no answer from navigation's or the arm's
+    action keys: the CLI moves the robot only through a mission goal."""
+    mark = watch.mark()
+    for user in (service_user("recorder"), CLI_USER):
+        transport = ZenohTransport(zenoh_config(connect=[fleet.endpoint],
+                                                credentials=fleet.credentials(user)))
+        try:
+            for key in (KEYS.navigate.send_goal, KEYS.arm.send_goal, KEYS.gripper):
+                replies = transport.query(key, _goal_body(key), 2.0)
+                assert [r for r in replies if r.payload != b"Timeout"] == [], (user, key)
+        finally:
+            transport.close()
+    wait_for(lambda: len(watch.since(mark)) > 5, 10.0, "base states after the attempts")
+    watch.assert_still(mark)
+
+
+def test_no_planning_service_may_read_ground_truth(fleet: RunningFleet) -> None:
+    """The simulator's evaluation keys reach the recorder (the run is evaluated from it) and no
+    other service's credentials."""
+    heard: dict[str, list[str]] = {}
+    opened = []
+    for name in ("navigation", "control", "recorder"):
+        transport = ZenohTransport(zenoh_config(
+            connect=[fleet.endpoint], credentials=fleet.credentials(service_user(name))))
+        opened.append(transport)
+        heard[name] = []
+        # a refused declaration is as good as one that never hears
+        with contextlib.suppress(Exception):
+            transport.subscribe(KEYS.ground_truth, lambda key, _, n=name: heard[n].append(key))
+    try:
+        wait_for(lambda: heard["recorder"], 10.0, "ground truth at the recorder")
+        time.sleep(1.0)  # the simulator publishes it several times a second
+    finally:
+        for transport in opened:
+            transport.close()
+    assert heard["navigation"] == [] and heard["control"] == []
 
 
 def test_no_service_listens_on_a_port_of_its_own(fleet: RunningFleet) -> None:

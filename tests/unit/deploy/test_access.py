@@ -92,12 +92,26 @@ def test_access_control_denies_by_default_and_allows_each_user_its_own() -> None
         rules = _grants(acl, service_user(name))
         for message in ("put", "delete", "declare_queryable", "reply", "liveliness_token"):
             assert _keys(rules, "ingress", message) == {f"orchard/husky1/{name}/**"}, message
-        assert _keys(rules, "ingress", "declare_subscriber") == {"orchard/**"}  # the recorder's
-        assert _keys(rules, "ingress", "query") == {f"orchard/husky1/{s}/**" for s in SERVICES}
         assert _keys(rules, "egress", "query") == {f"orchard/husky1/{name}/**"}
+        subscribable = _keys(rules, "ingress", "declare_subscriber")
+        if name == "recorder":
+            assert subscribable == {"orchard/**"}  # the recording keeps everything
+        else:  # ground truth and calibration are for the judge alone
+            assert "orchard/husky1/sim/*" in subscribable and "orchard/**" not in subscribable
+            assert not any("evaluation" in k or "calibration" in k or k.endswith("sim/**")
+                           for k in subscribable)
+    assert _keys(_grants(acl, service_user("control")), "ingress", "query") == {
+        "orchard/husky1/navigation/**", "orchard/husky1/sim/*", "orchard/husky1/sim/camera/**",
+        "orchard/husky1/sim/arm/**"}  # it drives navigation and asks for camera frames
+    for name in ("sim", "navigation", "recorder"):
+        assert _keys(_grants(acl, service_user(name)), "ingress", "query") == set(), name
     cli = _grants(acl, CLI_USER)
     assert _keys(cli, "ingress", "put") == set()  # the CLI moves the robot only by a goal
-    assert _keys(cli, "ingress", "query") == {"orchard/husky1/**"}  # the supervisor's too
+    assert _keys(cli, "ingress", "query") == {
+        "orchard/husky1/control/mission/_action/send_goal",
+        "orchard/husky1/control/mission/_action/cancel_goal",
+        "orchard/husky1/control/mission/_action/get_result",
+        "orchard/husky1/supervisor/status", "orchard/husky1/supervisor/shutdown"}
     replay = _grants(acl, REPLAY_USER)
     assert _keys(replay, "ingress", "put") == {"replay/**"}
     assert _keys(replay, "ingress", "query") == set()

@@ -1,0 +1,314 @@
+"""The calibration procedures: where to hold the board, where to drive the arm, what to solve.
+
+Pure functions over a small `CameraSession` (the board, the arm, the camera and the robot's
+kinematics), so the same procedure runs against the simulator over Zenoh (`orchard calibrate`)
+or a fake in a test. The camera's truth is only compared against at the end: the procedure
+itself plans with the nominal figures the fleet knows (the URDF's mount, the datasheet pinhole).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+from scipy.optimize import least_squares
+from scipy.spatial.transform import Rotation
+
+import description
+from services.perception.camera_calibration import (
+    CameraCalibration,
+    Checkerboard,
+    board_in_camera,
+    calibrate_camera,
+)
+from services.perception.hand_eye import HandEyeResult, calibrate_hand_eye, pose_error
+
+BOARD = Checkerboard(cols=9, rows=6, square_m=0.025)
+_EDGE_MARGIN_PX = 15
+
+
+@dataclass(frozen=True)
+class Pinhole:
+    width: int
+    height: int
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+
+    @property
+    def matrix(self) -> np.ndarray:
+        return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
+
+
+@dataclass(frozen=True)
+class Truth:
+    """The camera as built (evaluation only): true pinhole, distortion and mount offset (the
+    true optical frame in the nominal one, 4x4)."""
+
+    pinhole: Pinhole
+    distortion: np.ndarray
+    mount_offset: np.ndarray
+
+
+class CameraSession(Protocol):
+    """What a calibration needs of a robot: poses are 4x4, joints joint0..joint5 in rad."""
+
+    nominal: Pinhole  # what the fleet knows of the camera
+
+    def joints(self) -> np.ndarray: ...
+
+    def move_arm(self, joints: np.ndarray) -> np.ndarray:
+        """Drive there and stop; returns the joints reached (as joint_states reports them)."""
+
+    def tcp_in_base(self, joints: np.ndarray) -> np.ndarray:
+        """Forward kinematics: the tcp in the arm's base frame (link0)."""
+
+    def base_in_map(self) -> np.ndarray:
+        """The arm's base frame (link0) in `map`."""
+
+    def place_board(self, board_in_map: np.ndarray, board: Checkerboard) -> None: ...
+
+    def capture(self) -> tuple[np.ndarray, Truth]:
+        """An image (H, W, 3) and, for evaluation, the camera's truth behind it."""
+
+
+def _transform(xyz: Sequence[float], rpy: Sequence[float]) -> np.ndarray:
+    pose = np.eye(4)
+    pose[:3, :3] = Rotation.from_euler("xyz", rpy).as_matrix()
+    pose[:3, 3] = xyz
+    return pose
+
+
+def nominal_camera_in_tcp() -> np.ndarray:
+    """The URDF's optical frame in the tcp frame (link6 -> tcp, link6 -> camera_link -> optical)."""
+    joints = {(j.parent, j.child): j for j in description.urdf_joints().values()}
+
+    def origin(parent: str, child: str) -> np.ndarray:
+        joint = joints[parent, child]
+        return _transform(joint.xyz, joint.rpy)
+
+    return (np.linalg.inv(origin("link6", description.TOOL_FRAME)) @ origin("link6", "camera_link")
+            @ origin("camera_link", description.CAMERA_OPTICAL_FRAME))
+
+
+def pose_from(position: Sequence[float], quaternion_xyzw: Sequence[float]) -> np.ndarray:
+    pose = np.eye(4)
+    pose[:3, :3] = Rotation.from_quat(quaternion_xyzw).as_matrix()
+    pose[:3, 3] = position
+    return pose
+
+
+def _board_outline(board: Checkerboard) -> np.ndarray:
+    """The pattern's outer edge in the board frame: one square beyond the outer corners."""
+    s = board.square_m
+    x0, y0, x1, y1 = -s, -s, board.cols * s, board.rows * s
+    return np.array([(x0, y0, 0.0), (x1, y0, 0.0), (x1, y1, 0.0), (x0, y1, 0.0)])
+
+
+def _board_centre(board: Checkerboard) -> np.ndarray:
+    return np.array([(board.cols - 1) * board.square_m / 2, (board.rows - 1) * board.square_m / 2,
+                     0.0])
+
+
+def board_in_view(board_in_cam: np.ndarray, board: Checkerboard, camera: Pinhole,
+                  margin_px: float = _EDGE_MARGIN_PX) -> bool:
+    """Whether the whole pattern projects inside the image (nominal pinhole), facing the camera."""
+    points = _board_outline(board) @ board_in_cam[:3, :3].T + board_in_cam[:3, 3]
+    if (points[:, 2] <= 0.05).any() or board_in_cam[2, 2] <= 0.2:  # behind, or seen edge-on
+        return False
+    u = camera.fx * points[:, 0] / points[:, 2] + camera.cx
+    v = camera.fy * points[:, 1] / points[:, 2] + camera.cy
+    return bool((u >= margin_px).all() and (u <= camera.width - 1 - margin_px).all()
+                and (v >= margin_px).all() and (v <= camera.height - 1 - margin_px).all())
+
+
+def camera_board_poses(count: int, camera: Pinhole, board: Checkerboard = BOARD,
+                       distance_m: tuple[float, float] = (0.4, 0.9), max_tilt_deg: float = 35.0,
+                       seed: int = 0) -> list[np.ndarray]:
+    """Board-in-camera poses for Zhang's method: 0.4-0.9 m away, tilted up to `max_tilt_deg`
+    about an axis in the board's plane, turned a little about its normal, and their centres
+    spread over a 3x3 grid of the image in turn; every one wholly in view."""
+    rng = np.random.default_rng(seed)
+    centre = _board_centre(board)
+    poses: list[np.ndarray] = []
+    for _ in range(200 * count):
+        if len(poses) == count:
+            break
+        cell = len(poses) % 9
+        u = camera.width * (cell % 3 + rng.uniform(0.1, 0.9)) / 3
+        v = camera.height * (cell // 3 + rng.uniform(0.1, 0.9)) / 3
+        depth = rng.uniform(*distance_m)
+        # far views may reach the corners; near ones must stay central to fit the image
+        depth = max(depth, distance_m[0] + (distance_m[1] - distance_m[0]) * (cell != 4) * 0.3)
+        axis_angle = rng.uniform(0, 2 * np.pi)
+        tilt = np.radians(rng.uniform(max_tilt_deg * 0.3, max_tilt_deg))
+        axis = np.array([np.cos(axis_angle), np.sin(axis_angle), 0.0])
+        rotation = (Rotation.from_euler("z", rng.uniform(-15, 15), degrees=True)
+                    * Rotation.from_rotvec(axis * tilt)).as_matrix()
+        target = np.array([(u - camera.cx) / camera.fx * depth,
+                           (v - camera.cy) / camera.fy * depth, depth])
+        pose = np.eye(4)
+        pose[:3, :3], pose[:3, 3] = rotation, target - rotation @ centre
+        if board_in_view(pose, board, camera):
+            poses.append(pose)
+    if len(poses) < count:
+        raise ValueError(f"found only {len(poses)} of {count} board poses in view")
+    return poses
+
+
+@dataclass(frozen=True)
+class CameraReport:
+    calibration: CameraCalibration
+    truth: Truth
+    views: int
+
+    def relative_errors(self) -> dict[str, float]:
+        """(estimate - truth) / truth of fx, fy, cx, cy."""
+        k, t = self.calibration.camera_matrix, self.truth.pinhole
+        return {"fx": float(k[0, 0] / t.fx - 1), "fy": float(k[1, 1] / t.fy - 1),
+                "cx": float(k[0, 2] / t.cx - 1), "cy": float(k[1, 2] / t.cy - 1)}
+
+    def summary(self) -> dict:
+        k = self.calibration.camera_matrix
+        return {
+            "views": self.views, "used": len(self.calibration.used),
+            "rejected": list(self.calibration.rejected),
+            "reprojection_error_px": self.calibration.rms_px,
+            "fx": float(k[0, 0]), "fy": float(k[1, 1]), "cx": float(k[0, 2]),
+            "cy": float(k[1, 2]), "distortion": [float(d) for d in self.calibration.distortion],
+            "truth": {"fx": self.truth.pinhole.fx, "fy": self.truth.pinhole.fy,
+                      "cx": self.truth.pinhole.cx, "cy": self.truth.pinhole.cy,
+                      "distortion": [float(d) for d in self.truth.distortion]},
+            "relative_error": self.relative_errors(),
+        }
+
+
+def calibrate_camera_session(session: CameraSession, views: int = 20,
+                             board: Checkerboard = BOARD, seed: int = 0) -> CameraReport:
+    """Hold the board at `views` poses before the still camera, capture each, run Zhang's."""
+    camera_in_map = (session.base_in_map() @ session.tcp_in_base(session.joints())
+                     @ nominal_camera_in_tcp())
+    images, truth = [], None
+    for pose in camera_board_poses(views, session.nominal, board, seed=seed):
+        session.place_board(camera_in_map @ pose, board)
+        image, truth = session.capture()
+        images.append(image)
+    assert truth is not None
+    return CameraReport(calibrate_camera(images, board), truth, views)
+
+
+def hand_eye_joints(session: CameraSession, board_in_map: np.ndarray, count: int,
+                    board: Checkerboard = BOARD, seed: int = 0,
+                    distance_m: tuple[float, float] = (0.4, 0.6), max_tilt_deg: float = 30.0,
+                    max_roll_deg: float = 30.0) -> list[np.ndarray]:
+    """Arm configurations whose camera (nominal mount) sees the whole fixed board, from
+    `distance_m` away and up to `max_tilt_deg` off its normal, turned about the optical axis:
+    each solved by least squares on the forward kinematics, within the joint limits."""
+    rng = np.random.default_rng(seed)
+    limits = np.array(description.arm_joint_limits())
+    base_in_map, in_tcp = session.base_in_map(), nominal_camera_in_tcp()
+    board_in_base = np.linalg.inv(base_in_map) @ board_in_map
+    start = np.clip(session.joints(), limits[:, 0] + 1e-6, limits[:, 1] - 1e-6)
+    found: list[np.ndarray] = []
+    for _ in range(20 * count):
+        if len(found) == count:
+            break
+        tilt, azimuth = np.radians(rng.uniform(5, max_tilt_deg)), rng.uniform(0, 2 * np.pi)
+        # the camera's optical axis, in the board's frame: along +z (the pattern faces -z)
+        axis = np.array([np.sin(tilt) * np.cos(azimuth), np.sin(tilt) * np.sin(azimuth),
+                         np.cos(tilt)])
+        look = Rotation.align_vectors([axis], [[0.0, 0.0, 1.0]])[0]
+        roll = Rotation.from_euler("z", rng.uniform(-max_roll_deg, max_roll_deg), degrees=True)
+        camera_in_board = np.eye(4)
+        camera_in_board[:3, :3] = (look * roll).as_matrix()
+        camera_in_board[:3, 3] = _board_centre(board) - axis * rng.uniform(*distance_m)
+        camera = np.eye(4)
+        camera[:3, :3] = board_in_base[:3, :3] @ camera_in_board[:3, :3]
+        camera[:3, 3] = board_in_base[:3, :3] @ camera_in_board[:3, 3] + board_in_base[:3, 3]
+        want = camera @ np.linalg.inv(in_tcp)
+        q = _solve_ik(session, want, start, limits)
+        if q is None:
+            continue
+        seen = np.linalg.inv(session.tcp_in_base(q) @ in_tcp) @ board_in_base
+        if board_in_view(seen, board, session.nominal, margin_px=25):
+            found.append(q)
+    if len(found) < count:
+        raise ValueError(f"found only {len(found)} of {count} arm poses that see the board")
+    return found
+
+
+def _solve_ik(session: CameraSession, want: np.ndarray, start: np.ndarray,
+              limits: np.ndarray) -> np.ndarray | None:
+    def residual(q: np.ndarray) -> np.ndarray:
+        got = session.tcp_in_base(q)
+        turn = Rotation.from_matrix(want[:3, :3].T @ got[:3, :3]).as_rotvec()
+        return np.concatenate([turn * 0.1, got[:3, 3] - want[:3, 3]])
+
+    solution = least_squares(residual, start, bounds=(limits[:, 0], limits[:, 1]), xtol=1e-12,
+                             ftol=1e-12, gtol=1e-12)
+    degrees, mm = pose_error(session.tcp_in_base(solution.x), want)
+    return solution.x if degrees < 0.05 and mm < 0.5 else None
+
+
+@dataclass(frozen=True)
+class HandEyeReport:
+    results: dict[str, HandEyeResult]
+    truth_camera_in_tcp: np.ndarray
+    views: int
+    used: int
+
+    def errors(self) -> dict[str, tuple[float, float]]:
+        """Per method, (rotation error deg, translation error mm) against the true mount."""
+        return {name: pose_error(result.camera_in_tcp, self.truth_camera_in_tcp)
+                for name, result in self.results.items()}
+
+    def summary(self) -> dict:
+        errors = self.errors()
+        return {
+            "views": self.views, "used": self.used,
+            "true_camera_in_tcp": _pose_json(self.truth_camera_in_tcp),
+            "methods": {name: {"camera_in_tcp": _pose_json(result.camera_in_tcp),
+                               "rotation_error_deg": errors[name][0],
+                               "translation_error_mm": errors[name][1],
+                               "spread_deg": result.spread_deg, "spread_mm": result.spread_mm}
+                        for name, result in self.results.items()},
+        }
+
+
+def _pose_json(pose: np.ndarray) -> dict:
+    return {"translation": [float(v) for v in pose[:3, 3]],
+            "quaternion_xyzw": [float(v) for v in Rotation.from_matrix(pose[:3, :3]).as_quat()],
+            "matrix": [[float(v) for v in row] for row in pose]}
+
+
+def calibrate_hand_eye_session(session: CameraSession, views: int = 12,
+                               camera_matrix: np.ndarray | None = None,
+                               distortion: np.ndarray | None = None,
+                               board: Checkerboard = BOARD, board_distance_m: float = 0.5,
+                               seed: int = 0) -> HandEyeReport:
+    """Fix the board before the camera where the arm is, view it from `views` arm poses, PnP
+    each with the given intrinsics (the nominal pinhole without them), solve AX = XB."""
+    matrix = session.nominal.matrix if camera_matrix is None else camera_matrix
+    distortion = np.zeros(5) if distortion is None else distortion
+    start = session.joints()
+    camera_in_map = session.base_in_map() @ session.tcp_in_base(start) @ nominal_camera_in_tcp()
+    facing = np.eye(4)
+    facing[:3, 3] = np.array([0.0, 0.0, board_distance_m]) - _board_centre(board)
+    board_in_map = camera_in_map @ facing
+    session.place_board(board_in_map, board)
+    tcp, boards, truth = [], [], None
+    for q in hand_eye_joints(session, board_in_map, views, board, seed=seed):
+        reached = session.move_arm(q)
+        image, truth = session.capture()
+        seen = board_in_camera(image, board, matrix, distortion)
+        if seen is not None:
+            tcp.append(session.tcp_in_base(reached))
+            boards.append(seen)
+    session.move_arm(start)
+    assert truth is not None
+    results = calibrate_hand_eye(tcp, boards)
+    return HandEyeReport(results, nominal_camera_in_tcp() @ truth.mount_offset, views, len(tcp))
+
