@@ -136,6 +136,8 @@ class ActionServer(Generic[G, F, R]):
             if active is None or active.goal_id != request.goal_id:
                 status = self._statuses.get(request.goal_id)
                 reason = f"goal is {status.value}" if status else "unknown goal"
+                if request.goal_id == ACTIVE_GOAL:
+                    reason = "no goal is running"
                 return self._response(CancelResponse, request.goal_id, accepted=False,
                                       reason=reason)
             active.cancel_requested.set()

@@ -55,7 +55,7 @@ def test_a_signal_to_orchard_run_cancels_its_mission(fleet, signum) -> None:
     tour.send_signal(signum)
     _assert_canceled(tour)
     after = orchard("cancel", "--endpoint", endpoint, "--run-dir", str(run_dir), timeout=30)
-    assert after.returncode == 1 and "nothing to cancel" in after.stderr  # it is over
+    assert after.returncode == 1 and "nothing to cancel: no goal is running" in after.stderr
 
 
 def test_orchard_cancel_stops_a_mission_started_elsewhere(fleet) -> None:

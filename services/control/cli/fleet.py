@@ -327,7 +327,7 @@ def cancel_mission(endpoint: str, robot: str, credentials: Credentials | None) -
         except RequestError as exc:
             raise FleetError(f"the mission executor did not answer: {exc}") from exc
     if not response.accepted:
-        raise FleetError(f"nothing to cancel: {response.reason or 'no mission is running'}")
+        raise FleetError(f"nothing to cancel: {response.reason}")
     return response.goal_id
 
 

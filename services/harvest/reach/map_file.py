@@ -1,4 +1,4 @@
-"""The reachability map as data: the .npz file, its meta, queries, percentiles and the cache.
+"""The reachability map as data: the .npz file, its meta, queries and percentiles.
 
 The file holds voxel_centers (V,3), pose_position (V,K,3), pose_quaternion (V,K,4) (x, y, z, w;
 the pose solved, roll included), reachable (V,K), joints (V,K,6) (NaN where unreachable),
