@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from services.control.cli.calibrate import offline_sim
-from services.perception.calibrate import calibrate_camera_session
+from services.control.cli.calibration_runs import calibrate_camera_session
 from services.perception.camera_info import CameraInfo, read_camera_info, write_camera_info
 
 pytestmark = pytest.mark.integration

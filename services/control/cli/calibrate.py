@@ -2,9 +2,9 @@
 
 Offline and quick: no fleet. A simulator runs in this process on a private Zenoh router on a
 free loopback port, without the fleet's credentials or access control (nothing else is on that
-router, and it listens on loopback only); the procedure (services/perception/calibrate.py)
-drives it over Zenoh as the fleet would: the board queryable, camera captures, the arm action,
-joint_states. The camera's truth (`sim/evaluation/camera_truth`) is read only to score the result.
+router, and it listens on loopback only); the procedure (`calibration_runs.py`, beside this
+module: an evaluation tool, so it stays out of the perception service) drives it over Zenoh as
+the fleet would: the board queryable, camera captures, the arm action, joint_states. The camera's truth (`sim/evaluation/camera_truth`) is read only to score the result.
 """
 
 from __future__ import annotations
@@ -42,15 +42,15 @@ from schemas.sim import (
     TrajectoryPoint,
 )
 from schemas.world import Bounds, Canopy, Tree, Trunk, World
-from services.control.cli.display import emit
-from services.control.cli.errors import FleetError, InputError
-from services.perception.calibrate import (
+from services.control.cli.calibration_runs import (
     Pinhole,
     Truth,
     calibrate_camera_session,
     calibrate_hand_eye_session,
     pose_from,
 )
+from services.control.cli.display import emit
+from services.control.cli.errors import FleetError, InputError
 from services.perception.camera_calibration import Checkerboard
 from services.perception.camera_info import CameraInfo, read_camera_info, write_camera_info
 
