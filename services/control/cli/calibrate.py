@@ -4,7 +4,8 @@ Offline and quick: no fleet. A simulator runs in this process on a private Zenoh
 free loopback port, without the fleet's credentials or access control (nothing else is on that
 router, and it listens on loopback only); the procedure (`calibration_runs.py`, beside this
 module: an evaluation tool, so it stays out of the perception service) drives it over Zenoh as
-the fleet would: the board queryable, camera captures, the arm action, joint_states. The camera's truth (`sim/evaluation/camera_truth`) is read only to score the result.
+the fleet would: the board queryable, camera captures, the arm action, joint_states. The camera's
+truth (`sim/evaluation/camera_truth`) is read only to score the result.
 """
 
 from __future__ import annotations
