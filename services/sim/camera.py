@@ -18,6 +18,7 @@ import pybullet
 from pybullet_utils.bullet_client import BulletClient
 from scipy.spatial.transform import Rotation
 
+from services.sim.appearance import Light
 from services.sim.config import CameraConfig
 
 _OPTICAL_TO_GL = np.diag([1.0, -1.0, -1.0])
@@ -61,17 +62,27 @@ def metric_depth(zbuffer: np.ndarray, config: CameraConfig) -> np.ndarray:
 class Capture:
     rgb: np.ndarray  # height x width x 3, uint8
     depth_m: np.ndarray  # height x width, float
+    bodies: np.ndarray | None = None  # height x width, the body seen (-1: none): labels only
 
 
 def render(client: BulletClient, config: CameraConfig, position: np.ndarray,
-           quaternion_xyzw: np.ndarray) -> Capture:
-    _, _, rgba, zbuffer, _ = client.getCameraImage(
+           quaternion_xyzw: np.ndarray, light: Light | None = None,
+           segmentation: bool = False) -> Capture:
+    lighting = {} if light is None else {
+        "lightDirection": list(light.direction), "lightColor": list(light.colour),
+        "lightAmbientCoeff": light.ambient, "lightDiffuseCoeff": light.diffuse,
+        "lightSpecularCoeff": light.specular}
+    flags = 0 if segmentation else pybullet.ER_NO_SEGMENTATION_MASK
+    _, _, rgba, zbuffer, seen = client.getCameraImage(
         config.width, config.height, viewMatrix=view_matrix(position, quaternion_xyzw),
         projectionMatrix=projection_matrix(config), renderer=pybullet.ER_TINY_RENDERER,
-        shadow=0, flags=pybullet.ER_NO_SEGMENTATION_MASK)
+        shadow=0, flags=flags, **lighting)
     rgba = np.asarray(rgba, dtype=np.uint8).reshape(config.height, config.width, 4)
     zbuffer = np.asarray(zbuffer, dtype=float).reshape(config.height, config.width)
-    return Capture(rgb=rgba[:, :, :3].copy(), depth_m=metric_depth(zbuffer, config))
+    bodies = (np.asarray(seen, dtype=np.int32).reshape(config.height, config.width)
+              if segmentation else None)
+    return Capture(rgb=rgba[:, :, :3].copy(), depth_m=metric_depth(zbuffer, config),
+                   bodies=bodies)
 
 
 def encode_jpeg(rgb: np.ndarray, quality: int) -> str:

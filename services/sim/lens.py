@@ -21,6 +21,7 @@ import numpy as np
 from pybullet_utils.bullet_client import BulletClient
 from scipy.spatial.transform import Rotation
 
+from services.sim.appearance import Light
 from services.sim.camera import Capture, render
 from services.sim.config import CameraConfig
 from services.sim.frames import Transform
@@ -96,20 +97,27 @@ class Lens:
             "width": config.width + 2 * pad_x, "height": config.height + 2 * pad_y,
             "fx": truth.fx, "fy": truth.fy, "cx": truth.cx + pad_x, "cy": truth.cy + pad_y})
 
-    def render(self, client: BulletClient, nominal_optical: Transform) -> tuple[Capture, Transform]:
-        """What the camera sees from its nominal optical frame, and its true pose."""
+    def render(self, client: BulletClient, nominal_optical: Transform, light: Light | None = None,
+               segmentation: bool = False) -> tuple[Capture, Transform]:
+        """What the camera sees from its nominal optical frame, and its true pose; with
+        `segmentation`, which body each pixel shows (for labels, never the fleet)."""
         pose = nominal_optical * self.truth.mount
-        capture = render(client, self.render_config, pose.translation, pose.quaternion)
-        rgb, depth = capture.rgb, capture.depth_m
+        capture = render(client, self.render_config, pose.translation, pose.quaternion, light,
+                         segmentation)
+        rgb, depth, bodies = capture.rgb, capture.depth_m, capture.bodies
         if self._maps is not None:
             m1, m2 = self._maps
             rgb = cv2.remap(rgb, m1, m2, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
             depth = cv2.remap(depth.astype(np.float32), m1, m2, cv2.INTER_NEAREST,
                               borderMode=cv2.BORDER_REPLICATE).astype(float)
+            if bodies is not None:
+                # remap takes no int32; body ids are small, exact in float32
+                bodies = cv2.remap(bodies.astype(np.float32), m1, m2, cv2.INTER_NEAREST,
+                                   borderMode=cv2.BORDER_REPLICATE).astype(np.int32)
         if self.truth.depth_noise_per_m2 > 0:
             depth = add_depth_noise(depth, self.truth.depth_noise_per_m2, self.config,
                                     self._noise)
-        return Capture(rgb=rgb, depth_m=depth), pose
+        return Capture(rgb=rgb, depth_m=depth, bodies=bodies), pose
 
 
 def undistorted_pixels(width: int, height: int,

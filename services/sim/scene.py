@@ -1,34 +1,38 @@
 """Building a schemas.world.World in PyBullet: ground, trees, fruits and obstacles.
 
 Everything is static (mass 0) and nothing is ever stepped by the physics engine: the robot is
-moved kinematically and collisions are only detected. Collision groups decide who meets whom:
+moved kinematically and collisions are only detected. Colours and fruit skins come from the
+world's `Appearance` (its seed); a backdrop beyond the row gives the camera a varied background. Collision groups decide who meets whom:
 trunks, branches and obstacles stop the robot; foliage and fruits are seen by the camera and the
 lidar but let the arm pass; the ground touches nothing (the wheels would always touch it).
 """
 
 from __future__ import annotations
 
+import tempfile
 from dataclasses import dataclass, field
+from pathlib import Path
 
+import cv2
 import numpy as np
 import pybullet
 from pybullet_utils.bullet_client import BulletClient
 from scipy.spatial.transform import Rotation
 
 from schemas.world import Branch, Fruit, Obstacle, Tree, World
+from services.sim.appearance import Appearance, draw_appearance
 
 # Collision filter bits. A PyBullet ray belongs to group SOLID, so anything a ray must hit has
 # SOLID in its mask.
 SOLID, SOFT, ROBOT, GROUND = 1, 2, 4, 8
 MASKS = {SOLID: SOLID | ROBOT, SOFT: SOLID, ROBOT: SOLID | ROBOT, GROUND: 0}
 
-BARK = (0.40, 0.26, 0.13, 1.0)
-LEAF = (0.18, 0.50, 0.16, 1.0)
-FRUIT = (0.85, 0.08, 0.06, 1.0)
 OBSTACLE = (0.55, 0.55, 0.55, 1.0)
-SOIL = (0.45, 0.38, 0.28, 1.0)
+WHITE = (1.0, 1.0, 1.0, 1.0)  # under a texture
 GROUND_MARGIN_M = 5.0
 GROUND_THICKNESS_M = 0.02
+BACKDROP_DISTANCE_M = 4.0  # beyond the row's far bound
+BACKDROP_HEIGHT_M = 6.0
 
 
 @dataclass
@@ -38,6 +42,7 @@ class Scene:
     names: dict[int, str] = field(default_factory=dict)
     solids: set[int] = field(default_factory=set)
     fruits: dict[str, int] = field(default_factory=dict)
+    appearance: Appearance | None = None
 
 
 def set_group(client: BulletClient, body: int, group: int, link: int = -1) -> None:
@@ -82,12 +87,17 @@ class SceneBuilder:
         self.client = client
         self.scene = Scene()
 
-    def build(self, world: World) -> Scene:
+    def build(self, world: World, appearance: Appearance | None = None) -> Scene:
+        self.look = draw_appearance(world) if appearance is None else appearance
+        self.scene.appearance = self.look
+        self._leaves = iter(self.look.leaves)
         self._ground(world)
+        self._backdrop(world)
         for tree in world.trees:
             self._tree(tree)
-        for fruit in world.fruits:
-            self._fruit(fruit)
+        with tempfile.TemporaryDirectory(prefix="orchard-skins-") as folder:
+            for fruit in world.fruits:
+                self._fruit(fruit, Path(folder))
         for obstacle in world.obstacles:
             self._obstacle(obstacle)
         return self.scene
@@ -104,17 +114,29 @@ class SceneBuilder:
         size = (b.x_max - b.x_min + 2 * GROUND_MARGIN_M, b.y_max - b.y_min + 2 * GROUND_MARGIN_M,
                 GROUND_THICKNESS_M)
         center = ((b.x_min + b.x_max) / 2, (b.y_min + b.y_max) / 2, -GROUND_THICKNESS_M / 2)
-        self._add(_box(self.client, center, size, 0.0, SOIL), "ground", GROUND)
+        self._add(_box(self.client, center, size, 0.0, self.look.soil), "ground", GROUND)
+
+    def _backdrop(self, world: World) -> None:
+        """A wall of distant colour behind the row, visual only: no ray or body meets it."""
+        b = world.bounds
+        half = ((b.x_max - b.x_min) / 2 + 3 * GROUND_MARGIN_M, 0.05, BACKDROP_HEIGHT_M / 2)
+        visual = self.client.createVisualShape(pybullet.GEOM_BOX, halfExtents=list(half),
+                                               rgbaColor=list(self.look.backdrop))
+        centre = ((b.x_min + b.x_max) / 2, b.y_max + BACKDROP_DISTANCE_M, half[2])
+        body = self.client.createMultiBody(baseMass=0, baseCollisionShapeIndex=-1,
+                                           baseVisualShapeIndex=visual,
+                                           basePosition=list(centre))
+        self.scene.names[body] = "backdrop"
 
     def _tree(self, tree: Tree) -> None:
         t = tree.trunk
         trunk = _cylinder(self.client, (*t.position, t.height / 2), t.radius, t.height,
-                          (0, 0, 0, 1), BARK)
+                          (0, 0, 0, 1), self.look.bark)
         self._add(trunk, f"{tree.id}/trunk", SOLID)
         for i, branch in enumerate(tree.branches):
             self._branch(branch, f"{tree.id}/branch_{i}")
         for i, leaf in enumerate(tree.foliage):
-            self._add(_sphere(self.client, leaf.center, leaf.radius, LEAF),
+            self._add(_sphere(self.client, leaf.center, leaf.radius, next(self._leaves)),
                       f"{tree.id}/leaf_{i}", SOFT)
 
     def _branch(self, branch: Branch, name: str) -> None:
@@ -123,11 +145,16 @@ class SceneBuilder:
         length = float(np.linalg.norm(axis))
         if length < 1e-6:
             return
-        body = _cylinder(self.client, (start + end) / 2, branch.radius, length, z_to(axis), BARK)
+        body = _cylinder(self.client, (start + end) / 2, branch.radius, length, z_to(axis),
+                         self.look.bark)
         self._add(body, name, SOLID)
 
-    def _fruit(self, fruit: Fruit) -> None:
-        body = self._add(_sphere(self.client, fruit.position, fruit.radius, FRUIT), fruit.id, SOFT)
+    def _fruit(self, fruit: Fruit, folder: Path) -> None:
+        body = self._add(_sphere(self.client, fruit.position, fruit.radius, WHITE), fruit.id, SOFT)
+        # PyBullet loads a texture from a file only; it keeps the pixels, not the file
+        path = folder / f"{len(self.scene.fruits)}.png"
+        cv2.imwrite(str(path), cv2.cvtColor(self.look.fruit_skins[fruit.id], cv2.COLOR_RGB2BGR))
+        self.client.changeVisualShape(body, -1, textureUniqueId=self.client.loadTexture(str(path)))
         self.scene.fruits[fruit.id] = body
 
     def _obstacle(self, obstacle: Obstacle) -> None:

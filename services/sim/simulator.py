@@ -177,11 +177,13 @@ class Simulator:
     def scan(self) -> Scan:
         return cast(self.client, self.config.lidar, *self.robot.link_pose(description.LIDAR_FRAME))
 
-    def capture(self) -> tuple[Capture, Transform]:
+    def capture(self, segmentation: bool = False) -> tuple[Capture, Transform]:
         """What the true camera sees, and its true optical frame's pose in `map` (the URDF's
-        optical frame moved by the true mount offset): ground truth, for evaluation only."""
+        optical frame moved by the true mount offset): ground truth, for evaluation only. With
+        `segmentation`, the body each pixel shows (labels for datasets and evaluation)."""
         nominal = Transform.from_pose(*self.robot.link_pose(description.CAMERA_OPTICAL_FRAME))
-        return self.lens.render(self.client, nominal)
+        light = self.scene.appearance.light if self.scene.appearance else None
+        return self.lens.render(self.client, nominal, light, segmentation)
 
     def place_board(self, board: Transform, columns: int, rows: int, square_m: float) -> None:
         """Put a calibration checkerboard in the world (scene.checkerboard), replacing any."""

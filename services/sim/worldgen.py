@@ -105,7 +105,7 @@ def _fruits(rng: np.random.Generator, config: GeneratorConfig, trees: list[Tree]
             position, placed = _place(rng, config, tree, kind)
             fruits.append(Fruit(id=f"{tree.id}-f{len(fruits) + 1:02d}", tree_id=tree.id,
                                 position=_r(position), placement=placed,
-                                radius=round(float(rng.uniform(0.035, 0.045)), 3)))
+                                radius=round(float(rng.uniform(0.03, 0.05)), 3)))
     return fruits
 
 

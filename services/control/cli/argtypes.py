@@ -70,6 +70,27 @@ def seed(text: str) -> int:
     return value
 
 
+MAX_SEED_LIST = 10_000
+
+
+def seeds(text: str) -> list[int]:
+    """Seeds as `A-B` (inclusive), `A,B,C`, or a mix (`1,5-9`): each a seed, at most
+    MAX_SEED_LIST of them, none twice."""
+    found: list[int] = []
+    for part in text.split(","):
+        low, dash, high = part.strip().partition("-")
+        first = seed(low)
+        last = seed(high) if dash else first
+        if last < first or last - first >= MAX_SEED_LIST:
+            raise argparse.ArgumentTypeError(f"{_quote(part)}: a range A-B needs A <= B and at "
+                                             f"most {MAX_SEED_LIST} seeds")
+        found.extend(range(first, last + 1))
+    if len(found) > MAX_SEED_LIST or len(set(found)) != len(found):
+        raise argparse.ArgumentTypeError(f"{_quote(text)}: at most {MAX_SEED_LIST} seeds, each "
+                                         "once")
+    return found
+
+
 def output_file(text: str) -> Path:
     """A file to write (or overwrite): not a directory, in a directory that exists and is
     writable or can be created."""

@@ -1,4 +1,4 @@
-"""The `orchard` command line: worlds, the fleet, missions, maps, plans, recordings, calibration.
+"""The `orchard` command line: worlds, fleet, missions, maps, recordings, calibration, perception.
 
 Exit status: 0 success, 1 the mission ran but not every stop was reached (or the fleet could not
 do what was asked), 2 bad input.
@@ -11,11 +11,11 @@ import argparse
 from rich.console import Console
 
 from schemas.world import WorldFileError
-from services.control.cli import calibrate, fleet, plan, replay, world
+from services.control.cli import calibrate, fleet, perception, plan, replay, world
 from services.control.cli import map as reachability_map
 from services.control.cli.errors import FleetError, InputError
 
-COMMAND_GROUPS = (world, fleet, reachability_map, plan, replay, calibrate)
+COMMAND_GROUPS = (world, fleet, reachability_map, plan, replay, calibrate, perception)
 
 
 def main(argv: list[str] | None = None) -> int:
