@@ -1,10 +1,12 @@
 """Building a schemas.world.World in PyBullet: ground, trees, fruits and obstacles.
 
 Everything is static (mass 0) and nothing is ever stepped by the physics engine: the robot is
-moved kinematically and collisions are only detected. Colours and fruit skins come from the
-world's `Appearance` (its seed); a backdrop beyond the row gives the camera a varied background. Collision groups decide who meets whom:
+moved kinematically and collisions are only detected. Collision groups decide who meets whom:
 trunks, branches and obstacles stop the robot; foliage and fruits are seen by the camera and the
 lidar but let the arm pass; the ground touches nothing (the wheels would always touch it).
+
+Colours and fruit skins come from the world's `Appearance` (drawn from its seed); a backdrop
+beyond the row gives the camera a varied background.
 """
 
 from __future__ import annotations

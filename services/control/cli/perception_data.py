@@ -115,11 +115,11 @@ class LabelledWorld:
     """A simulator of one world, rendering labelled views from chosen camera poses."""
 
     def __init__(self, world: World, sim_seed: int, rule: LabelRule = LabelRule(),
-                 camera: CameraConfig = CameraConfig()) -> None:
+                 camera: CameraConfig | None = None) -> None:
         self.world, self.rule = world, rule
         # the world is passed built; the config's path is only what a service would load
         self.sim = Simulator(world, SimConfig(world=world.name, seed=sim_seed, state_file=None,
-                                              camera=camera))
+                                              camera=camera or CameraConfig()))
         self._fruits = {self.sim.scene.fruits[f.id]: (f.id, np.array(f.position), f.radius)
                         for f in world.fruits}
 
