@@ -165,6 +165,22 @@ class Keys:
     def grid(self) -> str:
         return self.of("navigation", "grid")
 
+    # perception
+    @property
+    def fruits(self) -> str:
+        """Queryable, the fruit service: a FruitQuery in, a FruitList out."""
+        return self.of("perception", "fruits")
+
+    @property
+    def detections(self) -> str:
+        """foxglove.ImageAnnotations over the camera image each fruit query used."""
+        return self.of("perception", "detections")
+
+    @property
+    def fruit_markers(self) -> str:
+        """foxglove.SceneUpdate: the fruits perception believes in, in `map`."""
+        return self.of("perception", "fruit_markers")
+
     # control
     @property
     def mission(self) -> ActionKeys:

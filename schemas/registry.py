@@ -7,7 +7,7 @@ from functools import cache
 
 from pydantic import BaseModel
 
-from schemas import action, mission, navigation, sim
+from schemas import action, mission, navigation, perception, sim
 from schemas.keys import ActionKeys, Keys, split
 
 _ROBOT = "_"
@@ -47,6 +47,9 @@ def _by_subject() -> dict[tuple[str, str], type[BaseModel]]:
         k.cmd_vel: sim.BaseCommand,
         k.path: navigation.Path,
         k.grid: navigation.OccupancyGrid,
+        k.fruits: perception.FruitQuery,
+        k.detections: perception.ImageAnnotations,
+        k.fruit_markers: perception.SceneUpdate,
         k.fleet_status: mission.FleetStatus,
         k.recording: mission.RecordingStarted,
     }
@@ -75,6 +78,8 @@ def model_for_key(key: str) -> type[BaseModel] | None:
 FOXGLOVE_SCHEMAS = {
     sim.CompressedImage: "foxglove.CompressedImage",
     sim.FrameTransforms: "foxglove.FrameTransforms",
+    perception.ImageAnnotations: "foxglove.ImageAnnotations",
+    perception.SceneUpdate: "foxglove.SceneUpdate",
 }
 
 

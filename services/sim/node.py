@@ -14,6 +14,7 @@ from fabric.action import Aborted, ActionServer, ServerGoal
 from fabric.node import Node, Rejected
 from schemas.base import Time
 from schemas.geometry import Pose, Quaternion, Vector3
+from schemas.images import encode_depth_png, encode_jpeg
 from schemas.sim import (
     ARM_JOINTS,
     ArmTrajectoryFeedback,
@@ -41,7 +42,6 @@ from schemas.sim import (
 )
 from schemas.world import load_world
 from services.sim import messages
-from services.sim.camera import encode_depth_png, encode_jpeg
 from services.sim.capture import CaptureLimiter, Frame, RateLimited
 from services.sim.config import SimConfig
 from services.sim.frames import Transform

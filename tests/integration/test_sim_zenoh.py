@@ -20,6 +20,7 @@ from fabric.action import ActionClient, GoalRejected
 from fabric.node import Node, RequestError
 from schemas.action import GoalStatus
 from schemas.geometry import Twist2D
+from schemas.images import decode_depth_png, decode_jpeg
 from schemas.sim import (
     ArmTrajectoryFeedback,
     ArmTrajectoryGoal,
@@ -36,7 +37,6 @@ from schemas.sim import (
     JointState,
     TrajectoryPoint,
 )
-from services.sim.camera import decode_depth_png, decode_jpeg
 from services.sim.config import SimConfig
 from services.sim.node import SimService
 from tests.integration.probes import RawRequest, wait_for_queryable

@@ -262,7 +262,7 @@ class SimSession:
             raise FleetError(f"the board was not placed: {response.reason}")
 
     def capture(self) -> tuple[np.ndarray, Truth]:
-        from services.sim.camera import decode_jpeg
+        from schemas.images import decode_jpeg
 
         frame = self._node.request(self._node.keys.camera_capture,
                                    CameraRequest(include_depth=False), CameraFrame,

@@ -19,6 +19,7 @@ from rich.console import Console
 from services.control.cli import argtypes
 from services.control.cli.display import emit
 from services.control.cli.errors import InputError
+from services.control.cli.world import DEFAULT_WORLD_SEED
 
 TRAIN_SEEDS = "1000-1039"
 VAL_SEEDS = "2000-2007"
@@ -39,6 +40,43 @@ def add_parsers(subparsers) -> None:
                          help="views per world (default 40)")
     dataset.add_argument("--json", action="store_true", help="end stdout with a JSON line")
     dataset.set_defaults(handler=_dataset)
+
+    train = which.add_parser("train", help="train the detector from scratch on a dataset; "
+                             "writes best.pt, the ONNX model and its metadata")
+    train.add_argument("--data", type=_dataset_dir, required=True,
+                       help="a directory `orchard perception dataset` wrote")
+    train.add_argument("--out", type=Path, required=True, help="where the model goes")
+    train.add_argument("--epochs", type=argtypes.positive_int, default=None)
+    train.add_argument("--batch", type=argtypes.positive_int, default=None)
+    train.add_argument("--seed", type=argtypes.seed, default=0)
+    train.add_argument("--json", action="store_true", help="end stdout with a JSON line")
+    train.set_defaults(handler=_train)
+
+    evaluate = which.add_parser("eval", help="score the detector and the 3D localisation "
+                                "against the simulator's truth")
+    source = evaluate.add_mutually_exclusive_group()
+    source.add_argument("--world", type=argtypes.existing_file, default=None,
+                        help="a world file (default: generated)")
+    source.add_argument("--seed", type=argtypes.seed, default=DEFAULT_WORLD_SEED,
+                        help=f"generate the world of this seed (default {DEFAULT_WORLD_SEED})")
+    evaluate.add_argument("--views", type=argtypes.positive_int, default=40)
+    evaluate.add_argument("--model", type=argtypes.existing_file, default=None,
+                          help="an ONNX detector (default: the shipped one)")
+    evaluate.add_argument("--camera-info", type=argtypes.existing_file, default=None,
+                          help="intrinsics (default: the fleet's calibration)")
+    evaluate.add_argument("--hand-eye", type=argtypes.existing_file, default=None,
+                          help="camera on the tcp, JSON (default: the fleet's calibration)")
+    evaluate.add_argument("--dump", type=Path, default=None,
+                          help="write COCO ground_truth.json and detections.json here")
+    evaluate.add_argument("--json", action="store_true", help="end stdout with a JSON line")
+    evaluate.set_defaults(handler=_eval)
+
+
+def _dataset_dir(text: str) -> Path:
+    path = Path(text)
+    if not (path / "train" / "images").is_dir() or not (path / "val" / "images").is_dir():
+        raise argparse.ArgumentTypeError(f"{text!r} has no train/images and val/images")
+    return path
 
 
 def _dataset(args: argparse.Namespace, console: Console) -> int:
@@ -70,3 +108,56 @@ def _move_into(staging: Path, out: Path) -> None:
     for item in staging.iterdir():
         item.replace(out / item.name)
     staging.rmdir()
+
+
+def _train(args: argparse.Namespace, console: Console) -> int:
+    from services.perception.detector.train import TrainConfig, train  # torch: only here
+
+    overrides = {k: v for k, v in (("epochs", args.epochs), ("batch", args.batch))
+                 if v is not None}
+    config = TrainConfig(seed=args.seed, **overrides)
+    report = train(args.data, args.out, config)
+    summary = report.model_dump()
+    emit(args, console, summary,
+         f"trained {len(report.epochs)} epochs in {report.train_seconds:.0f} s; best epoch "
+         f"{report.best_epoch}; wrote {report.onnx_path}")
+    return 0
+
+
+def _eval(args: argparse.Namespace, console: Console) -> int:
+    from schemas.world import load_world
+    from services.control.cli.perception_eval import dump, evaluate
+    from services.perception.camera_info import read_camera_info
+    from services.perception.config import PerceptionConfig
+    from services.perception.detector.inference import Detector
+    from services.perception.mount_file import read_mount
+    from services.sim.worldgen import generate_world
+
+    defaults = PerceptionConfig()
+    world = load_world(args.world) if args.world else generate_world(args.seed)
+    model = args.model or Path(defaults.model)
+    try:
+        lens = read_camera_info(args.camera_info or Path(str(defaults.camera_info)))
+        mount = read_mount(args.hand_eye or str(defaults.hand_eye), defaults.hand_eye_method)
+    except ValueError as exc:
+        raise InputError(str(exc)) from exc
+    detector = Detector(model, score_threshold=0.001, iou_threshold=defaults.iou_threshold)
+    started = time.monotonic()
+    with console.status(f"scoring {args.views} views of {world.name}"):
+        summary = evaluate(world, args.views, detector, lens, mount, defaults.score_threshold)
+    if args.dump is not None:
+        dump(args.dump, summary)
+    del summary["_coco"]
+    summary.update(world=world.name, model=str(model),
+                   wall_seconds=round(time.monotonic() - started, 1))
+    emit(args, console, summary,
+         f"{world.name}, {summary['views']} views: mAP50 {summary['map50']:.3f}, mAP50-95 "
+         f"{summary['map50_95']:.3f}, precision {summary['precision']:.3f}, recall "
+         f"{summary['recall']:.3f} at {summary['score_threshold']}; "
+         f"{summary['ms_per_frame']:.1f} ms/frame; 3D error median "
+         f"{_mm(summary['loc_error_median_m'])}, p95 {_mm(summary['loc_error_p95_m'])}")
+    return 0
+
+
+def _mm(metres: float | None) -> str:
+    return "n/a" if metres is None else f"{metres * 1000:.1f} mm"

@@ -1,0 +1,39 @@
+"""How the camera's images travel in CameraFrame and foxglove.CompressedImage: base64 JPEG
+colour, and depth as a base64 16-bit PNG of millimetres (0: no depth). The sender encodes and
+every reader decodes with these, so the two ends cannot drift apart."""
+
+from __future__ import annotations
+
+import base64
+
+import cv2
+import numpy as np
+
+
+def encode_jpeg(rgb: np.ndarray, quality: int) -> str:
+    ok, data = cv2.imencode(".jpg", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR),
+                            [cv2.IMWRITE_JPEG_QUALITY, quality])
+    if not ok:
+        raise RuntimeError("JPEG encoding failed")
+    return base64.b64encode(data.tobytes()).decode()
+
+
+def encode_depth_png(depth_m: np.ndarray) -> str:
+    """16-bit PNG of depth in millimetres (0: no depth)."""
+    millimetres = np.clip(np.round(depth_m * 1000.0), 0, 65535).astype(np.uint16)
+    ok, data = cv2.imencode(".png", millimetres)
+    if not ok:
+        raise RuntimeError("PNG encoding failed")
+    return base64.b64encode(data.tobytes()).decode()
+
+
+def decode_jpeg(text: str) -> np.ndarray:
+    """RGB pixels of a base64 JPEG (for clients and tests)."""
+    data = np.frombuffer(base64.b64decode(text), dtype=np.uint8)
+    return cv2.cvtColor(cv2.imdecode(data, cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
+
+
+def decode_depth_png(text: str) -> np.ndarray:
+    """Depth in metres of a base64 16-bit millimetre PNG."""
+    data = np.frombuffer(base64.b64decode(text), dtype=np.uint8)
+    return cv2.imdecode(data, cv2.IMREAD_UNCHANGED).astype(float) / 1000.0

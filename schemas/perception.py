@@ -1,0 +1,137 @@
+"""What perception says it saw: the fruit service's query and reply, and what a recording shows
+of it in Foxglove (detections over the image, fruits in the 3D scene).
+
+Positions are perception's estimates, never ground truth: `base_link` at the image's time and
+`map` through the robot's own pose estimate.
+"""
+
+from __future__ import annotations
+
+from pydantic import Field
+
+from schemas.base import Message, Strict, Time
+from schemas.geometry import Pose, Vector3
+
+MAX_FRUITS_PER_REPLY = 1000
+
+
+class FruitQuery(Strict):
+    """Capture from where the camera is now, detect, localise, and reply with the fruits."""
+
+    forget: bool = Field(default=False,
+                         description="Drop what earlier queries saw first (a new tree or stop)")
+    min_confidence: float = Field(default=0.0, ge=0, le=1,
+                                  description="Leave out fused fruits less sure than this")
+
+
+class Box(Strict):
+    """A detection's box in image pixels (edges: x0, y0 top-left; x1, y1 bottom-right)."""
+
+    x0: float
+    y0: float
+    x1: float
+    y1: float
+    score: float = Field(ge=0, le=1)
+
+
+class PerceivedFruit(Strict):
+    id: str = Field(description="Stable across queries while perception keeps it in memory")
+    position_base: Vector3 = Field(description="Centre in base_link, at the latest image's time")
+    position_map: Vector3 = Field(description="Centre in map")
+    radius_m: float = Field(gt=0)
+    confidence: float = Field(ge=0, le=1, description="1 - prod(1 - score) over its views")
+    views: int = Field(ge=1, description="Images it was seen in")
+    box: Box | None = Field(default=None, description="Its box in the latest image, if seen there")
+    image_stamp: Time = Field(description="Header stamp of the latest image that saw it")
+
+
+class FruitList(Message):
+    image_stamp: Time = Field(description="Header stamp of the image this query captured")
+    sim_time: float = Field(description="The image's simulated time")
+    detections: int = Field(ge=0, description="Boxes the detector found in this image")
+    fruits: list[PerceivedFruit] = Field(max_length=MAX_FRUITS_PER_REPLY)
+    detect_ms: float = Field(ge=0)
+    total_ms: float = Field(ge=0, description="Capture to reply, wall time")
+
+
+# --- Foxglove's well-known schemas, field for field (JSON encoding), plus our header
+class Color(Strict):
+    r: float = Field(ge=0, le=1)
+    g: float = Field(ge=0, le=1)
+    b: float = Field(ge=0, le=1)
+    a: float = Field(ge=0, le=1)
+
+
+class Point2(Strict):
+    x: float
+    y: float
+
+
+class PointsAnnotation(Strict):
+    timestamp: Time
+    type: int = Field(ge=0, le=4, description="2: LINE_LOOP (a closed polygon)")
+    points: list[Point2]
+    outline_color: Color
+    outline_colors: list[Color] = []
+    fill_color: Color
+    thickness: float = Field(ge=0)
+
+
+class TextAnnotation(Strict):
+    timestamp: Time
+    position: Point2
+    text: str
+    font_size: float = Field(gt=0)
+    text_color: Color
+    background_color: Color
+
+
+class ImageAnnotations(Message):
+    """foxglove.ImageAnnotations: drawn over the camera image of the same timestamp."""
+
+    circles: list[dict] = []
+    points: list[PointsAnnotation]
+    texts: list[TextAnnotation]
+
+
+class Duration(Strict):
+    sec: int = Field(ge=0)
+    nsec: int = Field(ge=0, lt=1_000_000_000)
+
+
+class SpherePrimitive(Strict):
+    pose: Pose
+    size: Vector3
+    color: Color
+
+
+class TextPrimitive(Strict):
+    pose: Pose
+    billboard: bool = True
+    font_size: float = Field(gt=0)
+    scale_invariant: bool = True
+    color: Color
+    text: str
+
+
+class SceneEntity(Strict):
+    timestamp: Time
+    frame_id: str
+    id: str
+    lifetime: Duration = Duration(sec=0, nsec=0)
+    frame_locked: bool = False
+    spheres: list[SpherePrimitive] = []
+    texts: list[TextPrimitive] = []
+
+
+class SceneEntityDeletion(Strict):
+    timestamp: Time
+    type: int = Field(ge=0, le=1, description="1: ALL")
+    id: str = ""
+
+
+class SceneUpdate(Message):
+    """foxglove.SceneUpdate: the fruits perception believes in, in `map`."""
+
+    deletions: list[SceneEntityDeletion] = []
+    entities: list[SceneEntity]

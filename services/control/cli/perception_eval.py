@@ -1,0 +1,198 @@
+"""Scoring perception against the simulator's truth: the detector's mAP, precision and recall,
+its time per frame, and the 3D error of the fruit centres it localises.
+
+Views are rendered in this process by the robot's own camera (the fleet simulator's seed: the
+camera the shipped calibration is for) and sent through JPEG as the simulator sends them. Each
+view is localised as the perception service does it: calibrated intrinsics, and the camera pose
+through the hand-eye calibration (the nominal optical frame, moved from the URDF's mount onto
+the calibrated one). Forward kinematics and the base pose are exact here; in the fleet they are
+the joint states and the pose estimate. Truth (boxes from the masks, fruit centres, the true
+camera pose) only scores.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from faster_coco_eval import COCO, COCOeval_faster
+from scipy.spatial.transform import Rotation
+
+from schemas.images import decode_jpeg, encode_jpeg
+from schemas.world import World
+from services.control.cli.perception_data import JPEG_QUALITY, LabelledWorld, View, camera_poses
+from services.perception.camera_info import CameraInfo
+from services.perception.detector.inference import Detection, Detector
+from services.perception.fruit_map import FruitMap, Observation
+from services.perception.kinematics import nominal_camera_in_tcp
+from services.perception.localise import Rays, localise
+from services.sim.frames import Transform
+
+ROBOT_SIM_SEED = 0  # the fleet's simulator seed: its camera is the one calibrated
+RANGE_M = (0.5, 2.0)  # fruits this far from the camera count for the 3D errors
+MAP_SCORE_FLOOR = 0.001  # mAP ranks every detection down to this score
+MATCH_IOU = 0.5
+FUSED_MATCH_M = 0.05
+
+
+@dataclass
+class Scores:
+    truth: list[list[tuple[float, ...]]] = field(default_factory=list)  # per image
+    ignored: list[list[tuple[float, ...]]] = field(default_factory=list)
+    detections: list[list[Detection]] = field(default_factory=list)
+    detect_ms: list[float] = field(default_factory=list)
+    errors_m: list[float] = field(default_factory=list)
+
+
+def evaluate(world: World, views: int, detector: Detector, lens: CameraInfo,
+             camera_in_tcp: np.ndarray, service_threshold: float, seed: int = 0) -> dict:
+    scene = LabelledWorld(world, sim_seed=ROBOT_SIM_SEED)
+    scores, fused = Scores(), FruitMap()
+    rays = Rays(lens.camera_matrix, lens.distortion, lens.width, lens.height)
+    correction = np.linalg.inv(nominal_camera_in_tcp()) @ camera_in_tcp
+    mount = Transform(correction[:3, 3], Rotation.from_matrix(correction[:3, :3]))
+    truth_by_id = {f.id: np.array(f.position) for f in world.fruits}
+    try:
+        for nominal in camera_poses(world, views, np.random.default_rng((seed, 0xE7A1))):
+            view = scene.view(nominal)
+            _score_view(view, nominal * mount, detector, rays, scores, fused, service_threshold)
+    finally:
+        scene.close()
+    return _summary(scores, fused, truth_by_id, service_threshold, lens)
+
+
+def _score_view(view: View, camera: Transform, detector: Detector, rays: Rays, scores: Scores,
+                fused: FruitMap, threshold: float) -> None:
+    rgb = decode_jpeg(encode_jpeg(view.rgb, JPEG_QUALITY))
+    started = time.perf_counter()
+    detections = detector.detect(rgb)
+    scores.detect_ms.append((time.perf_counter() - started) * 1000)
+    kept = [label for label in view.labels if not label.ignore]
+    scores.truth.append([label.box for label in kept])
+    scores.ignored.append([label.box for label in view.labels if label.ignore])
+    scores.detections.append(detections)
+    observations = []
+    confident = [d for d in detections if d.score >= threshold]
+    for d in confident:
+        fruit = localise(d.box, view.depth_m, rays)
+        if fruit is None:
+            continue
+        in_map = camera.apply(fruit.centre)
+        observations.append(Observation(in_map, fruit.radius_m, fruit.sigma_m, d.score, d.box))
+        label = _best_match(d.box, kept)
+        if label is not None and RANGE_M[0] <= label.centre_in_camera[2] <= RANGE_M[1]:
+            true_centre = view.camera_in_map.apply(np.array(label.centre_in_camera))
+            scores.errors_m.append(float(np.linalg.norm(in_map - true_centre)))
+    fused.add(observations)
+
+
+def _best_match(box, labels):
+    ious = [_iou(box, label.box) for label in labels]
+    if not ious or max(ious) < MATCH_IOU:
+        return None
+    return labels[int(np.argmax(ious))]
+
+
+def _iou(a, b) -> float:
+    w = max(0.0, min(a[2], b[2]) - max(a[0], b[0]))
+    h = max(0.0, min(a[3], b[3]) - max(a[1], b[1]))
+    inter = w * h
+    union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter
+    return inter / union if union > 0 else 0.0
+
+
+def coco_files(scores: Scores, width: int, height: int) -> tuple[dict, list[dict]]:
+    """COCO ground truth (ignore regions as iscrowd) and detection results."""
+    images, annotations, results = [], [], []
+    for i, (truth, ignored, found) in enumerate(
+            zip(scores.truth, scores.ignored, scores.detections, strict=True), start=1):
+        images.append({"id": i, "width": width, "height": height, "file_name": f"{i:05d}.jpg"})
+        for crowd, boxes in ((0, truth), (1, ignored)):
+            for x0, y0, x1, y1 in boxes:
+                annotations.append({"id": len(annotations) + 1, "image_id": i, "category_id": 1,
+                                    "bbox": [x0, y0, x1 - x0, y1 - y0],
+                                    "area": (x1 - x0) * (y1 - y0), "iscrowd": crowd})
+        results += [{"image_id": i, "category_id": 1, "score": d.score,
+                     "bbox": [d.box[0], d.box[1], d.box[2] - d.box[0], d.box[3] - d.box[1]]}
+                    for d in found if d.score >= MAP_SCORE_FLOOR]
+    truth_file = {"images": images, "annotations": annotations,
+                  "categories": [{"id": 1, "name": "fruit"}]}
+    return truth_file, results
+
+
+def coco_map(truth_file: dict, results: list[dict]) -> tuple[float, float]:
+    """(mAP50, mAP50-95) by faster-coco-eval."""
+    if not results:
+        return 0.0, 0.0
+    quiet = logging.getLogger(__name__).debug
+    truth = COCO(truth_file, print_function=quiet)
+    evaluator = COCOeval_faster(truth, truth.loadRes(results), "bbox", print_function=quiet)
+    evaluator.run()
+    return float(evaluator.stats[1]), float(evaluator.stats[0])
+
+
+def precision_recall(scores: Scores, threshold: float) -> tuple[float, float, int, int, int]:
+    """At the service's threshold, one to one at IoU 0.5 (greedy by score); a detection on an
+    ignore region is neither right nor wrong."""
+    tp = fp = total = 0
+    for truth, ignored, found in zip(scores.truth, scores.ignored, scores.detections,
+                                     strict=True):
+        total += len(truth)
+        free = list(truth)
+        for d in sorted((d for d in found if d.score >= threshold), key=lambda d: -d.score):
+            ious = [_iou(d.box, box) for box in free]
+            if ious and max(ious) >= MATCH_IOU:
+                free.pop(int(np.argmax(ious)))
+                tp += 1
+            elif not any(_iou(d.box, box) >= MATCH_IOU for box in ignored):
+                fp += 1
+    precision = tp / (tp + fp) if tp + fp else 1.0
+    return precision, (tp / total if total else 1.0), tp, fp, total
+
+
+def _fused_errors(fused: FruitMap, truth_by_id: dict[str, np.ndarray]) -> list[float]:
+    """Each fused fruit's distance to the nearest true fruit, where one is within reach."""
+    truth = np.array(list(truth_by_id.values()))
+    errors = []
+    for fruit in fused.fruits:
+        distance = float(np.min(np.linalg.norm(truth - fruit.position, axis=1)))
+        if distance <= FUSED_MATCH_M:
+            errors.append(distance)
+    return errors
+
+
+def _summary(scores: Scores, fused: FruitMap, truth_by_id: dict[str, np.ndarray],
+             threshold: float, lens: CameraInfo) -> dict:
+    truth_file, results = coco_files(scores, lens.width, lens.height)
+    map50, map50_95 = coco_map(truth_file, results)
+    precision, recall, tp, fp, total = precision_recall(scores, threshold)
+    errors, fused_errors = np.array(scores.errors_m), np.array(_fused_errors(fused, truth_by_id))
+
+    def stat(values: np.ndarray, q: float) -> float | None:
+        return round(float(np.percentile(values, q)), 4) if len(values) else None
+
+    return {
+        "views": len(scores.truth), "fruit_boxes": total,
+        "ignored_boxes": sum(len(i) for i in scores.ignored),
+        "map50": round(map50, 4), "map50_95": round(map50_95, 4),
+        "score_threshold": threshold, "precision": round(precision, 4),
+        "recall": round(recall, 4), "true_positives": tp, "false_positives": fp,
+        "ms_per_frame": round(float(np.median(scores.detect_ms)), 2),
+        "localised": len(errors), "loc_error_median_m": stat(errors, 50),
+        "loc_error_p95_m": stat(errors, 95),
+        "fused_fruits": len(fused.fruits), "fused_matched": len(fused_errors),
+        "fused_error_median_m": stat(fused_errors, 50),
+        "_coco": (truth_file, results),
+    }
+
+
+def dump(folder: Path, summary: dict) -> None:
+    """COCO ground truth and detections, so anyone can score them again."""
+    truth_file, results = summary["_coco"]
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "ground_truth.json").write_text(json.dumps(truth_file))
+    (folder / "detections.json").write_text(json.dumps(results))

@@ -1,0 +1,42 @@
+"""The perception service's configuration: the detector, the calibrations it trusts, and how
+it localises and fuses fruits."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Literal
+
+from pydantic import Field
+
+import deploy
+from schemas.base import Strict
+from services.perception.detector.inference import IOU_THRESHOLD, MODEL_PATH
+
+CALIBRATION = Path(deploy.__file__).resolve().parent / "calibration"
+
+
+class PerceptionConfig(Strict):
+    model: str = Field(default=str(MODEL_PATH), description="The detector (ONNX)")
+    score_threshold: float = Field(default=0.5, gt=0, lt=1,
+                                   description="A detection counts from this score")
+    iou_threshold: float = Field(default=IOU_THRESHOLD, gt=0, lt=1, description="NMS overlap")
+    threads: int = Field(default=2, ge=1, le=16, description="ONNX Runtime threads")
+    camera_info: str | None = Field(
+        default=str(CALIBRATION / "camera_info.yaml"),
+        description="Intrinsics and distortion (ROS camera_info YAML, `orchard calibrate "
+                    "camera`); null: the nominal pinhole the camera reports, no distortion")
+    hand_eye: str | None = Field(
+        default=str(CALIBRATION / "hand_eye.json"),
+        description="The camera on the tcp (`orchard calibrate hand-eye --out F.json`); null: "
+                    "the URDF's mount")
+    hand_eye_method: Literal["tsai", "daniilidis"] = "tsai"
+    depth_noise_per_m2: float = Field(
+        default=0.01, ge=0, description="The depth sensor's 1-sigma noise over distance squared "
+                                        "(a D435i: about 2 % at 2 m)")
+    max_range_m: float = Field(default=2.5, gt=0, description="Fruits farther off are left out")
+    gate_m: float = Field(default=0.05, gt=0, le=0.5,
+                          description="A view's fruit within this of a known one is that fruit")
+    capture_timeout_s: float = Field(default=5.0, gt=0)
+    state_skew_s: float = Field(
+        default=0.1, gt=0, description="Sim seconds between an image and the joint and base "
+                                       "states it is placed with, at most")

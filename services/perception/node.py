@@ -1,0 +1,145 @@
+"""The perception service: the fruit service (`perception/fruits`), a queryable.
+
+A query captures an image and its depth from where the camera is, detects fruits, places each
+in `map` through the calibrated camera, the joint states and base pose at the image's time, and
+fuses it with what earlier queries saw. It reads only what a robot has: camera frames, joint
+states, the base's pose estimate, its own calibration files; never an evaluation key.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+
+import numpy as np
+
+from fabric.node import Node, Rejected, RequestError
+from schemas.base import Time
+from schemas.images import decode_depth_png, decode_jpeg
+from schemas.perception import FruitList, FruitQuery, ImageAnnotations, SceneUpdate
+from schemas.sim import BaseState, CameraFrame, CameraRequest, JointState
+from services.perception import markers
+from services.perception.camera_info import read_camera_info
+from services.perception.config import PerceptionConfig
+from services.perception.detector.inference import Detection, Detector
+from services.perception.fruit_map import FruitMap, Observation, TrackedFruit
+from services.perception.kinematics import base_in_map, nominal_camera_in_tcp, tcp_in_base
+from services.perception.localise import Rays, localise
+from services.perception.mount_file import read_mount
+from services.perception.states import StateBuffer
+
+log = logging.getLogger(__name__)
+MAP = "map"
+
+
+class PerceptionService:
+    def __init__(self, node: Node, config: PerceptionConfig) -> None:
+        self._node, self._config = node, config
+        self._detector = Detector(config.model, config.score_threshold, config.iou_threshold,
+                                  config.threads)
+        self._lens = None if config.camera_info is None else read_camera_info(config.camera_info)
+        self._camera_in_tcp = (nominal_camera_in_tcp() if config.hand_eye is None
+                               else read_mount(config.hand_eye, config.hand_eye_method))
+        self._rays: Rays | None = None
+        self._fruits = FruitMap(config.gate_m)
+        self._joints: StateBuffer[JointState] = StateBuffer()
+        self._bases: StateBuffer[BaseState] = StateBuffer()
+        self._subscriptions = [
+            node.subscribe(node.keys.joint_states, JointState, self._joints.put),
+            node.subscribe(node.keys.base_state, BaseState, self._bases.put)]
+        self._service = node.serve(node.keys.fruits, FruitQuery, self._on_query)
+
+    def run(self) -> None:
+        self._node.announce()
+        log.info("perception ready on %s (camera: %s, mount: %s)", self._node.keys.fruits,
+                 self._config.camera_info or "nominal", self._config.hand_eye or "URDF")
+        self._node.shutdown.wait()
+
+    def _on_query(self, query: FruitQuery) -> FruitList:
+        started = time.monotonic()
+        try:
+            frame = self._node.request(self._node.keys.camera_capture,
+                                       CameraRequest(include_depth=True), CameraFrame,
+                                       timeout=self._config.capture_timeout_s)
+        except RequestError as exc:
+            raise Rejected(f"no image: {exc}") from exc
+        if frame.depth_png is None:
+            raise Rejected("the camera sent no depth")
+        camera_in_map, base_from_map = self._camera_pose(frame)
+        rgb, depth = decode_jpeg(frame.color_jpeg), decode_depth_png(frame.depth_png)
+        detected = time.monotonic()
+        detections = self._detector.detect(rgb)
+        detect_ms = (time.monotonic() - detected) * 1000
+        if query.forget:
+            self._fruits.forget()
+        seen = self._fruits.add(self._observations(frame, detections, depth, camera_in_map))
+        stamp = frame.header.stamp
+        self._publish(stamp, detections)
+        fruits = [f for f in self._fruits.fruits if f.confidence >= query.min_confidence]
+        return FruitList(
+            header=self._node.header(self._node.keys.fruits), image_stamp=stamp,
+            sim_time=frame.sim_time, detections=len(detections),
+            fruits=[_perceived(f, base_from_map, stamp, f in seen) for f in fruits],
+            detect_ms=round(detect_ms, 2),
+            total_ms=round((time.monotonic() - started) * 1000, 2))
+
+    def _camera_pose(self, frame: CameraFrame) -> tuple[np.ndarray, np.ndarray]:
+        """The optical frame in map at the image's time, and map in base_link."""
+        skew = self._config.state_skew_s
+        joints = self._joints.at(frame.sim_time, skew)
+        base = self._bases.at(frame.sim_time, skew)
+        if joints is None or base is None:
+            missing = "joint states" if joints is None else "base states"
+            raise Rejected(f"no {missing} within {skew} s of the image (sim {frame.sim_time:.2f}"
+                           " s): is the simulator publishing?")
+        base_pose = base_in_map(base.pose)
+        camera = base_pose @ tcp_in_base(np.array(joints.position)) @ self._camera_in_tcp
+        return camera, np.linalg.inv(base_pose)
+
+    def _observations(self, frame: CameraFrame, detections: list[Detection], depth: np.ndarray,
+                      camera_in_map: np.ndarray) -> list[Observation]:
+        rays = self._rays_for(frame)
+        found = []
+        for d in detections:
+            fruit = localise(d.box, depth, rays, self._config.depth_noise_per_m2)
+            if fruit is None or fruit.centre[2] > self._config.max_range_m:
+                continue
+            position = camera_in_map[:3, :3] @ fruit.centre + camera_in_map[:3, 3]
+            found.append(Observation(position, fruit.radius_m, fruit.sigma_m, d.score, d.box))
+        return found
+
+    def _rays_for(self, frame: CameraFrame) -> Rays:
+        size = (frame.intrinsics.width, frame.intrinsics.height)
+        if self._rays is None or (self._rays.width, self._rays.height) != size:
+            if self._lens is not None:
+                if (self._lens.width, self._lens.height) != size:
+                    raise Rejected(f"the camera sends {size[0]}x{size[1]} images; the "
+                                   f"calibration is for {self._lens.width}x{self._lens.height}")
+                matrix, distortion = self._lens.camera_matrix, self._lens.distortion
+            else:
+                i = frame.intrinsics
+                matrix = np.array([[i.fx, 0, i.cx], [0, i.fy, i.cy], [0, 0, 1]], float)
+                distortion = np.zeros(5)
+            self._rays = Rays(matrix, distortion, *size)
+        return self._rays
+
+    def _publish(self, stamp: Time, detections: list[Detection]) -> None:
+        keys = self._node.keys
+        self._node.publish(keys.detections, ImageAnnotations,
+                           **markers.image_annotations(stamp, detections))
+        self._node.publish(keys.fruit_markers, SceneUpdate,
+                           **markers.scene_update(stamp, self._fruits.fruits, MAP))
+
+
+def _perceived(fruit: TrackedFruit, base_from_map: np.ndarray, stamp: Time,
+               seen_now: bool) -> dict:
+    in_base = base_from_map[:3, :3] @ fruit.position + base_from_map[:3, 3]
+    box = fruit.box if seen_now else None
+    return {
+        "id": fruit.id, "radius_m": fruit.radius_m, "confidence": fruit.confidence,
+        "views": fruit.views, "image_stamp": stamp,
+        "position_base": dict(zip("xyz", (float(v) for v in in_base), strict=True)),
+        "position_map": dict(zip("xyz", (float(v) for v in fruit.position), strict=True)),
+        "box": None if box is None else {"x0": box[0], "y0": box[1], "x1": box[2], "y1": box[3],
+                                         "score": fruit.confidence},
+    }
