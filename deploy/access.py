@@ -10,7 +10,7 @@ connection without valid credentials, and its access control (default deny) lets
   on its own keys `orchard/<robot>/<name>/**`; subscribe to and watch the fleet's keys except
   the simulator's evaluation and calibration keys (the recorder: everything, it keeps the run);
   query only the services it drives (QUERIES: the mission executor asks navigation and the
-  simulator), never the supervisor;
+  simulator, perception the simulator's camera), never the supervisor;
 - the CLI (`cli`): subscribe to and watch `orchard/<robot>/**` and `replay/**`; query only the
   mission action and the supervisor; it publishes nothing, so it moves the robot only through a
   mission goal;
@@ -48,8 +48,9 @@ REPLAY_USER = "replay"
 AUTH_DIR = "auth"
 
 # The services a service may query: the mission executor drives navigation and asks the
-# simulator for camera frames (and, with harvesting, the arm and the gripper).
-QUERIES = {"control": ("navigation", "sim")}
+# simulator for camera frames (and, with harvesting, the arm and the gripper); perception asks
+# the simulator's camera for frames.
+QUERIES = {"control": ("navigation", "sim"), "perception": ("sim",)}
 RECORDER = "recorder"  # subscribes to everything: the recording is for evaluation too
 
 # What a client sends (ingress) and what the router hands it (egress), by Zenoh ACL message kind.

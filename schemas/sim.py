@@ -174,8 +174,11 @@ class GripperRequest(Strict):
 
 
 class GripperResponse(Message):
+    """What a gripper's contact sensor tells: whether it holds something, never what or what
+    it missed (the simulator's evaluation channel says which fruit went where)."""
+
     ok: bool
-    holding: str | None = Field(default=None, description="Id of the fruit in the gripper")
+    holding: bool = Field(default=False, description="Whether the gripper holds something")
     reason: str = ""
 
 

@@ -28,7 +28,8 @@ class TrackedFruit:
 class Outcome:
     ok: bool
     holding: str | None
-    reason: str = ""
+    reason: str = ""  # for the simulator's log: may name fruits
+    public: str = ""  # for the gripper's reply: what a contact sensor could tell
 
 
 def above_bin(point_in_bin: np.ndarray, box: UrdfBox) -> bool:
@@ -55,22 +56,23 @@ class Fruits:
 
     def grasp(self, tcp: Transform, tcp_link: str, radius: float) -> Outcome:
         if self.holding is not None:
-            return Outcome(False, self.holding, f"already holding {self.holding}")
+            return Outcome(False, self.holding, f"already holding {self.holding}",
+                           "the gripper already holds something")
         nearest = self.nearest_on_tree(tcp.translation)
-        if nearest is None:
-            return Outcome(False, None, "no fruit left on the trees")
-        fruit, distance = nearest
-        if distance > radius:
-            return Outcome(False, None, f"nearest fruit {fruit.fruit.id} is {distance:.3f} m from "
-                                        f"the tcp (grasp radius {radius:.3f} m)")
+        if nearest is None or nearest[1] > radius:
+            why = ("no fruit left on the trees" if nearest is None else
+                   f"nearest fruit {nearest[0].fruit.id} is {nearest[1]:.3f} m from the tcp "
+                   f"(grasp radius {radius:.3f} m)")
+            return Outcome(False, None, why, "the gripper closed on nothing")
+        fruit = nearest[0]
         self._carry(fruit, "in_gripper", tcp_link, tcp.inverse().apply(fruit.position))
         self.holding = fruit.fruit.id
-        return Outcome(True, self.holding)
+        return Outcome(True, self.holding, f"grasped {fruit.fruit.id}", "holding")
 
     def release(self, tcp: Transform, bin_pose: Transform, box: UrdfBox, bin_link: str
                 ) -> Outcome:
         if self.holding is None:
-            return Outcome(False, None, "the gripper holds nothing")
+            return Outcome(False, None, "the gripper holds nothing", "the gripper holds nothing")
         fruit = self.items[self.holding]
         self.holding = None
         in_bin = bin_pose.inverse().apply(tcp.translation)
@@ -78,10 +80,11 @@ class Fruits:
             rest = np.array([in_bin[0], in_bin[1], box.xyz[2] + box.size[2] / 2
                              + fruit.fruit.radius])
             self._carry(fruit, "harvested", bin_link, rest)
-            return Outcome(True, None, f"{fruit.fruit.id} harvested")
+            return Outcome(True, None, f"{fruit.fruit.id} harvested", "released")
         fruit.state, fruit.carrier, fruit.offset = "dropped", None, None
         fruit.position = np.array([fruit.position[0], fruit.position[1], fruit.fruit.radius])
-        return Outcome(True, None, f"{fruit.fruit.id} dropped: the tcp was not above the bin")
+        return Outcome(True, None, f"{fruit.fruit.id} dropped: the tcp was not above the bin",
+                       "released")
 
     def follow(self, carriers: dict[str, Transform]) -> list[TrackedFruit]:
         """Move every carried fruit with its carrier; returns the fruits whose body must move."""

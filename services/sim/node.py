@@ -319,7 +319,7 @@ class SimService:
         outcome = self._on_loop(act_and_save)
         log.info("gripper %s: ok=%s %s", request.action.value, outcome.ok, outcome.reason)
         return GripperResponse(header=self._node.header(self._keys.gripper), ok=outcome.ok,
-                               holding=outcome.holding, reason=outcome.reason)
+                               holding=outcome.holding is not None, reason=outcome.public)
 
     # --- arm
     def _validate_arm(self, goal: ArmTrajectoryGoal) -> str | None:

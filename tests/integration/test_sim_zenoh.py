@@ -183,12 +183,13 @@ def test_arm_goal_executes_and_a_cancel_stops_it(sim_client) -> None:
     assert feedback[-1].progress < 1.0
 
 
-def test_gripper_without_a_fruit_in_reach_says_how_far(sim_client) -> None:
+def test_a_missed_grasp_says_only_that_the_gripper_is_empty(sim_client) -> None:
     client, _ = sim_client
     wait_for_queryable(client, client.keys.gripper)
     response = client.request(client.keys.gripper, GripperRequest(action="grasp"),
                               GripperResponse)
-    assert not response.ok and "fruit1" in response.reason and " m from the tcp" in response.reason
+    assert not response.ok and not response.holding
+    assert response.reason == "the gripper closed on nothing"  # no fruit id, no distance
 
 
 def test_bad_requests_get_error_replies_and_the_clock_keeps_running(sim_client) -> None:

@@ -32,11 +32,12 @@ from schemas.world import describe_errors, load_world
 from services.control.cli.argtypes import endpoint, new_file, tree_ids
 from services.control.cli.display import TourDisplay, emit, report_table, status_table
 from services.control.cli.errors import FleetError, InputError
-from services.control.cli.world import DEFAULT_WORLD_SEED, default_world
+from services.control.cli.world import DEFAULT_WORLD_SEED, default_world, surveyed_world
 from services.recorder.config import default_recording_path
 
 RUN_DIR = Path("run")
-WORLD_READERS = ("sim", "navigation", "control")  # the services given the launch's world file
+# The simulator gets the launch's world file; the planners only its surveyed part (no fruits).
+PLANNERS = ("navigation", "control")
 
 
 @dataclass(frozen=True)
@@ -200,8 +201,10 @@ def load(fleet_file: Path | None, robot: str | None) -> Fleet:
 def supervisor_for(launch: Launch, endpoint: str | None = None) -> tuple[Supervisor, Path]:
     """The supervisor for this launch, and the MCAP file its recorder will write."""
     fleet = load(launch.fleet_file, launch.robot)
-    world = str(launch.world or default_world(launch.default_seed, launch.run_dir / "worlds"))
-    overrides: dict[str, dict] = {name: {"world": world} for name in WORLD_READERS}
+    world = launch.world or default_world(launch.default_seed, launch.run_dir / "worlds")
+    surveyed = str(surveyed_world(Path(world), launch.run_dir / "worlds"))
+    overrides: dict[str, dict] = {name: {"world": surveyed} for name in PLANNERS}
+    overrides["sim"] = {"world": str(world)}
     if launch.record is not None and launch.record.exists():
         raise InputError(f"{launch.record} exists: a recording is never overwritten; "
                          "remove it or choose another --record")

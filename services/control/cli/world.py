@@ -34,6 +34,16 @@ def default_world(seed: int, directory: Path) -> Path:
     return path
 
 
+def surveyed_world(world: Path, directory: Path) -> Path:
+    """The world as the fleet's planners may know it: the surveyed static orchard (trees,
+    posts, obstacles) without its fruits, which only the simulator and the judge see."""
+    full = load_world(world)
+    path = (directory / f"{world.stem}-surveyed.json").resolve()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(full.model_copy(update={"fruits": []}).model_dump_json(indent=2))
+    return path
+
+
 def _generate(args: argparse.Namespace, console: Console) -> int:
     world = generate_world(args.seed)
     args.out.parent.mkdir(parents=True, exist_ok=True)

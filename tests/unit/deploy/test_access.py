@@ -19,7 +19,7 @@ from deploy.access import (
 from fabric.credentials import CredentialsError, load_credentials
 
 ENDPOINT = "tcp/127.0.0.1:7447"
-SERVICES = ("recorder", "sim", "navigation", "control")
+SERVICES = ("recorder", "sim", "perception", "navigation", "control")
 
 
 def _mode(path: Path) -> int:
@@ -103,6 +103,8 @@ def test_access_control_denies_by_default_and_allows_each_user_its_own() -> None
     assert _keys(_grants(acl, service_user("control")), "ingress", "query") == {
         "orchard/husky1/navigation/**", "orchard/husky1/sim/*", "orchard/husky1/sim/camera/**",
         "orchard/husky1/sim/arm/**"}  # it drives navigation and asks for camera frames
+    assert _keys(_grants(acl, service_user("perception")), "ingress", "query") == {
+        "orchard/husky1/sim/*", "orchard/husky1/sim/camera/**", "orchard/husky1/sim/arm/**"}
     for name in ("sim", "navigation", "recorder"):
         assert _keys(_grants(acl, service_user(name)), "ingress", "query") == set(), name
     cli = _grants(acl, CLI_USER)

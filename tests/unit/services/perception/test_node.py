@@ -1,0 +1,116 @@
+"""The perception service on an in-memory fabric beside the real simulator service: it finds
+the fruits in view, and reads nothing a robot would not have."""
+
+from __future__ import annotations
+
+import ast
+import math
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fabric.action import ActionClient
+from fabric.memory import MemoryBus, MemoryTransport
+from fabric.node import Node, RequestError
+from schemas.action import GoalStatus
+from schemas.geometry import Pose2D
+from schemas.perception import FruitList, FruitQuery
+from schemas.sim import (
+    ArmTrajectoryFeedback,
+    ArmTrajectoryGoal,
+    ArmTrajectoryResult,
+    TrajectoryPoint,
+)
+from services.perception.config import PerceptionConfig
+from services.perception.node import PerceptionService
+from services.sim.config import SimConfig
+from services.sim.node import SimService
+from tests.integration.test_perception_zenoh import FRUITS, LOOK_AHEAD
+from tests.sim_worlds import one_tree_world
+
+PERCEPTION = Path(__file__).resolve().parents[4] / "services" / "perception"
+
+
+class Recording(MemoryTransport):
+    """A memory transport that notes every key it subscribes to, watches or queries."""
+
+    def __init__(self, bus: MemoryBus) -> None:
+        super().__init__(bus)
+        self.read: list[str] = []
+
+    def subscribe(self, key, callback):
+        self.read.append(key)
+        return super().subscribe(key, callback)
+
+    def watch_liveliness(self, key, callback):
+        self.read.append(key)
+        return super().watch_liveliness(key, callback)
+
+    def query(self, key, payload, timeout):
+        self.read.append(key)
+        return super().query(key, payload, timeout)
+
+
+@pytest.fixture
+def fleet(tmp_path):
+    bus = MemoryBus()
+    world = one_tree_world(fruits=FRUITS, start=Pose2D(x=2.0, y=-2.2, yaw=math.pi / 2))
+    (tmp_path / "world.json").write_text(world.model_dump_json())
+    sim_node = Node("sim", "test", MemoryTransport(bus))
+    sim = SimService(sim_node, SimConfig(world=str(tmp_path / "world.json"), state_file=None,
+                                         real_time_factor=10.0))
+    threading.Thread(target=sim.run, daemon=True).start()
+    recording = Recording(bus)
+    perception_node = Node("perception", "test", recording)
+    perception = PerceptionService(perception_node, PerceptionConfig())
+    threading.Thread(target=perception.run, daemon=True).start()
+    client = Node("client", "test", MemoryTransport(bus))
+    yield client, recording
+    for node in (perception_node, sim_node, client):
+        node.shutdown.set()
+        node.close()
+
+
+def _fruits(client: Node, **query) -> FruitList:
+    deadline = time.monotonic() + 20
+    while True:  # until the simulator's first states are in
+        try:
+            return client.request(client.keys.fruits, FruitQuery(**query), FruitList, 10)
+        except RequestError:
+            if time.monotonic() > deadline:
+                raise
+            time.sleep(0.2)
+
+
+def test_fruits_in_view_are_found_from_images_and_joint_states_alone(fleet) -> None:
+    client, recording = fleet
+    _fruits(client)
+    arm = ActionClient(client, client.keys.arm, ArmTrajectoryGoal, ArmTrajectoryFeedback,
+                       ArmTrajectoryResult)
+    goal = ArmTrajectoryGoal(points=[TrajectoryPoint(positions=list(LOOK_AHEAD))])
+    assert arm.send_goal(goal).result(timeout=30).status is GoalStatus.SUCCEEDED
+    time.sleep(0.3)
+    reply = _fruits(client, forget=True)
+    found = np.array([[f.position_map.x, f.position_map.y, f.position_map.z]
+                      for f in reply.fruits])
+    assert len(found) == len(FRUITS)
+    for fruit in FRUITS:
+        assert np.min(np.linalg.norm(found - np.array(fruit.position), axis=1)) < 0.03
+    for fruit in reply.fruits:  # base_link and map agree through the base's pose
+        assert fruit.position_base.y == pytest.approx(fruit.position_map.x - 2.0, abs=0.02)
+    assert recording.read, "the recording transport saw nothing"
+    assert not [k for k in recording.read if "evaluation" in k or "calibration" in k]
+
+
+def test_no_perception_module_reads_a_world_file() -> None:
+    """Fruit positions live only in the world file: perception imports nothing that loads it."""
+    for path in PERCEPTION.rglob("*.py"):
+        tree = ast.parse(path.read_text())
+        imported = {alias.name for node in ast.walk(tree) if isinstance(node, ast.Import)
+                    for alias in node.names}
+        imported |= {node.module or "" for node in ast.walk(tree)
+                     if isinstance(node, ast.ImportFrom)}
+        assert not {"schemas.world", "services.sim"} & imported, path
