@@ -47,10 +47,10 @@ CLI_USER = "cli"
 REPLAY_USER = "replay"
 AUTH_DIR = "auth"
 
-# The services a service may query: the mission executor drives navigation and asks the
-# simulator for camera frames (and, with harvesting, the arm and the gripper); perception asks
-# the simulator's camera for frames.
-QUERIES = {"control": ("navigation", "sim"), "perception": ("sim",)}
+# The services a service may query: the mission executor drives navigation, asks the simulator
+# for camera frames (and, with harvesting, the arm and the gripper) and perception for fruits;
+# perception asks the simulator's camera for frames.
+QUERIES = {"control": ("navigation", "sim", "perception"), "perception": ("sim",)}
 RECORDER = "recorder"  # subscribes to everything: the recording is for evaluation too
 
 # What a client sends (ingress) and what the router hands it (egress), by Zenoh ACL message kind.

@@ -37,7 +37,9 @@ class StopReport(Strict):
     position_error_m: float
     yaw_error_deg: float
     sim_seconds: float
-    camera_frame: bool = Field(default=False, description="A camera frame was taken there")
+    fruits_perceived: int | None = Field(
+        default=None, description="Fruits the fruit service saw there; None: it was not asked "
+                                  "or did not answer")
     reason: str = ""
 
 

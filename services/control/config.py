@@ -23,5 +23,5 @@ class ControlConfig(Strict):
         default=10.0, gt=0, allow_inf_nan=False,
         description="Wall seconds to wait for a restarting service before giving up a stop")
     look_at_stops: bool = Field(
-        default=True, description="Take a camera frame at each reached stop, so the recording "
-        "shows what the robot saw at every tree")
+        default=True, description="Ask the fruit service at each reached stop, so the report "
+        "says how many fruits it saw and the recording shows them")

@@ -13,7 +13,8 @@ from schemas.action import GoalStatus
 from schemas.geometry import Pose2D
 from schemas.mission import MissionFeedback, MissionGoal, MissionResult, StopReport
 from schemas.navigation import SIM_RESTARTED, NavigateFeedback, NavigateGoal, NavigateResult
-from schemas.sim import BaseState, CameraFrame, CameraRequest, Clock
+from schemas.perception import FruitList, FruitQuery
+from schemas.sim import BaseState, Clock
 from schemas.world import load_world
 from services.control.config import ControlConfig
 from services.control.tour import Stop, plan_tour, stop_errors
@@ -106,22 +107,23 @@ class ControlService:
         reached = (status is GoalStatus.SUCCEEDED
                    and position_error <= self._config.accept_position_error_m
                    and yaw_error <= self._config.accept_yaw_error_deg)
-        looked = reached and self._config.look_at_stops and self._look()
+        seen = self._look() if reached and self._config.look_at_stops else None
         return StopReport(tree_id=stop.tree_id, target=stop.target, reached=reached,
                           position_error_m=round(position_error, 4),
                           yaw_error_deg=round(yaw_error, 3),
-                          sim_seconds=round(self._sim_time - started, 3), camera_frame=looked,
+                          sim_seconds=round(self._sim_time - started, 3), fruits_perceived=seen,
                           reason=reason)
 
-    def _look(self) -> bool:
-        """One RGB-D frame of the tree; the simulator also publishes it for the recording."""
+    def _look(self) -> int | None:
+        """How many fruits the fruit service sees of this tree (it forgets the last one's);
+        the image and its detections go to the recording."""
         try:
-            self._node.request(self._node.keys.camera_capture, CameraRequest(), CameraFrame,
-                               timeout=10.0)
+            reply = self._node.request(self._node.keys.fruits, FruitQuery(forget=True),
+                                       FruitList, timeout=10.0)
         except RequestError as exc:
-            log.warning("no camera frame: %s", exc)
-            return False
-        return True
+            log.warning("no fruits perceived: %s", exc)
+            return None
+        return len(reply.fruits)
 
     def _drive(self, goal: ServerGoal, stop: Stop, relay) -> tuple[GoalStatus, str]:
         """Send the stop's goal; send it again, a bounded number of times, when navigation or

@@ -102,7 +102,7 @@ def test_access_control_denies_by_default_and_allows_each_user_its_own() -> None
                            for k in subscribable)
     assert _keys(_grants(acl, service_user("control")), "ingress", "query") == {
         "orchard/husky1/navigation/**", "orchard/husky1/sim/*", "orchard/husky1/sim/camera/**",
-        "orchard/husky1/sim/arm/**"}  # it drives navigation and asks for camera frames
+        "orchard/husky1/sim/arm/**", "orchard/husky1/perception/**"}  # drives, looks, asks
     assert _keys(_grants(acl, service_user("perception")), "ingress", "query") == {
         "orchard/husky1/sim/*", "orchard/husky1/sim/camera/**", "orchard/husky1/sim/arm/**"}
     for name in ("sim", "navigation", "recorder"):
