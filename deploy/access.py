@@ -47,10 +47,11 @@ CLI_USER = "cli"
 REPLAY_USER = "replay"
 AUTH_DIR = "auth"
 
-# The services a service may query: the mission executor drives navigation, asks the simulator
-# for camera frames (and, with harvesting, the arm and the gripper) and perception for fruits;
-# perception asks the simulator's camera for frames.
-QUERIES = {"control": ("navigation", "sim", "perception"), "perception": ("sim",)}
+# The services a service may query: the mission executor drives navigation and harvest, asks
+# the simulator for camera frames and perception for fruits; perception asks the simulator's
+# camera for frames; harvest drives the arm and gripper and asks perception for fruits.
+QUERIES = {"control": ("navigation", "sim", "perception", "harvest"), "perception": ("sim",),
+           "harvest": ("sim", "perception")}
 RECORDER = "recorder"  # subscribes to everything: the recording is for evaluation too
 
 # What a client sends (ingress) and what the router hands it (egress), by Zenoh ACL message kind.

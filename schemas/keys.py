@@ -181,6 +181,17 @@ class Keys:
         """foxglove.SceneUpdate: the fruits perception believes in, in `map`."""
         return self.of("perception", "fruit_markers")
 
+    # harvest
+    @property
+    def harvest(self) -> ActionKeys:
+        """Harvest the perceived fruits from where the base stands (HarvestGoal)."""
+        return ActionKeys(self.of("harvest", "harvest"))
+
+    @property
+    def stations(self) -> str:
+        """Queryable: a StationRequest in, a StationPlan out (inverse reachability)."""
+        return self.of("harvest", "stations")
+
     # control
     @property
     def mission(self) -> ActionKeys:

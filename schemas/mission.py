@@ -8,13 +8,18 @@ from pydantic import Field
 
 from schemas.base import Message, Strict
 from schemas.geometry import Pose2D
+from schemas.harvest import FruitOutcome, System
 from schemas.world import Id
 
 MAX_TOUR_STOPS = 1000  # a tour may come back to a tree, but not without end
 
 
 class MissionGoal(Strict):
-    kind: Literal["tour"] = "tour"
+    kind: Literal["tour", "harvest"] = Field(
+        default="tour", description="tour: drive to every stop and look; harvest: pick there "
+                                    "with `system`")
+    system: System = Field(default="irm", description="The paper's system (section 5.4), for "
+                                                      "a harvest")
     tree_ids: list[Id] | None = Field(
         default=None, min_length=1, max_length=MAX_TOUR_STOPS,
         description="The trees to visit, in order; None: every tree, in world order (an empty "
@@ -40,10 +45,16 @@ class StopReport(Strict):
     fruits_perceived: int | None = Field(
         default=None, description="Fruits the fruit service saw there; None: it was not asked "
                                   "or did not answer")
+    station: bool = Field(default=False, description="A station planned by inverse "
+                                                     "reachability, not the tree's nominal stop")
+    outcomes: list[FruitOutcome] = Field(default=[], description="Each fruit's harvest there")
+    harvest_seconds: float = Field(default=0.0, ge=0, description="Mission time harvesting")
     reason: str = ""
 
 
 class MissionResult(Strict):
+    kind: Literal["tour", "harvest"] = "tour"
+    system: System | None = None
     stops: list[StopReport]
     sim_seconds: float
     wall_seconds: float

@@ -22,6 +22,8 @@ class ControlConfig(Strict):
     service_return_timeout_s: float = Field(
         default=10.0, gt=0, allow_inf_nan=False,
         description="Wall seconds to wait for a restarting service before giving up a stop")
+    harvest_timeout_s: float = Field(default=900.0, gt=0, allow_inf_nan=False,
+                                     description="Wall seconds one stop's harvest may take")
     look_at_stops: bool = Field(
         default=True, description="Ask the fruit service at each reached stop, so the report "
         "says how many fruits it saw and the recording shows them")

@@ -11,6 +11,14 @@ from fabric.action import ActionClient, ActionServer, ClientGoal, GoalRejected, 
 from fabric.node import Node, RequestError
 from schemas.action import GoalStatus
 from schemas.geometry import Pose2D
+from schemas.harvest import (
+    HarvestFeedback,
+    HarvestGoal,
+    HarvestResult,
+    PlanFruit,
+    StationPlan,
+    StationRequest,
+)
 from schemas.mission import MissionFeedback, MissionGoal, MissionResult, StopReport
 from schemas.navigation import SIM_RESTARTED, NavigateFeedback, NavigateGoal, NavigateResult
 from schemas.perception import FruitList, FruitQuery
@@ -22,6 +30,7 @@ from services.control.tour import Stop, plan_tour, stop_errors
 log = logging.getLogger(__name__)
 
 REQUIRED_SERVICES = ("sim", "navigation")  # a tour cannot start without them
+HARVESTERS = ("perception", "harvest")  # nor a harvest without these
 # A goal that ended so, or was refused so, met a restart: the same goal can succeed again once
 # the restarted service is back (and has heard from the simulator).
 RESTARTED = ("lost the action server", SIM_RESTARTED, "no reply", "unknown goal",
@@ -45,6 +54,8 @@ class ControlService:
         self._alive: set[str] = set()
         self._alive_changed = threading.Condition(self._lock)
         self._liveliness = node.watch_liveliness(node.keys.alive_any, self._on_liveliness)
+        self._harvest = ActionClient(node, node.keys.harvest, HarvestGoal, HarvestFeedback,
+                                     HarvestResult)
         self._mission = ActionServer(node, node.keys.mission, MissionGoal, MissionFeedback,
                                      MissionResult, self._execute, validate=self._validate)
 
@@ -75,8 +86,9 @@ class ControlService:
             plan_tour(self._world, goal.tree_ids)
         except ValueError as exc:
             return str(exc)
+        required = REQUIRED_SERVICES + (HARVESTERS if goal.kind == "harvest" else ())
         with self._lock:
-            down = [s for s in REQUIRED_SERVICES if s not in self._alive]
+            down = [s for s in required if s not in self._alive]
         if down:
             return (f"{' and '.join(down)} not running (no liveliness token): "
                     "`orchard status` shows why")
@@ -85,15 +97,77 @@ class ControlService:
     def _execute(self, goal: ServerGoal[MissionGoal, MissionFeedback]) -> MissionResult:
         stops = plan_tour(self._world, goal.goal.tree_ids)
         started_wall, started_sim = time.monotonic(), self._sim_time
+        harvesting = goal.goal.kind == "harvest"
         reports = []
         for index, stop in enumerate(stops):
             if goal.cancel_requested.is_set():
                 break
-            reports.append(self._visit(goal, index, len(stops), stop))
-        return MissionResult(stops=reports, sim_seconds=round(self._sim_time - started_sim, 3),
+            report = self._visit(goal, index, len(stops), stop, look=not harvesting)
+            reports.append(report)
+            if harvesting and report.reached:
+                reports[-1] = self._harvest_here(goal, report, forget=True)
+                if goal.goal.system == "irm":
+                    reports += self._harvest_stations(goal, index, len(stops), reports[-1])
+        return MissionResult(kind=goal.goal.kind,
+                             system=goal.goal.system if harvesting else None, stops=reports,
+                             sim_seconds=round(self._sim_time - started_sim, 3),
                              wall_seconds=round(time.monotonic() - started_wall, 3))
 
-    def _visit(self, goal: ServerGoal, index: int, count: int, stop: Stop) -> StopReport:
+    def _harvest_here(self, goal: ServerGoal, report: StopReport, forget: bool,
+                      fruit_ids: list[str] | None = None) -> StopReport:
+        """Ask the harvest service to pick here; the report with its outcomes."""
+        request = HarvestGoal(system=goal.goal.system, fruit_ids=fruit_ids, forget=forget)
+        try:
+            handle = self._harvest.send_goal(request)
+        except GoalRejected as exc:
+            return report.model_copy(update={"reason": f"harvest refused: {exc}"})
+        deadline = time.monotonic() + self._config.harvest_timeout_s
+        while not handle.wait(0.25):
+            if goal.cancel_requested.is_set() or time.monotonic() > deadline:
+                _cancel_quietly(handle)
+                break
+        try:
+            result = handle.result(timeout=5.0)
+        except TimeoutError:
+            return report.model_copy(update={"reason": "the harvest did not end"})
+        if result.result is None:
+            return report.model_copy(update={"reason": f"harvest {result.status.value}: "
+                                                       f"{result.reason}"})
+        outcomes = result.result.outcomes
+        return report.model_copy(update={
+            "outcomes": outcomes, "harvest_seconds": result.result.sim_seconds,
+            "fruits_perceived": len(outcomes)})
+
+    def _harvest_stations(self, goal: ServerGoal, index: int, count: int,
+                          nominal: StopReport) -> list[StopReport]:
+        """irm: the fruits the map ruled out from the nominal stop, from stations planned by
+        inverse reachability (a station whose footprint is blocked is never proposed)."""
+        left = [o for o in nominal.outcomes
+                if o.outcome == "skipped" and o.reason.startswith("CRS")]
+        if not left or goal.cancel_requested.is_set():
+            return []
+        try:
+            plan = self._node.request(self._node.keys.stations, StationRequest(fruits=[
+                PlanFruit(id=o.fruit_id, position_map=o.position_map) for o in left]),
+                StationPlan, timeout=self._config.harvest_timeout_s)
+        except RequestError as exc:
+            log.warning("%s: no stations: %s", nominal.tree_id, exc)
+            return []
+        reports = []
+        for station in plan.stations:
+            if goal.cancel_requested.is_set():
+                break
+            stop = Stop(nominal.tree_id, station.pose)
+            report = self._visit(goal, index, count, stop, look=False)
+            report = report.model_copy(update={"station": True})
+            if report.reached:
+                report = self._harvest_here(goal, report, forget=False,
+                                            fruit_ids=station.fruit_ids)
+            reports.append(report)
+        return reports
+
+    def _visit(self, goal: ServerGoal, index: int, count: int, stop: Stop,
+               look: bool = True) -> StopReport:
         def relay(feedback: NavigateFeedback) -> None:
             goal.publish_feedback(MissionFeedback(
                 stop_index=index, stop_count=count, tree_id=stop.tree_id, phase=feedback.phase,
@@ -107,7 +181,7 @@ class ControlService:
         reached = (status is GoalStatus.SUCCEEDED
                    and position_error <= self._config.accept_position_error_m
                    and yaw_error <= self._config.accept_yaw_error_deg)
-        seen = self._look() if reached and self._config.look_at_stops else None
+        seen = self._look() if look and reached and self._config.look_at_stops else None
         return StopReport(tree_id=stop.tree_id, target=stop.target, reached=reached,
                           position_error_m=round(position_error, 4),
                           yaw_error_deg=round(yaw_error, 3),

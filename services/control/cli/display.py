@@ -39,14 +39,34 @@ class TourDisplay:
 
 
 def report_table(result: MissionResult) -> Table:
-    table = Table(title="Tour")
-    for column in ("stop", "tree", "reached", "position error (m)", "yaw error (deg)", "sim s"):
+    table = Table(title="Tour" if result.kind == "tour" else f"Harvest ({result.system})")
+    for column in ("stop", "tree", "reached", "position error (m)", "yaw error (deg)", "sim s",
+                   "picked / tried"):
         table.add_column(column, justify="right")
     for i, stop in enumerate(result.stops, 1):
-        table.add_row(str(i), stop.tree_id, "yes" if stop.reached else f"[red]no[/] {stop.reason}",
+        tried = [o for o in stop.outcomes if o.outcome != "skipped"]
+        picked = sum(o.outcome == "harvested" for o in tried)
+        table.add_row(f"{i}{' (station)' if stop.station else ''}", stop.tree_id,
+                      "yes" if stop.reached else f"[red]no[/] {stop.reason}",
                       f"{stop.position_error_m:.3f}", f"{stop.yaw_error_deg:.2f}",
-                      f"{stop.sim_seconds:.1f}")
+                      f"{stop.sim_seconds + stop.harvest_seconds:.1f}",
+                      f"{picked}/{len(tried)}" if stop.outcomes else "-")
     table.caption = f"{result.sim_seconds:.1f} s simulated in {result.wall_seconds:.1f} s wall"
+    return table
+
+
+def paper_table(report: dict) -> Table:
+    """Our run beside the paper's Table 3 (success rate and mission time)."""
+    table = Table(title=f"{report['system']} against the paper's Table 3")
+    for column in ("", "fruits", "harvested", "success rate", "error rate", "mission s"):
+        table.add_column(column, justify="right")
+    table.add_row("ours", str(report["fruits"]), str(report["harvested"]),
+                  f"{report['success_rate']:.1%}", f"{report['error_rate']:.1%}",
+                  f"{report['mission_seconds']:.1f}")
+    paper = report.get("paper") or {}
+    seconds = paper.get("sim_seconds")
+    table.add_row("paper", "40-50", "-", f"{paper.get('success_rate', float('nan')):.1%}", "-",
+                  f"{seconds:.2f}" if seconds else "-")
     return table
 
 

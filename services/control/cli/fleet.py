@@ -28,16 +28,25 @@ from fabric.node import Node, RequestError
 from fabric.transport import ZenohTransport
 from schemas.action import GoalStatus
 from schemas.mission import FleetStatus, MissionFeedback, MissionGoal, MissionResult
-from schemas.world import describe_errors, load_world
+from schemas.sim import FruitTruth, GroundTruth
+from schemas.world import World, describe_errors, load_world
 from services.control.cli.argtypes import endpoint, new_file, tree_ids
-from services.control.cli.display import TourDisplay, emit, report_table, status_table
+from services.control.cli.display import (
+    TourDisplay,
+    emit,
+    paper_table,
+    report_table,
+    status_table,
+)
 from services.control.cli.errors import FleetError, InputError
+from services.control.cli.harvest_report import grasp_oracle, harvest_report
 from services.control.cli.world import DEFAULT_WORLD_SEED, default_world, surveyed_world
 from services.recorder.config import default_recording_path
+from services.sim.worldgen import generate_world
 
 RUN_DIR = Path("run")
 # The simulator gets the launch's world file; the planners only its surveyed part (no fruits).
-PLANNERS = ("navigation", "control")
+PLANNERS = ("navigation", "harvest", "control")
 
 
 @dataclass(frozen=True)
@@ -77,8 +86,13 @@ def add_parsers(subparsers) -> None:
     launch.add_argument("--gui", action="store_true",
                         help="open the PyBullet window (needs a display); default headless")
     tour = argparse.ArgumentParser(add_help=False)
-    tour.add_argument("--tour", action="store_true", required=True,
-                      help="drive to every tree's nominal stop in order")
+    what = tour.add_mutually_exclusive_group(required=True)
+    what.add_argument("--tour", action="store_true",
+                      help="drive to every tree's nominal stop in order and look")
+    what.add_argument("--system", choices=("basic", "rm", "irm"), default=None,
+                      help="harvest every tree with the paper's system: basic (all fruits in "
+                           "the workspace), rm (the map's pick), irm (rm, then stations by "
+                           "inverse reachability)")
     tour.add_argument("--trees", type=tree_ids, default=None,
                       help="comma-separated tree ids (default: all)")
 
@@ -133,10 +147,11 @@ def _run(args: argparse.Namespace, console: Console) -> int:
     endpoint = args.endpoint or fleet.router.listen
     credentials = cli_credentials(args.run_dir, endpoint)
     try:
-        result, canceled = mission(endpoint, fleet.robot, _trees(args), console, credentials)
+        result, canceled, truth = mission(endpoint, fleet.robot, _goal(args), console,
+                                          credentials)
     except FleetError as exc:
         raise FleetError(_with_hint(str(exc), credentials, args.run_dir, endpoint)) from exc
-    return _finish(args, console, tour_report(result, canceled))
+    return _finish(args, console, tour_report(result, canceled, truth))
 
 
 def _cancel(args: argparse.Namespace, console: Console) -> int:
@@ -153,7 +168,7 @@ def _cancel(args: argparse.Namespace, console: Console) -> int:
 
 def _demo(args: argparse.Namespace, console: Console) -> int:
     started = time.monotonic()
-    report = demo(_launch(args), _trees(args), console)
+    report = demo(_launch(args), _goal(args), console)
     report["total_wall_seconds"] = round(time.monotonic() - started, 2)
     return _finish(args, console, report)
 
@@ -167,12 +182,22 @@ def _launch(args: argparse.Namespace) -> Launch:
                   default_seed=DEFAULT_WORLD_SEED, gui=args.gui, run_dir=args.run_dir)
 
 
-def _trees(args: argparse.Namespace) -> list[str] | None:
-    return args.trees  # argtypes.tree_ids: at least one id, or None for every tree
+def _goal(args: argparse.Namespace) -> MissionGoal:
+    """The tour, or a harvest with the system asked; `--trees` (argtypes.tree_ids: at least one
+    id) or None for every tree."""
+    if args.system is None:
+        return MissionGoal(tree_ids=args.trees)
+    return MissionGoal(kind="harvest", system=args.system, tree_ids=args.trees)
 
 
 def _finish(args: argparse.Namespace, console: Console, report: dict) -> int:
     closing = f"{report['reached']}/{len(report['stops'])} stops reached"
+    if "harvested" in report:
+        if not args.json:
+            console.print(paper_table(report))
+        closing += (f"; {report['harvested']}/{report['fruits']} fruits harvested "
+                    f"({report['success_rate']:.1%}), {report['failed_attempts']} failed "
+                    "attempts")
     if report["canceled"]:
         closing += " before the mission was canceled"
     if "recording" in report:
@@ -247,7 +272,7 @@ def _with_hint(message: str, credentials: Credentials | None, run_dir: Path,
             "run this where `orchard up` runs, or give its --run-dir)")
 
 
-def demo(launch: Launch, tree_ids: list[str] | None, console: Console) -> dict:
+def demo(launch: Launch, goal: MissionGoal, console: Console) -> dict:
     """up + run + down in one process; picks a free port unless an endpoint is given."""
     supervisor, record = supervisor_for(launch, endpoint=launch.endpoint or free_endpoint())
     map_seconds = ensure_map(console)
@@ -255,14 +280,15 @@ def demo(launch: Launch, tree_ids: list[str] | None, console: Console) -> dict:
     try:
         startup = supervisor.start()
         console.print(f"fleet up in {startup:.1f} s")
-        result, canceled = mission(supervisor.endpoint, supervisor.fleet.robot, tree_ids,
-                                   console, supervisor.credentials(CLI_USER))
+        result, canceled, truth = mission(supervisor.endpoint, supervisor.fleet.robot, goal,
+                                          console, supervisor.credentials(CLI_USER))
         recordings = supervisor.status().recordings
     except FleetStartError as exc:
         raise FleetError(str(exc)) from exc
     finally:
         supervisor.stop()
-    report = tour_report(result, canceled)
+    world = load_world(launch.world) if launch.world else generate_world(launch.default_seed)
+    report = tour_report(result, canceled, truth, world)
     report["recordings"] = recordings  # more than one where the recorder restarted
     report["map_seconds"] = round(map_seconds, 2)
     report["fleet_startup_seconds"] = round(startup, 2)
@@ -304,20 +330,24 @@ def cli_node(endpoint: str, robot: str, credentials: Credentials | None) -> Iter
         transport.close()
 
 
-def mission(endpoint: str, robot: str, tree_ids: list[str] | None, console: Console,
-            credentials: Credentials | None = None) -> tuple[MissionResult, bool]:
-    """Send the tour to the mission executor and follow it; Ctrl-C or SIGTERM cancels it.
-    Returns the result and whether the mission was canceled (its result then ends early)."""
+def mission(endpoint: str, robot: str, goal: MissionGoal, console: Console,
+            credentials: Credentials | None = None
+            ) -> tuple[MissionResult, bool, list[FruitTruth] | None]:
+    """Send the mission to the executor and follow it; Ctrl-C or SIGTERM cancels it. Returns
+    the result, whether it was canceled (its result then ends early), and the fruits' truth at
+    the end (the simulator's evaluation channel, the judge's; None if none came)."""
     with cli_node(endpoint, robot, credentials) as node:
+        truth = _Latest(node, node.keys.ground_truth, GroundTruth)
         client = ActionClient(node, node.keys.mission, MissionGoal, MissionFeedback,
                               MissionResult)
         with TourDisplay(console) as display:
-            handle = _send_with_retry(client, MissionGoal(tree_ids=tree_ids), display.update)
+            handle = _send_with_retry(client, goal, display.update)
             outcome = _follow(handle)
         if outcome.result is None:
             raise FleetError(f"mission {outcome.status.value}: {outcome.reason}")
         console.print(report_table(outcome.result))
-        return outcome.result, outcome.status is GoalStatus.CANCELED
+        final = truth.after(time.monotonic(), timeout=TRUTH_WAIT_S)
+        return outcome.result, outcome.status is GoalStatus.CANCELED, final
 
 
 def cancel_mission(endpoint: str, robot: str, credentials: Credentials | None) -> str:
@@ -364,11 +394,42 @@ def _follow(handle):
             signal.signal(sig, handler)
 
 
-def tour_report(result: MissionResult, canceled: bool = False) -> dict:
-    return {
+def tour_report(result: MissionResult, canceled: bool = False,
+                truth: list[FruitTruth] | None = None, world: World | None = None) -> dict:
+    report = {
+        "kind": result.kind, "system": result.system,
         "stops": [s.model_dump(mode="json") for s in result.stops],
         "reached": sum(s.reached for s in result.stops),
         "canceled": canceled,
         "sim_seconds": result.sim_seconds,
         "wall_seconds": result.wall_seconds,
     }
+    if result.kind == "harvest" and truth is not None:
+        oracle = grasp_oracle(world) if world is not None else None
+        judged = harvest_report(result, truth, oracle)
+        report |= {k: v for k, v in judged.items() if k != "sim_seconds"}
+        report["mission_seconds"] = judged["sim_seconds"]
+    return report
+
+
+TRUTH_WAIT_S = 5.0
+
+
+class _Latest:
+    """The newest message on a key, and when it came."""
+
+    def __init__(self, node: Node, key: str, model: type) -> None:
+        self._message, self._at = None, 0.0
+        self._came = threading.Condition()
+        node.subscribe(key, model, self._on)
+
+    def _on(self, message) -> None:
+        with self._came:
+            self._message, self._at = message, time.monotonic()
+            self._came.notify_all()
+
+    def after(self, moment: float, timeout: float):
+        """The fruits of the first message that came after `moment`, or None."""
+        with self._came:
+            self._came.wait_for(lambda: self._at > moment, timeout)
+            return self._message.fruits if self._message is not None else None

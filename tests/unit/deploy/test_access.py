@@ -19,7 +19,7 @@ from deploy.access import (
 from fabric.credentials import CredentialsError, load_credentials
 
 ENDPOINT = "tcp/127.0.0.1:7447"
-SERVICES = ("recorder", "sim", "perception", "navigation", "control")
+SERVICES = ("recorder", "sim", "perception", "navigation", "harvest", "control")
 
 
 def _mode(path: Path) -> int:
@@ -102,9 +102,12 @@ def test_access_control_denies_by_default_and_allows_each_user_its_own() -> None
                            for k in subscribable)
     assert _keys(_grants(acl, service_user("control")), "ingress", "query") == {
         "orchard/husky1/navigation/**", "orchard/husky1/sim/*", "orchard/husky1/sim/camera/**",
-        "orchard/husky1/sim/arm/**", "orchard/husky1/perception/**"}  # drives, looks, asks
-    assert _keys(_grants(acl, service_user("perception")), "ingress", "query") == {
-        "orchard/husky1/sim/*", "orchard/husky1/sim/camera/**", "orchard/husky1/sim/arm/**"}
+        "orchard/husky1/sim/arm/**", "orchard/husky1/perception/**",
+        "orchard/husky1/harvest/**"}  # it drives navigation and harvest, looks, asks
+    sim = {"orchard/husky1/sim/*", "orchard/husky1/sim/camera/**", "orchard/husky1/sim/arm/**"}
+    assert _keys(_grants(acl, service_user("perception")), "ingress", "query") == sim
+    assert _keys(_grants(acl, service_user("harvest")), "ingress", "query") == {
+        *sim, "orchard/husky1/perception/**"}  # the arm, the gripper, the fruits
     for name in ("sim", "navigation", "recorder"):
         assert _keys(_grants(acl, service_user(name)), "ingress", "query") == set(), name
     cli = _grants(acl, CLI_USER)

@@ -1,0 +1,75 @@
+"""The harvest service's contract: the harvest action (pick what was perceived here) and the
+base-station planner queryable.
+
+A fruit is named by the id perception gave it; its position is perception's estimate. Whether a
+pick really harvested a fruit is the simulator's to judge (its evaluation channel): an outcome
+here is what the robot believes (the gripper held something and let go over the bin).
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import Field
+
+from schemas.base import Message, Strict
+from schemas.geometry import Pose2D, Vector3
+from schemas.world import Id
+
+System = Literal["basic", "rm", "irm"]
+Phase = Literal["perceive", "plan", "approach", "grasp", "retreat", "drop", "done"]
+MAX_FRUITS_PER_GOAL = 200
+
+
+class HarvestGoal(Strict):
+    system: System = Field(description="basic: every fruit in the reach sphere; rm and irm: "
+                                       "only fruits whose composite score clears the threshold")
+    fruit_ids: list[Id] | None = Field(
+        default=None, max_length=MAX_FRUITS_PER_GOAL,
+        description="Only these perceived fruits (a station planned for them); None: all")
+    forget: bool = Field(default=False, description="A new tree: perception forgets the fruits "
+                                                    "it fused, the harvest those it tried")
+
+
+class HarvestFeedback(Strict):
+    phase: Phase
+    recognised: int = Field(ge=0)
+    harvested: int = Field(ge=0)
+    remaining: int = Field(ge=0)
+    current_fruit: str | None = None
+
+
+class FruitOutcome(Strict):
+    fruit_id: str
+    outcome: Literal["harvested", "failed", "skipped"]
+    reason: str = ""
+    position_map: Vector3
+    crs: float | None = Field(default=None, description="Composite reachability score there")
+    hi: float | None = Field(default=None, description="Harvestability index there")
+    sim_seconds: float = Field(default=0.0, ge=0, description="Spent on this fruit")
+
+
+class HarvestResult(Strict):
+    outcomes: list[FruitOutcome]
+    sim_seconds: float = Field(ge=0)
+
+
+class PlanFruit(Strict):
+    id: Id
+    position_map: Vector3
+
+
+class StationRequest(Strict):
+    """Plan base stations from which the arm can harvest these fruits."""
+
+    fruits: list[PlanFruit] = Field(min_length=1, max_length=MAX_FRUITS_PER_GOAL)
+
+
+class Station(Strict):
+    pose: Pose2D = Field(description="base_link in map")
+    fruit_ids: list[str]
+
+
+class StationPlan(Message):
+    stations: list[Station]
+    unreachable: list[str] = Field(description="Fruits no free station reaches")

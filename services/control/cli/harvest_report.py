@@ -1,0 +1,126 @@
+"""A harvest run's report, judged by the simulator's truth (its evaluation channel, read by the
+CLI alone) against what the robot decided and believed.
+
+- `fruits`: in the world; `harvested`: in the bin at the end, as the simulator says;
+- `detected`: true fruits that some perceived fruit lies within MATCH_M of;
+- `attempts`: picks tried; `failed_attempts`: those whose fruit is not in the bin;
+- `success_rate` = harvested / fruits, `error_rate` = failed_attempts / fruits;
+- `precision` of the decision to attempt: attempts that harvested their fruit / attempts;
+  `recall`: of the fruits that could actually be harvested from their tree's nominal stop,
+  the share harvested from there. "Could": a collision-free grasp of its true centre exists
+  from the stop the robot reached (the pick's own IK and collision model, on the truth);
+- `hi_outcome_spearman`: the rank correlation of each attempted fruit's HI and its outcome.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+from scipy.stats import spearmanr
+
+from schemas.harvest import FruitOutcome
+from schemas.mission import MissionResult
+from schemas.sim import FruitTruth
+
+MATCH_M = 0.05
+PAPER_TABLE_3 = {  # section 5.4, Table 3
+    "basic": {"success_rate": 0.66, "sim_seconds": 596.06},
+    "rm": {"success_rate": 0.58, "sim_seconds": 413.65},
+    "irm": {"success_rate": 0.90, "sim_seconds": None},
+}
+
+
+def harvest_report(result: MissionResult, truth: list[FruitTruth],
+                   feasible: Callable[[str], set[str]] | None = None) -> dict:
+    """The report of `result`; `feasible(tree_id)` gives the true fruits of a tree that could be
+    harvested from its nominal stop (None: recall not computed)."""
+    report = _figures(result, truth, None, feasible)
+    trees = sorted({f.tree_id for f in truth})
+    report["per_tree"] = {tree: _figures(result, truth, tree, feasible) for tree in trees}
+    report["paper"] = PAPER_TABLE_3.get(result.system or "", {})
+    return report
+
+
+def _figures(result: MissionResult, truth: list[FruitTruth], tree: str | None,
+             feasible: Callable[[str], set[str]] | None) -> dict:
+    fruits = [f for f in truth if tree is None or f.tree_id == tree]
+    positions = np.array([[f.position.x, f.position.y, f.position.z] for f in fruits])
+    in_bin = {f.id for f in fruits if f.state == "harvested"}
+    stops = [s for s in result.stops if tree is None or s.tree_id == tree]
+    seen: set[str] = set()
+    attempts: list[tuple[FruitOutcome, str | None, bool]] = []  # outcome, true fruit, nominal
+    for stop in stops:
+        for o in stop.outcomes:
+            match = _match(o, fruits, positions)
+            if match is not None:
+                seen.add(match)
+            if o.outcome != "skipped":
+                attempts.append((o, match, not stop.station))
+    succeeded = [a for a in attempts if a[1] in in_bin]
+    count = max(len(fruits), 1)
+    figures = {
+        "fruits": len(fruits), "detected": len(seen), "attempts": len(attempts),
+        "harvested": len(in_bin), "failed_attempts": len(attempts) - len(succeeded),
+        "success_rate": round(len(in_bin) / count, 4),
+        "error_rate": round((len(attempts) - len(succeeded)) / count, 4),
+        "precision": round(len(succeeded) / len(attempts), 4) if attempts else None,
+        "recall": _recall(stops, attempts, in_bin, feasible),
+        "hi_outcome_spearman": _spearman(attempts, in_bin),
+        "sim_seconds": round(sum(s.sim_seconds + s.harvest_seconds for s in stops), 2),
+    }
+    return figures
+
+
+def _match(outcome: FruitOutcome, fruits: list[FruitTruth],
+           positions: np.ndarray) -> str | None:
+    if not len(fruits):
+        return None
+    p = outcome.position_map
+    distance = np.linalg.norm(positions - np.array([p.x, p.y, p.z]), axis=1)
+    best = int(np.argmin(distance))
+    return fruits[best].id if distance[best] <= MATCH_M else None
+
+
+def _recall(stops, attempts, in_bin: set[str],
+            feasible: Callable[[str], set[str]] | None) -> float | None:
+    if feasible is None:
+        return None
+    positives: set[str] = set()
+    for tree in {s.tree_id for s in stops if not s.station and s.reached}:
+        positives |= feasible(tree)
+    if not positives:
+        return None
+    from_nominal = {match for _, match, nominal in attempts if nominal and match in in_bin}
+    return round(len(positives & from_nominal) / len(positives), 4)
+
+
+def _spearman(attempts, in_bin: set[str]) -> float | None:
+    his = [o.hi for o, _, _ in attempts if o.hi is not None]
+    outcomes = [float(match in in_bin) for o, match, _ in attempts if o.hi is not None]
+    if len(his) < 3 or len(set(outcomes)) < 2 or len(set(his)) < 2:
+        return None
+    rho = spearmanr(his, outcomes).statistic
+    return None if math.isnan(rho) else round(float(rho), 4)
+
+
+def grasp_oracle(world) -> Callable[[str], set[str]]:
+    """`feasible` for `harvest_report`: the fruits of a tree whose true centre has a
+    collision-free grasp from the tree's nominal stop (the arm stowed before it)."""
+    import description
+    from services.harvest.pick.grasp_pose import solve_grasp
+    from services.harvest.pick.scene import PlanningScene, map_to_arm_base, tree_obstacles
+
+    def feasible(tree_id: str) -> set[str]:
+        tree = next(t for t in world.trees if t.id == tree_id)
+        fruits = [f for f in world.fruits if f.tree_id == tree_id]
+        if not fruits:
+            return set()
+        scene = PlanningScene(tree_obstacles(world.trees, tree.nominal_stop))
+        local = map_to_arm_base(np.array([f.position for f in fruits]), tree.nominal_stop)
+        stow = np.array(description.STOW_JOINTS)
+        return {f.id for f, p in zip(fruits, local, strict=True)
+                if solve_grasp(scene, p, stow) is not None}
+
+    return feasible

@@ -1,0 +1,116 @@
+"""One pick, section 3.3: grasp joints by IK (least displacement), RRT-Connect to the pre-grasp
+pose, straight in to grasp, back out along the approach axis, over the bin, release.
+
+The arm is a small protocol (`Arm`), so the sequence runs against the simulator over the fabric
+in the service and against a fake in tests. Every motion is planned from the joints the arm
+reports, and the fruit is given in link0 at the base pose the robot actually reached.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from services.harvest.pick.grasp_pose import solve_grasp
+from services.harvest.pick.motion import MotionPlanningError, MotionSettings, plan_motion
+from services.harvest.pick.scene import PlanningScene
+from services.harvest.pick.timing import TimedPath, TimingError, time_path
+
+
+class Canceled(Exception):
+    """The harvest goal was canceled: the arm was stopped."""
+
+
+class ArmFailed(Exception):
+    """The arm did not get where it was sent."""
+
+
+class Arm(Protocol):
+    def joints(self) -> np.ndarray: ...
+
+    def move(self, trajectory: TimedPath) -> float:
+        """Play the trajectory; its simulated duration. Raises Canceled or ArmFailed."""
+
+    def grasp(self) -> bool:
+        """Close the gripper; whether it holds something."""
+
+    def release(self) -> bool:
+        """Open the gripper over where it is; whether it held something."""
+
+
+@dataclass
+class PickOutcome:
+    harvested: bool
+    reason: str = ""
+    motion_s: float = 0.0  # simulated seconds the arm moved
+    compute_s: float = 0.0  # wall seconds spent planning
+    grips: int = 0  # gripper actions (each costs grip time)
+    phases: list[str] = field(default_factory=list)
+
+
+class Picker:
+    def __init__(self, scene: PlanningScene, drop_joints: np.ndarray,
+                 settings: MotionSettings | None = None) -> None:
+        self.scene, self.drop = scene, np.asarray(drop_joints, float)
+        self.settings = settings or MotionSettings()
+
+    def pick(self, arm: Arm, fruit_link0: np.ndarray,
+             on_phase: Callable[[str], None] = lambda phase: None) -> PickOutcome:
+        outcome = PickOutcome(False)
+
+        def phase(name: str) -> None:
+            outcome.phases.append(name)
+            on_phase(name)
+
+        try:
+            self._run(arm, np.asarray(fruit_link0, float), outcome, phase)
+        except (MotionPlanningError, TimingError) as exc:
+            outcome.reason = f"no motion: {exc}"
+        except ArmFailed as exc:
+            outcome.reason = f"the arm failed: {exc}"
+        return outcome
+
+    def _run(self, arm: Arm, fruit: np.ndarray, outcome: PickOutcome,
+             phase: Callable[[str], None]) -> None:
+        phase("plan")
+        started = time.perf_counter()
+        current = arm.joints()
+        joints = solve_grasp(self.scene, fruit, current)
+        if joints is None:
+            outcome.compute_s += time.perf_counter() - started
+            outcome.reason = "no collision-free IK solution for the grasp"
+            return
+        approach = plan_motion(self.scene, current, joints.pre_grasp, self.settings)
+        reach_in = self._line(joints.pre_grasp, joints.grasp)
+        back_out = self._line(joints.grasp, joints.pre_grasp)
+        outcome.compute_s += time.perf_counter() - started
+        phase("approach")
+        outcome.motion_s += arm.move(approach.trajectory)
+        outcome.motion_s += arm.move(reach_in)
+        phase("grasp")
+        held = arm.grasp()
+        outcome.grips += 1
+        phase("retreat")
+        outcome.motion_s += arm.move(back_out)
+        if not held:
+            outcome.reason = "the gripper closed on nothing"
+            return
+        phase("drop")
+        started = time.perf_counter()
+        to_bin = plan_motion(self.scene, joints.pre_grasp, self.drop, self.settings)
+        outcome.compute_s += time.perf_counter() - started
+        outcome.motion_s += arm.move(to_bin.trajectory)
+        released = arm.release()
+        outcome.grips += 1
+        outcome.harvested = released
+        outcome.reason = "" if released else "the fruit was lost before the bin"
+
+    def _line(self, start: np.ndarray, end: np.ndarray) -> TimedPath:
+        """Straight in joint space (the tcp moves along the approach axis, 5 cm), timed."""
+        s = self.settings
+        return time_path(self.scene, np.array([start, end]), np.array(s.max_velocities),
+                         s.max_accel, s.check_step_rad)

@@ -1,0 +1,57 @@
+"""Which perceived fruits a system attempts from where the base stands (section 5.4).
+
+- basic: every fruit inside the arm's workspace boundary, a sphere about the shoulder;
+- rm and irm: only fruits whose composite reachability score (CRS, weights HI:RI:MI 5:3:2 in the
+  map) clears the percentile threshold (40th by default), the paper's best.
+
+Fruits are attempted nearest the camera first (section 3.3).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from services.harvest.reach.map_file import ReachabilityMap
+
+
+@dataclass(frozen=True)
+class Candidate:
+    fruit_id: str
+    position_link0: np.ndarray
+    crs: float
+    hi: float
+    attempt: bool
+    reason: str = ""  # why not, when not attempted
+
+
+def workspace_radius(rmap: ReachabilityMap, shoulder: np.ndarray) -> float:
+    """How far from the shoulder the map's reachable voxels reach: the workspace boundary."""
+    centres = rmap.voxel_centers[rmap.ri > 0]
+    return float(np.max(np.linalg.norm(centres - shoulder, axis=1))) if len(centres) else 0.0
+
+
+def select(system: str, ids: list[str], link0_points: np.ndarray, camera_link0: np.ndarray,
+           rmap: ReachabilityMap, shoulder: np.ndarray, radius_m: float,
+           percentile: float) -> list[Candidate]:
+    """Every fruit with its scores and whether `system` attempts it, nearest the camera first."""
+    points = np.atleast_2d(np.asarray(link0_points, float)).reshape(-1, 3)
+    scores = rmap.query(points) if len(points) else {"crs": np.zeros(0), "hi": np.zeros(0),
+                                                      "ri": np.zeros(0)}
+    threshold = rmap.threshold(percentile)
+    order = np.argsort(np.linalg.norm(points - camera_link0, axis=1), kind="stable")
+    out = []
+    for i in order:
+        crs, hi = float(scores["crs"][i]), float(scores["hi"][i])
+        distance = float(np.linalg.norm(points[i] - shoulder))
+        if system == "basic":
+            attempt = distance <= radius_m
+            why = "" if attempt else (f"outside the workspace ({distance:.2f} m from the "
+                                      f"shoulder, boundary {radius_m:.2f} m)")
+        else:
+            attempt = bool(scores["ri"][i] > 0) and crs >= threshold
+            why = "" if attempt else (f"CRS {crs:.3f} below the {percentile:g}th percentile "
+                                      f"({threshold:.3f})")
+        out.append(Candidate(ids[i], points[i], crs, hi, attempt, why))
+    return out
