@@ -1,27 +1,41 @@
-"""`orchard calibrate camera` end to end: the procedure against the real SimService over Zenoh."""
+"""`orchard calibrate` end to end: the procedures against the real SimService over Zenoh, scored
+against the simulator's truth by the bounds issue 8 asks for."""
 
 from __future__ import annotations
 
 import pytest
 
 from services.control.cli.calibrate import offline_sim
-from services.control.cli.calibration_runs import calibrate_camera_session
+from services.control.cli.calibration_runs import (
+    CAMERA_VIEWS,
+    calibrate_camera_session,
+    calibrate_hand_eye_session,
+)
 from services.perception.camera_info import CameraInfo, read_camera_info, write_camera_info
 
 pytestmark = pytest.mark.integration
 
-# Issue 8 asks for each of fx, fy, cx, cy within 0.5 %; 15 views reach about 0.6 % today (see
-# the README's Calibration paragraph), so this guards the 1 % the procedure does hold.
-INTRINSICS_TOLERANCE = 0.01
+# Issue 8: fx, fy, cx and cy each within 0.5 % of the truth at an RMS reprojection error of at
+# most 0.35 px; the mount within 0.2 deg and 2 mm by either method
+INTRINSICS_TOLERANCE = 0.005
+MAX_RMS_PX = 0.35
+MAX_ROTATION_DEG, MAX_TRANSLATION_MM = 0.2, 2.0
 
 
-def test_fifteen_views_calibrate_the_simulated_camera(tmp_path) -> None:
-    with offline_sim(seed=0) as session:
-        report = calibrate_camera_session(session, views=15, seed=0)
-    assert len(report.calibration.used) >= 14
-    assert report.calibration.rms_px <= 0.35
-    for name, error in report.relative_errors().items():
-        assert abs(error) <= INTRINSICS_TOLERANCE, (name, error)
+# each seed is another camera as built (intrinsics, distortion, mount) and other poses
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_the_simulated_camera_then_its_mount_are_calibrated(seed, tmp_path) -> None:
     path = tmp_path / "camera_info.yaml"
-    write_camera_info(path, CameraInfo.from_calibration(report.calibration, "camera_color"))
-    assert read_camera_info(path).camera_matrix[0, 0] == report.calibration.camera_matrix[0, 0]
+    with offline_sim(seed=seed) as session:
+        camera = calibrate_camera_session(session, views=CAMERA_VIEWS, seed=seed)
+        write_camera_info(path, CameraInfo.from_calibration(camera.calibration, "camera_color"))
+        info = read_camera_info(path)  # hand-eye PnPs with the file, as the README's flow does
+        hand_eye = calibrate_hand_eye_session(session, 12, info.camera_matrix, info.distortion,
+                                              seed=seed)
+    assert len(camera.calibration.used) >= CAMERA_VIEWS - 1
+    assert camera.calibration.rms_px <= MAX_RMS_PX
+    for name, error in camera.relative_errors().items():
+        assert abs(error) <= INTRINSICS_TOLERANCE, (name, error)
+    assert hand_eye.used == hand_eye.views == 12
+    for method, (degrees, mm) in hand_eye.errors().items():
+        assert degrees <= MAX_ROTATION_DEG and mm <= MAX_TRANSLATION_MM, (method, degrees, mm)

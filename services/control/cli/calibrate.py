@@ -44,6 +44,7 @@ from schemas.sim import (
 )
 from schemas.world import Bounds, Canopy, Tree, Trunk, World
 from services.control.cli.calibration_runs import (
+    CAMERA_VIEWS,
     Pinhole,
     Truth,
     calibrate_camera_session,
@@ -68,7 +69,8 @@ def add_parsers(subparsers) -> None:
     common.add_argument("--seed", type=int, default=0, help="the simulator's seed (its camera)")
     camera = which.add_parser("camera", parents=[common],
                               help="intrinsics by Zhang's method; writes a ROS camera_info YAML")
-    camera.add_argument("--views", type=_at_least(15), default=20, help="board poses (>= 15)")
+    camera.add_argument("--views", type=_at_least(15), default=CAMERA_VIEWS,
+                        help="board poses (>= 15)")
     camera.add_argument("--out", type=Path, default=Path("camera_info.yaml"))
     camera.set_defaults(handler=_camera)
     hand_eye = which.add_parser("hand-eye", parents=[common],
@@ -77,7 +79,10 @@ def add_parsers(subparsers) -> None:
                           help="report one method (default: both)")
     hand_eye.add_argument("--views", type=_at_least(10), default=12, help="arm poses (>= 10)")
     hand_eye.add_argument("--camera-info", type=Path, default=None,
-                          help="intrinsics to PnP with (default: the nominal pinhole)")
+                          help="intrinsics to PnP with, as `calibrate camera` wrote them for "
+                               "this --seed (default: calibrate them first, as it does)")
+    hand_eye.add_argument("--camera-views", type=_at_least(15), default=CAMERA_VIEWS,
+                          help="board poses for those intrinsics, without --camera-info")
     hand_eye.add_argument("--out", type=Path, default=Path("hand_eye.yaml"),
                           help="a .json file, else YAML")
     hand_eye.set_defaults(handler=_hand_eye)
@@ -120,18 +125,29 @@ def _hand_eye(args: argparse.Namespace, console: Console) -> int:
             raise InputError(f"--camera-info {args.camera_info}: {exc}") from exc
         matrix, distortion = info.camera_matrix, info.distortion
     started = time.monotonic()
+    camera = None
     with console.status("simulator starting"), offline_sim(args.seed) as session:
         ready = time.monotonic() - started
-        console.print(f"simulator up in {ready:.1f} s; {args.views} arm poses")
+        console.print(f"simulator up in {ready:.1f} s")
+        if matrix is None:
+            # with the datasheet's pinhole the mount comes out 0.3-0.8 deg and 4-12 mm off
+            # (seeds 0-3): the intrinsics come first, from the same camera
+            console.print(f"intrinsics first: {args.camera_views} board poses")
+            camera = calibrate_camera_session(session, args.camera_views, seed=args.seed)
+            matrix, distortion = camera.calibration.camera_matrix, camera.calibration.distortion
+        console.print(f"{args.views} arm poses")
         report = calibrate_hand_eye_session(session, args.views, matrix, distortion,
                                             seed=args.seed)
     summary = report.summary()
     if args.method is not None:
         summary["methods"] = {args.method: summary["methods"][args.method]}
     write_hand_eye(args.out, summary)
-    summary.update(out=str(args.out), intrinsics="camera_info" if matrix is not None
-                   else "nominal", sim_startup_seconds=round(ready, 2),
+    summary.update(out=str(args.out), intrinsics="camera_info" if camera is None
+                   else "calibrated", sim_startup_seconds=round(ready, 2),
                    wall_seconds=round(time.monotonic() - started, 2))
+    if camera is not None:
+        summary["camera"] = {key: camera.summary()[key] for key in (
+            "views", "used", "reprojection_error_px", "relative_error")}
     emit(args, console, summary,
          "; ".join(f"{name}: {m['rotation_error_deg']:.3f} deg, "
                    f"{m['translation_error_mm']:.2f} mm from the true mount"

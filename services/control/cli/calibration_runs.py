@@ -26,7 +26,9 @@ from services.perception.camera_calibration import (
 from services.perception.hand_eye import HandEyeResult, calibrate_hand_eye, pose_error
 
 BOARD = Checkerboard(cols=9, rows=6, square_m=0.025)
+CAMERA_VIEWS = 30  # seeds 0-3: 20 left an intrinsic up to 0.33 % off (0.5 % asked), 30 0.24 %
 _EDGE_MARGIN_PX = 15
+_DEPTH_STEP_M = 0.005
 
 
 @dataclass(frozen=True)
@@ -126,34 +128,36 @@ def board_in_view(board_in_cam: np.ndarray, board: Checkerboard, camera: Pinhole
 
 
 def camera_board_poses(count: int, camera: Pinhole, board: Checkerboard = BOARD,
-                       distance_m: tuple[float, float] = (0.4, 0.9), max_tilt_deg: float = 35.0,
+                       distance_m: tuple[float, float] = (0.25, 0.35), max_tilt_deg: float = 50.0,
                        seed: int = 0) -> list[np.ndarray]:
-    """Board-in-camera poses for Zhang's method: 0.4-0.9 m away, tilted up to `max_tilt_deg`
-    about an axis in the board's plane, turned a little about its normal, and their centres
-    spread over a 3x3 grid of the image in turn; every one wholly in view."""
+    """Board-in-camera poses for Zhang's method: tilted 40-100 % of `max_tilt_deg` about an
+    axis in the board's plane, turned a little about its normal, centred on the middle half of
+    the image, each as near as it fits wholly in view within `distance_m` (else dropped).
+
+    The principal point is what planar views pin down worst (a shift of it looks much like
+    tangential distortion, or the board turned a little): it takes steep views that fill the
+    frame. Views 0.4-0.9 m away centred over a 3x3 grid of the image, as once planned here, left
+    it 1-3 % off on some seeds."""
     rng = np.random.default_rng(seed)
     centre = _board_centre(board)
     poses: list[np.ndarray] = []
-    for _ in range(200 * count):
+    for _ in range(50 * count):
         if len(poses) == count:
             break
-        cell = len(poses) % 9
-        u = camera.width * (cell % 3 + rng.uniform(0.1, 0.9)) / 3
-        v = camera.height * (cell // 3 + rng.uniform(0.1, 0.9)) / 3
-        depth = rng.uniform(*distance_m)
-        # far views may reach the corners; near ones must stay central to fit the image
-        depth = max(depth, distance_m[0] + (distance_m[1] - distance_m[0]) * (cell != 4) * 0.3)
+        u = camera.cx + camera.width * rng.uniform(-0.25, 0.25)
+        v = camera.cy + camera.height * rng.uniform(-0.25, 0.25)
         axis_angle = rng.uniform(0, 2 * np.pi)
-        tilt = np.radians(rng.uniform(max_tilt_deg * 0.3, max_tilt_deg))
+        tilt = np.radians(rng.uniform(0.4 * max_tilt_deg, max_tilt_deg))
         axis = np.array([np.cos(axis_angle), np.sin(axis_angle), 0.0])
         rotation = (Rotation.from_euler("z", rng.uniform(-15, 15), degrees=True)
                     * Rotation.from_rotvec(axis * tilt)).as_matrix()
-        target = np.array([(u - camera.cx) / camera.fx * depth,
-                           (v - camera.cy) / camera.fy * depth, depth])
-        pose = np.eye(4)
-        pose[:3, :3], pose[:3, 3] = rotation, target - rotation @ centre
-        if board_in_view(pose, board, camera):
-            poses.append(pose)
+        for depth in np.arange(*distance_m, _DEPTH_STEP_M):
+            target = np.array([(u - camera.cx) / camera.fx, (v - camera.cy) / camera.fy, 1.0])
+            pose = np.eye(4)
+            pose[:3, :3], pose[:3, 3] = rotation, target * depth - rotation @ centre
+            if board_in_view(pose, board, camera):
+                poses.append(pose)
+                break
     if len(poses) < count:
         raise ValueError(f"found only {len(poses)} of {count} board poses in view")
     return poses
@@ -186,7 +190,7 @@ class CameraReport:
         }
 
 
-def calibrate_camera_session(session: CameraSession, views: int = 20,
+def calibrate_camera_session(session: CameraSession, views: int = CAMERA_VIEWS,
                              board: Checkerboard = BOARD, seed: int = 0) -> CameraReport:
     """Hold the board at `views` poses before the still camera, capture each, run Zhang's."""
     camera_in_map = (session.base_in_map() @ session.tcp_in_base(session.joints())
@@ -202,11 +206,16 @@ def calibrate_camera_session(session: CameraSession, views: int = 20,
 
 def hand_eye_joints(session: CameraSession, board_in_map: np.ndarray, count: int,
                     board: Checkerboard = BOARD, seed: int = 0,
-                    distance_m: tuple[float, float] = (0.4, 0.6), max_tilt_deg: float = 30.0,
-                    max_roll_deg: float = 30.0) -> list[np.ndarray]:
+                    distance_m: tuple[float, float] = (0.4, 0.6), max_tilt_deg: float = 40.0,
+                    max_roll_deg: float = 60.0) -> list[np.ndarray]:
     """Arm configurations whose camera (nominal mount) sees the whole fixed board, from
     `distance_m` away and up to `max_tilt_deg` off its normal, turned about the optical axis:
-    each solved by least squares on the forward kinematics, within the joint limits."""
+    each solved by least squares on the forward kinematics, within the joint limits.
+
+    AX = XB finds the translation from the motions' rotations: an error in the board's pose
+    reaches it divided by about 2 sin(angle / 2), so the views turn as far as the board stays in
+    view (30 deg of tilt and of roll, as once here, left up to 0.17 deg and 1.5 mm on seeds 0-3;
+    these, 0.07 deg and 0.8 mm)."""
     rng = np.random.default_rng(seed)
     limits = np.array(description.arm_joint_limits())
     base_in_map, in_tcp = session.base_in_map(), nominal_camera_in_tcp()

@@ -114,8 +114,9 @@ def test_corners_are_found_where_the_true_camera_projects_them(views) -> None:
         assert corners is not None
         misses.append(corners.reshape(-1, 2) - _project(BOARD.object_points(), rvec, tvec))
         assert np.abs(misses[-1]).max() < 0.3
-    # the detector's own corners are about 0.13 px RMS off here, refined ones 0.09
-    assert np.sqrt(np.mean(np.sum(np.vstack(misses) ** 2, axis=1))) < 0.11
+    # the detector's own corners are about 0.13 px RMS off here, refined ones 0.06 (0.09 with
+    # the fixed 11 px window of before)
+    assert np.sqrt(np.mean(np.sum(np.vstack(misses) ** 2, axis=1))) < 0.08
 
 
 def test_intrinsics_are_recovered_within_half_a_percent(calibration) -> None:

@@ -127,8 +127,11 @@ def test_a_placed_checkerboard_is_found_where_the_truth_projects_it(make_sim) ->
     expected, _ = cv2.projectPoints(points, board_in_camera.rotation.as_rotvec(),
                                     board_in_camera.translation, truth.matrix,
                                     np.array(truth.distortion))
-    error = np.linalg.norm(expected.reshape(-1, 2) - corners.reshape(-1, 2), axis=1)
-    assert error.max() < 1.0, error.max()
+    offsets = corners.reshape(-1, 2) - expected.reshape(-1, 2)
+    assert np.linalg.norm(offsets, axis=1).max() < 1.0, offsets
+    # a pixel convention off by half a pixel, or TinyRenderer's row offset, would move them all
+    # alike and bias the principal point: on average they sit where the truth projects them
+    assert np.abs(offsets.mean(axis=0)).max() < 0.1, offsets.mean(axis=0)
     assert sim.remove_board() and not sim.remove_board()
     found, _ = cv2.findChessboardCorners(
         cv2.cvtColor(sim.capture()[0].rgb, cv2.COLOR_RGB2GRAY), (9, 6))
