@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
+import itertools
 from enum import StrEnum
-from typing import Literal
+from typing import Annotated, Literal, Self
 
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from schemas.base import Message, Strict, Time
 from schemas.geometry import FrameTransform, Pose, Pose2D, Twist2D, Vector3
@@ -143,13 +144,44 @@ class CompressedImage(Message):
 
 
 class TrajectoryPoint(Strict):
+    """A joint waypoint; with `time_from_start_s`, a sample of a timed trajectory."""
+
     positions: list[float] = Field(min_length=6, max_length=6)
+    time_from_start_s: float | None = Field(
+        default=None, gt=0, allow_inf_nan=False,
+        description="When the arm is there, from the goal's start (where the arm is at t = 0)")
+    velocities: list[Annotated[float, Field(allow_inf_nan=False)]] | None = Field(
+        default=None, min_length=6, max_length=6,
+        description="rad/s at that time (timed points only); left out: estimated from the "
+                    "neighbouring points (zero at the last)")
+
+    @model_validator(mode="after")
+    def _velocities_need_a_time(self) -> Self:
+        if self.velocities is not None and self.time_from_start_s is None:
+            raise ValueError("velocities need a time_from_start_s")
+        return self
 
 
 class ArmTrajectoryGoal(Strict):
-    """Joint waypoints for joint0..joint5; the simulator times them under the joint limits."""
+    """Joint waypoints for joint0..joint5. Untimed, the simulator moves rest to rest through
+    each, as fast as the joint limits allow; timed (every point has `time_from_start_s`,
+    strictly increasing), it passes through them at those times without stopping, interpolating
+    cubically between them, and refuses a goal that would outrun a joint's velocity limit."""
 
     points: list[TrajectoryPoint] = Field(min_length=1)
+
+    @model_validator(mode="after")
+    def _all_or_none_timed(self) -> Self:
+        times = [p.time_from_start_s for p in self.points]
+        if all(t is None for t in times):
+            return self
+        if any(t is None for t in times):
+            raise ValueError("either every point has a time_from_start_s or none does")
+        for i, (earlier, later) in enumerate(itertools.pairwise(times)):
+            if later <= earlier:  # type: ignore[operator]
+                raise ValueError(f"point {i + 1}: time_from_start_s {later} is not after the "
+                                 f"previous point's {earlier}")
+        return self
 
 
 class ArmTrajectoryFeedback(Strict):

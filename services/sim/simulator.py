@@ -18,7 +18,7 @@ from pybullet_utils.bullet_client import BulletClient
 
 import description
 from schemas.geometry import Pose2D, Vector3, wrap_angle
-from schemas.sim import Contact
+from schemas.sim import Contact, TrajectoryPoint
 from schemas.world import World
 from services.sim.bumper import Bumper
 from services.sim.camera import Capture
@@ -31,7 +31,7 @@ from services.sim.lidar import Scan, cast
 from services.sim.persist import FruitState, ParentId, SimState, WorldId
 from services.sim.robot import Robot
 from services.sim.scene import SceneBuilder, checkerboard
-from services.sim.trajectory import Trajectory
+from services.sim.trajectory import Trajectory, build_trajectory
 from worldmap.footprint import Contact as FootprintContact
 
 log = logging.getLogger(__name__)
@@ -155,11 +155,13 @@ class Simulator:
         return Pose2D(x=truth.x + dx, y=truth.y + dy, yaw=wrap_angle(truth.yaw + dyaw))
 
     # --- arm
-    def start_arm(self, waypoints: Sequence[Sequence[float]]) -> ArmMotion:
-        """Play waypoints from where the arm is now; replaces any motion in progress."""
-        points = np.vstack([self.robot.arm_positions(), np.asarray(waypoints, float)])
-        trajectory = Trajectory(points, np.array(description.arm_max_velocities()),
-                                self.config.arm_accel_limit)
+    def start_arm(self, waypoints: Sequence[Sequence[float] | TrajectoryPoint]) -> ArmMotion:
+        """Play waypoints from where the arm is now, rest to rest through each, or at their
+        times where they are timed points; replaces any motion in progress. ValueError (the
+        reason) for timed points that outrun a joint's velocity limit."""
+        trajectory = build_trajectory(self.robot.arm_positions(), waypoints,
+                                      np.array(description.arm_max_velocities()),
+                                      self.config.arm_accel_limit)
         self.stop_arm()
         self.arm_motion = ArmMotion(trajectory)
         return self.arm_motion

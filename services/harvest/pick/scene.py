@@ -1,0 +1,168 @@
+"""The arm's collision world for one pick: itself, the Husky, the ground and the trees' wood.
+
+The self, Husky and ground pairs are `arm.collision`'s (every body inflated by its clearance);
+the trees' trunks and branches are added as static obstacles against every arm body. Trunks are
+cylinders standing on the ground, branches capsules: round ends cover the simulator's flat-ended
+branch cylinders and close the gap where a branch leaves the trunk. Foliage and fruit are soft
+(the arm pushes leaves aside and grasps fruit) and are left out. Each obstacle is grown by a
+padding for the survey's and the localisation's error and for the arm's travel between two
+checked states of a motion.
+
+One configuration is checked at a time on the calling thread, stopping at the first hit: inside
+a planner that costs a few hundredths of a millisecond, where the parallel batch check pays
+milliseconds of thread start-up per call.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import coal
+import numpy as np
+import pinocchio as pin
+
+from description import BASE_LINK_HEIGHT, URDF_PATH
+from schemas.geometry import Pose2D
+from schemas.world import Tree
+from services.harvest.arm.collision import collision_checker
+
+# Farther than anything on the arm gets from link0 (the tcp reaches 1.33 m, the hand and camera
+# a little more): an obstacle beyond this plus its radius cannot be touched.
+REACH_M = 1.6
+OBSTACLE_PADDING_M = 0.02
+
+
+@dataclass(frozen=True)
+class Rod:
+    """A static obstacle in link0: a cylinder from start to end, with round ends if capped."""
+
+    name: str
+    start: np.ndarray
+    end: np.ndarray
+    radius: float
+    capped: bool
+
+    def distance_to(self, point: np.ndarray) -> float:
+        """Distance from point to the rod's axis segment."""
+        axis = self.end - self.start
+        share = np.clip(np.dot(point - self.start, axis) / max(np.dot(axis, axis), 1e-12), 0, 1)
+        return float(np.linalg.norm(point - (self.start + share * axis)))
+
+
+def map_to_arm_base(points: np.ndarray, base: Pose2D) -> np.ndarray:
+    """(N, 3) points in `map` -> link0 of the arm on a base_link at `base` (ground at z = 0)."""
+    mount = collision_checker().kinematics.base_in_root.translation
+    c, s = math.cos(base.yaw), math.sin(base.yaw)
+    offset = np.asarray(points, float) - np.array([base.x, base.y, BASE_LINK_HEIGHT])
+    in_base = np.stack((c * offset[:, 0] + s * offset[:, 1], -s * offset[:, 0] + c * offset[:, 1],
+                        offset[:, 2]), axis=1)
+    return in_base - mount
+
+
+def tree_obstacles(trees: Sequence[Tree], base: Pose2D, reach_m: float = REACH_M) -> list[Rod]:
+    """The trunks and branches of `trees` (in `map`) that the arm at `base` could touch, in
+    link0."""
+    rods = []
+    for tree in trees:
+        trunk = tree.trunk
+        bottom, top = (*trunk.position, 0.0), (*trunk.position, trunk.height)
+        rods.append(_rod(f"{tree.id}/trunk", (bottom, top), trunk.radius, False, base))
+        rods += [_rod(f"{tree.id}/branch_{i}", (b.start, b.end), b.radius, True, base)
+                 for i, b in enumerate(tree.branches)]
+    return [r for r in rods if r.distance_to(np.zeros(3)) <= reach_m + r.radius]
+
+
+def _rod(name: str, ends: tuple, radius: float, capped: bool, base: Pose2D) -> Rod:
+    start, end = map_to_arm_base(np.array(ends, float), base)
+    return Rod(name, start, end, radius, capped)
+
+
+class PlanningScene:
+    """Validity of single arm configurations: joint limits, self, Husky, ground and obstacles."""
+
+    def __init__(self, obstacles: Sequence[Rod] = (), padding_m: float = OBSTACLE_PADDING_M,
+                 urdf_path: Path = URDF_PATH) -> None:
+        checker = collision_checker(Path(urdf_path))
+        self.kinematics = checker.kinematics
+        self.obstacles = tuple(obstacles)
+        self.geometry = checker.geometry.copy()
+        arm = [i for i, item in enumerate(self.geometry.geometryObjects) if item.parentJoint >= 1]
+        root_from_link0 = self.kinematics.base_in_root
+        for rod in self.obstacles:
+            index = self.geometry.addGeometryObject(_geometry(rod, padding_m, root_from_link0))
+            for body in arm:
+                self.geometry.addCollisionPair(pin.CollisionPair(body, index))
+        self._data = self.kinematics.model.createData()
+        self._geometry_data = self.geometry.createData()
+        # The naive manager only prefilters the pairs by bounding box: with some 30 bodies it
+        # checks a configuration several times faster than computeCollisions over all pairs,
+        # and faster than the tree-based managers (measured: 0.02 vs 0.12 and 0.05 ms).
+        self._manager = pin.BroadPhaseManager_NaiveCollisionManager(
+            self.kinematics.model, self.geometry, self.geometry.createData())
+        self.checks = 0  # configurations checked so far (for benchmarks)
+
+    def valid(self, q: np.ndarray) -> bool:
+        """Within the joint limits and touching nothing it must not."""
+        self.checks += 1
+        q = np.asarray(q, dtype=float)
+        if not bool(self.kinematics.within_limits(q)):
+            return False
+        return not pin.computeCollisions(self.kinematics.model, self._data, self._manager, q,
+                                         True)
+
+    def motion_valid(self, a: np.ndarray, b: np.ndarray, step_rad: float) -> bool:
+        """Every state on the straight joint-space line a -> b valid, checked at least every
+        step_rad (Euclidean, rad), b included and a assumed checked."""
+        a, b = np.asarray(a, float), np.asarray(b, float)
+        count = max(1, math.ceil(float(np.linalg.norm(b - a)) / step_rad))
+        return all(self.valid(a + (b - a) * (i / count)) for i in _bisection_order(count))
+
+    def colliding_pairs(self, q: np.ndarray) -> list[tuple[str, str]]:
+        """The pairs in collision at q (for messages and tests)."""
+        pin.computeCollisions(self.kinematics.model, self._data, self.geometry,
+                              self._geometry_data, np.asarray(q, float), False)
+        objects = self.geometry.geometryObjects
+        return [(objects[pair.first].name, objects[pair.second].name)
+                for pair, result in zip(self.geometry.collisionPairs,
+                                        self._geometry_data.collisionResults, strict=True)
+                if result.isCollision()]
+
+
+def _bisection_order(count: int) -> list[int]:
+    """1..count, the end first and then midpoints of ever smaller intervals: a blocked line is
+    usually found after a few checks instead of after half of them."""
+    order, seen, intervals = [count], {0, count}, [(0, count)]
+    while intervals:
+        low, high = intervals.pop(0)
+        middle = (low + high) // 2
+        if middle not in seen:
+            seen.add(middle)
+            order.append(middle)
+            intervals += [(low, middle), (middle, high)]
+    return order
+
+
+def _geometry(rod: Rod, padding_m: float, root_from_link0: pin.SE3) -> pin.GeometryObject:
+    """The rod as a coal shape fixed to the root (base_link), grown by padding_m."""
+    axis = rod.end - rod.start
+    length = float(np.linalg.norm(axis))
+    radius = rod.radius + padding_m
+    shape = coal.Capsule(radius, length) if rod.capped else coal.Cylinder(
+        radius, length + 2.0 * padding_m)
+    placement = root_from_link0 * pin.SE3(_z_to(axis / max(length, 1e-12)),
+                                          (rod.start + rod.end) / 2.0)
+    return pin.GeometryObject(rod.name, 0, 0, placement, shape)
+
+
+def _z_to(direction: np.ndarray) -> np.ndarray:
+    """A rotation taking z onto the unit vector `direction`."""
+    z = np.array([0.0, 0.0, 1.0])
+    cross, cosine = np.cross(z, direction), float(np.dot(z, direction))
+    if np.linalg.norm(cross) < 1e-9:
+        return np.eye(3) if cosine > 0 else np.diag([1.0, -1.0, -1.0])
+    skew = np.array([[0, -cross[2], cross[1]], [cross[2], 0, -cross[0]],
+                     [-cross[1], cross[0], 0]])
+    return np.eye(3) + skew + skew @ skew / (1.0 + cosine)

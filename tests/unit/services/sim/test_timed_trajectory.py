@@ -1,0 +1,143 @@
+"""Timed arm goals: followed at their times without stopping, refused when too fast."""
+
+from __future__ import annotations
+
+import numpy as np
+import pydantic
+import pytest
+
+import description
+from schemas.sim import ArmTrajectoryGoal, TrajectoryPoint
+from services.sim.config import SimConfig
+from services.sim.simulator import Simulator
+from services.sim.trajectory import (
+    TimedTrajectory,
+    Trajectory,
+    build_trajectory,
+    timing_violation,
+)
+from tests.sim_worlds import one_tree_world
+
+VMAX = np.array(description.arm_max_velocities())
+AMAX = 4.0
+START = np.array([0.1, -0.2, -1.5, 0.0, -1.0, 0.3])
+TIMES = np.linspace(0.05, 2.0, 40)
+
+
+def _wave(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A smooth motion from START, at rest at t = 0: positions and velocities (len(t), 6)."""
+    amplitude = np.array([0.6, 0.3, -0.4, 0.5, 0.2, -0.8])
+    phase = 1 - np.cos(np.pi * np.asarray(t)[:, None] / 2.0)
+    speed = np.pi / 2.0 * np.sin(np.pi * np.asarray(t)[:, None] / 2.0)
+    return START + amplitude * phase, amplitude * speed
+
+
+def _points(with_velocities: bool = True) -> list[TrajectoryPoint]:
+    q, v = _wave(TIMES)
+    return [TrajectoryPoint(positions=p.tolist(), time_from_start_s=float(t),
+                            velocities=dq.tolist() if with_velocities else None)
+            for t, p, dq in zip(TIMES, q, v, strict=True)]
+
+
+def test_timed_points_are_passed_at_their_times_with_their_velocities() -> None:
+    trajectory = build_trajectory(START, _points(), VMAX, AMAX)
+    assert isinstance(trajectory, TimedTrajectory)
+    assert trajectory.duration == pytest.approx(TIMES[-1])
+    q, v = _wave(TIMES)
+    for t, position, velocity in zip(TIMES, q, v, strict=True):
+        sampled = trajectory.sample(float(t))
+        np.testing.assert_allclose(sampled[0], position, atol=1e-6)
+        np.testing.assert_allclose(sampled[1], velocity, atol=1e-6)
+    np.testing.assert_allclose(trajectory.sample(0.0)[0], START, atol=1e-12)
+    np.testing.assert_allclose(trajectory.sample(0.0)[1], 0.0, atol=1e-12)
+
+
+@pytest.mark.parametrize("with_velocities", [True, False])
+def test_velocities_are_continuous_and_no_point_is_a_stop(with_velocities: bool) -> None:
+    trajectory = build_trajectory(START, _points(with_velocities), VMAX, AMAX)
+    for t in TIMES[:-1]:
+        before, after = trajectory.sample(t - 1e-9), trajectory.sample(t + 1e-9)
+        np.testing.assert_allclose(before[0], after[0], atol=1e-7)
+        np.testing.assert_allclose(before[1], after[1], atol=1e-6)
+    inner = [trajectory.sample(float(t))[1] for t in TIMES[5:-5]]
+    assert min(np.linalg.norm(v) for v in inner) > 0.1
+    if not with_velocities:
+        np.testing.assert_allclose(trajectory.sample(trajectory.duration)[1], 0.0, atol=1e-12)
+
+
+def test_untimed_points_keep_the_rest_to_rest_timing() -> None:
+    waypoints = [[0.5, 0.0, -1.0, 0.2, 0.0, 0.0], [0.0, 0.3, -1.2, 0.0, 0.4, 1.0]]
+    points = [TrajectoryPoint(positions=w) for w in waypoints]
+    expected = Trajectory(np.vstack([START, waypoints]), VMAX, AMAX)
+    for given in (points, waypoints):
+        trajectory = build_trajectory(START, given, VMAX, AMAX)
+        assert type(trajectory) is Trajectory
+        assert trajectory.duration == pytest.approx(expected.duration)
+        for t in np.linspace(0.0, expected.duration, 17):
+            np.testing.assert_array_equal(trajectory.sample(t)[0], expected.sample(t)[0])
+
+
+def test_a_goal_faster_than_a_joint_allows_is_refused_with_the_joint_named() -> None:
+    def goal(speed_share: float, joint: int = 1) -> list[TrajectoryPoint]:
+        end = START.copy()
+        end[joint] += 0.5
+        velocities = np.zeros(6)
+        velocities[joint] = speed_share * VMAX[joint]
+        return [TrajectoryPoint(positions=end.tolist(), velocities=velocities.tolist(),
+                                time_from_start_s=1.0)]
+
+    assert timing_violation(goal(1.04), VMAX, START) is None
+    reason = timing_violation(goal(1.06), VMAX, START)
+    assert reason is not None and "joint1" in reason and "5%" in reason
+    with pytest.raises(ValueError, match="joint1"):
+        build_trajectory(START, goal(1.06), VMAX, AMAX)
+    # at rest at both ends, 1 rad in 0.5 s peaks at 3 rad/s between the points
+    end = START + np.array([0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
+    too_quick = [TrajectoryPoint(positions=end.tolist(), velocities=[0.0] * 6,
+                                 time_from_start_s=0.5)]
+    assert "joint2 would move at 3.000" in (timing_violation(too_quick, VMAX, START) or "")
+    assert timing_violation(too_quick, VMAX) is None  # the move from the arm is not judged
+    assert timing_violation([TrajectoryPoint(positions=end.tolist())], VMAX, START) is None
+
+
+def test_the_schema_takes_timed_or_untimed_goals_never_a_mix() -> None:
+    q = [0.0] * 6
+    ArmTrajectoryGoal.model_validate_json('{"points": [{"positions": [0, 0, 0, 0, 0, 0]}]}')
+    bad = [
+        [TrajectoryPoint(positions=q, time_from_start_s=1.0), TrajectoryPoint(positions=q)],
+        [TrajectoryPoint(positions=q, time_from_start_s=1.0),
+         TrajectoryPoint(positions=q, time_from_start_s=1.0)],
+    ]
+    for points in bad:
+        with pytest.raises(pydantic.ValidationError):
+            ArmTrajectoryGoal(points=points)
+    for point in ({"positions": q, "velocities": q}, {"positions": q, "time_from_start_s": 0.0},
+                  {"positions": q, "time_from_start_s": 1.0, "velocities": [0.0] * 5}):
+        with pytest.raises(pydantic.ValidationError):
+            TrajectoryPoint.model_validate(point)
+
+
+def test_the_simulator_plays_a_timed_goal_at_its_times() -> None:
+    sim = Simulator(one_tree_world(fruits=[]), SimConfig(world="unused", state_file=None))
+    try:
+        start = sim.robot.arm_positions()
+        q, v = _wave(TIMES)
+        offsets = q - START  # the same motion from wherever the arm stands
+        points = [TrajectoryPoint(positions=(start + dq).tolist(), velocities=dv.tolist(),
+                                  time_from_start_s=float(t))
+                  for t, dq, dv in zip(TIMES, offsets, v, strict=True)]
+        motion = sim.start_arm(points)
+        step = sim.config.physics_step_s
+        steps = round(TIMES[20] / step)
+        for _ in range(steps):
+            sim.step()
+        expected = motion.trajectory.sample(steps * step)[0]
+        np.testing.assert_allclose(sim.robot.arm_positions(), expected, atol=1e-4)
+        while not motion.done:
+            sim.step()
+        np.testing.assert_allclose(sim.robot.arm_positions(), start + offsets[-1], atol=1e-4)
+        with pytest.raises(ValueError, match="rad/s"):
+            sim.start_arm([TrajectoryPoint(positions=start.tolist(), velocities=[9.0] * 6,
+                                           time_from_start_s=1.0)])
+    finally:
+        sim.close()
