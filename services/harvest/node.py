@@ -59,6 +59,7 @@ from services.harvest.selection import Candidate, select, workspace_radius
 
 log = logging.getLogger(__name__)
 SHOULDER_IN_LINK0 = np.array([0.0, 0.0, 0.2995])  # joint0 + joint1 origins (ROBOT.md)
+CANCEL_POLL_S = 0.01  # how often a playing arm motion looks for a cancel of the harvest
 
 
 class HarvestService:
@@ -225,7 +226,7 @@ class _FabricArm:
 
     def _wait(self, handle: ClientGoal) -> float:
         deadline = time.monotonic() + self._service._config.arm_timeout_s
-        while not handle.wait(0.02):
+        while not handle.wait(CANCEL_POLL_S):
             if self._goal.cancel_requested.is_set():
                 handle.cancel()
                 handle.wait(2.0)

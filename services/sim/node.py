@@ -49,12 +49,14 @@ from services.sim.inbox import Inbox, InboxClosed
 from services.sim.pacing import Every, LoopStats, Pacer
 from services.sim.persist import StateFile, mismatch, parent_id, world_id
 from services.sim.simulator import Simulator
-from services.sim.trajectory import limit_violation
+from services.sim.trajectory import limit_violation, timing_violation
 
 log = logging.getLogger(__name__)
 T = TypeVar("T")
 
 FEEDBACK_PERIOD_S = 0.1  # wall seconds between arm feedback messages
+# how often a playing motion looks for a cancel: at 5x real time 0.01 s is 0.05 s simulated
+CANCEL_POLL_S = 0.01
 STATS_PERIOD_S = 10.0  # sim seconds between log lines about the loop's speed
 
 
@@ -323,27 +325,33 @@ class SimService:
 
     # --- arm
     def _validate_arm(self, goal: ArmTrajectoryGoal) -> str | None:
-        return limit_violation([p.positions for p in goal.points], ARM_JOINTS,
-                               description.arm_joint_limits())
+        return (limit_violation([p.positions for p in goal.points], ARM_JOINTS,
+                                description.arm_joint_limits())
+                or timing_violation(goal.points, description.arm_max_velocities()))
 
     def _execute_arm(self, goal: ServerGoal) -> ArmTrajectoryResult:
-        waypoints = [p.positions for p in goal.goal.points]
+        points = goal.goal.points
         try:
-            motion = self._inbox.call(lambda: self._sim.start_arm(waypoints),
+            motion = self._inbox.call(lambda: self._sim.start_arm(points),
                                       self._config.request_timeout_s)
-            while not motion.finished.wait(FEEDBACK_PERIOD_S):
+            next_feedback = time.monotonic() + FEEDBACK_PERIOD_S
+            while not motion.finished.wait(CANCEL_POLL_S):
                 if self._node.shutdown.is_set():
                     raise Aborted("the simulator is shutting down")
                 if goal.cancel_requested.is_set():
                     self._inbox.call(self._sim.stop_arm, self._config.request_timeout_s)
                     break
-                positions, _ = motion.trajectory.sample(motion.elapsed)
-                goal.publish_feedback(ArmTrajectoryFeedback(positions=positions.tolist(),
-                                                            progress=motion.progress))
+                if time.monotonic() >= next_feedback:
+                    next_feedback += FEEDBACK_PERIOD_S
+                    positions, _ = motion.trajectory.sample(motion.elapsed)
+                    goal.publish_feedback(ArmTrajectoryFeedback(positions=positions.tolist(),
+                                                                progress=motion.progress))
             positions = self._inbox.call(lambda: self._sim.robot.arm_positions().tolist(),
                                          self._config.request_timeout_s)
             goal.publish_feedback(ArmTrajectoryFeedback(positions=positions,
                                                         progress=motion.progress))
+        except ValueError as exc:  # timed points that outrun a joint
+            raise Aborted(str(exc)) from exc
         except (InboxClosed, TimeoutError) as exc:
             raise Aborted(f"the simulator stopped answering: {exc}") from exc
         return ArmTrajectoryResult(reached=not motion.stopped, positions=positions,

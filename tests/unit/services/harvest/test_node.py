@@ -1,0 +1,138 @@
+"""The harvest service on an in-memory fabric beside the real simulator service, with a stand-in
+fruit service that reports the fruits a little off their truth (as perception would)."""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from fabric.action import ActionClient
+from fabric.memory import MemoryBus, MemoryTransport
+from fabric.node import Node
+from schemas.action import GoalStatus
+from schemas.base import Time
+from schemas.geometry import Pose2D
+from schemas.harvest import (
+    HarvestFeedback,
+    HarvestGoal,
+    HarvestResult,
+    PlanFruit,
+    StationPlan,
+    StationRequest,
+)
+from schemas.perception import FruitList, FruitQuery
+from schemas.world import Fruit
+from services.harvest.config import HarvestConfig
+from services.harvest.node import HarvestService
+from services.sim.config import SimConfig
+from services.sim.node import SimService
+from tests.sim_worlds import one_tree_world
+
+FRUITS = [Fruit(id=f"f{i}", tree_id="tree1", position=p, radius=0.04) for i, p in enumerate([
+    (2.2, -0.6, 1.3), (1.8, -0.55, 1.1), (2.3, -0.45, 0.95)])]
+PERCEPTION_ERROR_M = np.array([0.006, -0.004, 0.005])
+
+
+def _fruit_service(node: Node) -> None:
+    """Replies with every fruit still on the tree as perception sees it (a few mm off)."""
+    def reply(query: FruitQuery) -> FruitList:
+        stamp = Time.now()
+        fruits = [{"id": f.id, "radius_m": f.radius, "confidence": 0.9, "views": 1,
+                   "image_stamp": stamp,
+                   "position_base": {"x": 0.0, "y": 0.0, "z": 0.0},
+                   "position_map": dict(zip("xyz", (np.array(f.position) + PERCEPTION_ERROR_M
+                                                    ).tolist(), strict=True))}
+                  for f in FRUITS]
+        return FruitList(header=node.header(node.keys.fruits), image_stamp=stamp, sim_time=0.0,
+                         detections=len(fruits), fruits=fruits, detect_ms=5.0, total_ms=50.0)
+
+    node.serve(node.keys.fruits, FruitQuery, reply)
+
+
+@pytest.fixture
+def fleet(tmp_path, request):
+    real_time_factor = getattr(request, "param", 20.0)
+    bus = MemoryBus()
+    world = one_tree_world(fruits=FRUITS, start=Pose2D(x=2.0, y=-1.2, yaw=math.pi / 2))
+    (tmp_path / "world.json").write_text(world.model_dump_json())
+    surveyed = tmp_path / "surveyed.json"
+    surveyed.write_text(world.model_copy(update={"fruits": []}).model_dump_json())
+    nodes = [Node(name, "test", MemoryTransport(bus))
+             for name in ("sim", "harvest", "perception", "client")]
+    sim = SimService(nodes[0], SimConfig(world=str(tmp_path / "world.json"), state_file=None,
+                                         real_time_factor=real_time_factor))
+    threading.Thread(target=sim.run, daemon=True).start()
+    harvest = HarvestService(nodes[1], HarvestConfig(world=str(surveyed)))
+    threading.Thread(target=harvest.run, daemon=True).start()
+    _fruit_service(nodes[2])
+    yield nodes[3], sim
+    for node in nodes:
+        node.shutdown.set()
+        node.close()
+
+
+def _client(node: Node) -> ActionClient:
+    return ActionClient(node, node.keys.harvest, HarvestGoal, HarvestFeedback, HarvestResult)
+
+
+def _send(client: ActionClient, goal: HarvestGoal, feedback=None):
+    deadline = time.monotonic() + 20
+    while True:  # until the simulator's first states reached the harvest service
+        try:
+            return client.send_goal(goal, feedback)
+        except Exception:
+            if time.monotonic() > deadline:
+                raise
+            time.sleep(0.2)
+
+
+def test_basic_harvests_the_fruits_in_reach_as_the_simulator_judges(fleet) -> None:
+    client, sim = fleet
+    phases: list[str] = []
+    handle = _send(_client(client), HarvestGoal(system="basic", forget=True),
+                   lambda f: phases.append(f.phase))
+    result = handle.result(timeout=240)
+    assert result.status is GoalStatus.SUCCEEDED, result.reason
+    outcomes = {o.fruit_id: o for o in result.result.outcomes}
+    states = {f.fruit.id: f.state for f in sim._sim.fruits.items.values()}
+    believed = {k for k, o in outcomes.items() if o.outcome == "harvested"}
+    judged = {k for k, s in states.items() if s == "harvested"}
+    assert len(judged) >= 2, (outcomes, states)
+    assert believed == judged  # no fruit counted harvested that the simulator does not see so
+    assert {"approach", "grasp", "retreat", "drop", "done"} <= set(phases)
+    assert result.result.sim_seconds > 0
+    again = _send(_client(client), HarvestGoal(system="basic")).result(timeout=60)
+    assert all(o.outcome == "skipped" and o.reason == "attempted already"
+               for o in again.result.outcomes)  # no fruit is attempted twice
+
+
+@pytest.mark.parametrize("fleet", [1.0], indirect=True)  # real time: as a robot runs
+def test_a_cancel_stops_the_arm_within_half_a_simulated_second(fleet) -> None:
+    client, sim = fleet
+    moving = threading.Event()
+    handle = _send(_client(client), HarvestGoal(system="basic", forget=True),
+                   lambda f: f.phase == "approach" and moving.set())
+    assert moving.wait(60)
+    time.sleep(0.05)
+    motion = sim._sim.arm_motion
+    assert motion is not None and not motion.done  # the approach is under way
+    handle.cancel()
+    canceled_at = sim._sim.time
+    while not motion.done:
+        time.sleep(0.001)
+    assert motion.stopped and sim._sim.time - canceled_at <= 0.5
+    result = handle.result(timeout=30)
+    assert result.status is GoalStatus.CANCELED
+
+
+def test_stations_are_planned_for_fruits_out_of_reach(fleet) -> None:
+    client, _ = fleet
+    far = PlanFruit(id="far", position_map={"x": 3.2, "y": -0.5, "z": 1.2})
+    plan = client.request(client.keys.stations, StationRequest(fruits=[far]), StationPlan,
+                          timeout=60)
+    assert plan.stations and plan.stations[0].fruit_ids == ["far"]
+    assert math.hypot(plan.stations[0].pose.x - 3.2, plan.stations[0].pose.y + 0.5) < 1.2
