@@ -1,5 +1,7 @@
-"""The hand-eye result as `orchard calibrate hand-eye --out F.json` writes it: per method, the
-camera's optical frame in the tcp frame."""
+"""The hand-eye result as `orchard calibrate hand-eye --out F.json` writes it and perception
+reads it: per method, the camera's optical frame in the tcp frame, and how many views made it.
+Only the calibration goes in; its scores against the simulator's truth stay in the command's
+report, so the file the fleet reads holds nothing of the truth."""
 
 from __future__ import annotations
 
@@ -7,12 +9,25 @@ import json
 from pathlib import Path
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 MAX_OFFSET_M = 0.5  # a camera farther than this from the tcp is not on this arm
 
 
 class MountFileError(ValueError):
     pass
+
+
+def write_mount(path: str | Path, mounts: dict[str, np.ndarray], views: int, used: int,
+                parent: str, child: str) -> None:
+    """camera-in-tcp (4x4) per method, with the frames it joins."""
+    data = {"parent_frame": parent, "child_frame": child, "views": views, "used": used,
+            "methods": {name: {"camera_in_tcp": {
+                "translation": [float(v) for v in pose[:3, 3]],
+                "quaternion_xyzw": [float(v) for v in Rotation.from_matrix(pose[:3, :3]).as_quat()],
+                "matrix": [[float(v) for v in row] for row in pose]}}
+                for name, pose in mounts.items()}}
+    Path(path).write_text(json.dumps(data, indent=2) + "\n")
 
 
 def read_mount(path: str | Path, method: str) -> np.ndarray:

@@ -11,7 +11,6 @@ truth (`sim/evaluation/camera_truth`) is read only to score the result.
 from __future__ import annotations
 
 import argparse
-import json
 import tempfile
 import threading
 import time
@@ -55,6 +54,7 @@ from services.control.cli.display import emit
 from services.control.cli.errors import FleetError, InputError
 from services.perception.camera_calibration import Checkerboard
 from services.perception.camera_info import CameraInfo, read_camera_info, write_camera_info
+from services.perception.mount_file import write_mount
 
 ROBOT = "calibration"
 CAMERA_NAME = "camera_color"
@@ -83,8 +83,9 @@ def add_parsers(subparsers) -> None:
                                "this --seed (default: calibrate them first, as it does)")
     hand_eye.add_argument("--camera-views", type=_at_least(15), default=CAMERA_VIEWS,
                           help="board poses for those intrinsics, without --camera-info")
-    hand_eye.add_argument("--out", type=Path, default=Path("hand_eye.yaml"),
-                          help="a .json file, else YAML")
+    hand_eye.add_argument("--out", type=Path, default=Path("hand_eye.json"),
+                          help="the camera-in-tcp JSON perception reads (services/perception/"
+                               "mount_file.py); the scores go to the report, not the file")
     hand_eye.set_defaults(handler=_hand_eye)
 
 
@@ -141,7 +142,9 @@ def _hand_eye(args: argparse.Namespace, console: Console) -> int:
     summary = report.summary()
     if args.method is not None:
         summary["methods"] = {args.method: summary["methods"][args.method]}
-    write_hand_eye(args.out, summary)
+    write_mount(args.out, {name: result.camera_in_tcp for name, result in report.results.items()
+                           if args.method in (None, name)}, report.views, report.used,
+                description.TOOL_FRAME, description.CAMERA_OPTICAL_FRAME)
     summary.update(out=str(args.out), intrinsics="camera_info" if camera is None
                    else "calibrated", sim_startup_seconds=round(ready, 2),
                    wall_seconds=round(time.monotonic() - started, 2))
@@ -155,22 +158,6 @@ def _hand_eye(args: argparse.Namespace, console: Console) -> int:
          + f" ({report.used}/{report.views} views); wrote {args.out} in "
            f"{summary['wall_seconds']:.1f} s")
     return 0
-
-
-def write_hand_eye(path: Path, summary: dict) -> None:
-    """camera-in-tcp per method: JSON for a .json path, else a small YAML."""
-    if path.suffix == ".json":
-        path.write_text(json.dumps(summary, indent=2) + "\n")
-        return
-    lines = [f"parent_frame: {description.TOOL_FRAME}",
-             f"child_frame: {description.CAMERA_OPTICAL_FRAME}", "methods:"]
-    for name, method in summary["methods"].items():
-        pose = method["camera_in_tcp"]
-        lines += [f"  {name}:", f"    translation: {pose['translation']}",
-                  f"    quaternion_xyzw: {pose['quaternion_xyzw']}",
-                  f"    rotation_error_deg: {method['rotation_error_deg']!r}",
-                  f"    translation_error_mm: {method['translation_error_mm']!r}"]
-    path.write_text("\n".join(lines) + "\n")
 
 
 # --- the simulator session

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from services.perception.mount_file import MountFileError, read_mount
+from services.perception.mount_file import MountFileError, read_mount, write_mount
 
 
 def _write(path, matrix) -> None:
@@ -17,12 +17,15 @@ def _write(path, matrix) -> None:
         "matrix": matrix.tolist()}}}}))
 
 
-def test_a_written_mount_reads_back(tmp_path) -> None:
+def test_a_written_mount_reads_back_and_holds_nothing_but_the_calibration(tmp_path) -> None:
     pose = np.eye(4)
     pose[:3, :3] = Rotation.from_euler("xyz", [0.1, -0.2, 0.3]).as_matrix()
     pose[:3, 3] = [0.05, -0.08, 0.02]
-    _write(tmp_path / "m.json", pose)
+    write_mount(tmp_path / "m.json", {"tsai": pose, "daniilidis": pose}, 12, 11, "tcp", "cam")
     np.testing.assert_allclose(read_mount(tmp_path / "m.json", "tsai"), pose)
+    data = json.loads((tmp_path / "m.json").read_text())
+    assert set(data) == {"parent_frame", "child_frame", "views", "used", "methods"}
+    assert set(data["methods"]["tsai"]) == {"camera_in_tcp"}  # no truth, no scores
 
 
 @pytest.mark.parametrize(("matrix", "why"), [
