@@ -8,6 +8,8 @@ CORE_MATH := services/harvest/arm/kinematics.py services/harvest/arm/ik.py \
 	services/harvest/reach/map_file.py services/harvest/reach/cache.py worldmap \
 	services/navigation/planner.py services/navigation/follower.py \
 	services/perception/camera_calibration.py services/perception/hand_eye.py \
+	services/perception/localise.py services/perception/fruit_map.py \
+	services/harvest/selection.py services/harvest/pick \
 	services/sim/drive.py services/sim/trajectory.py
 
 .PHONY: demo test lint typecheck bench mutate clean
@@ -19,7 +21,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(VENV)/bin/orchard demo --tour
+	$(VENV)/bin/orchard demo --system irm
 
 test: $(STAMP)
 	$(PY) -m pytest -q

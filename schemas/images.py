@@ -27,13 +27,28 @@ def encode_depth_png(depth_m: np.ndarray) -> str:
     return base64.b64encode(data.tobytes()).decode()
 
 
+class ImageDecodeError(ValueError):
+    """A payload that is not the image its field says."""
+
+
 def decode_jpeg(text: str) -> np.ndarray:
-    """RGB pixels of a base64 JPEG (for clients and tests)."""
-    data = np.frombuffer(base64.b64decode(text), dtype=np.uint8)
-    return cv2.cvtColor(cv2.imdecode(data, cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
+    """RGB pixels of a base64 JPEG; ImageDecodeError when it is none."""
+    image = cv2.imdecode(_bytes(text), cv2.IMREAD_COLOR)
+    if image is None:
+        raise ImageDecodeError("the colour image is not a JPEG")
+    return cv2.cvtColor(image, cv2.COLOR_BGR2RGB)
 
 
 def decode_depth_png(text: str) -> np.ndarray:
-    """Depth in metres of a base64 16-bit millimetre PNG."""
-    data = np.frombuffer(base64.b64decode(text), dtype=np.uint8)
-    return cv2.imdecode(data, cv2.IMREAD_UNCHANGED).astype(float) / 1000.0
+    """Depth in metres of a base64 16-bit millimetre PNG; ImageDecodeError when it is none."""
+    image = cv2.imdecode(_bytes(text), cv2.IMREAD_UNCHANGED)
+    if image is None or image.dtype != np.uint16 or image.ndim != 2:
+        raise ImageDecodeError("the depth image is not a 16-bit one-channel PNG")
+    return image.astype(float) / 1000.0
+
+
+def _bytes(text: str) -> np.ndarray:
+    try:
+        return np.frombuffer(base64.b64decode(text, validate=True), dtype=np.uint8)
+    except ValueError as exc:
+        raise ImageDecodeError(f"not base64: {exc}") from exc

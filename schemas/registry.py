@@ -7,7 +7,7 @@ from functools import cache
 
 from pydantic import BaseModel
 
-from schemas import action, mission, navigation, perception, sim
+from schemas import action, harvest, mission, navigation, perception, sim
 from schemas.keys import ActionKeys, Keys, split
 
 _ROBOT = "_"
@@ -50,6 +50,7 @@ def _by_subject() -> dict[tuple[str, str], type[BaseModel]]:
         k.fruits: perception.FruitQuery,
         k.detections: perception.ImageAnnotations,
         k.fruit_markers: perception.SceneUpdate,
+        k.stations: harvest.StationRequest,
         k.fleet_status: mission.FleetStatus,
         k.recording: mission.RecordingStarted,
     }
@@ -57,6 +58,8 @@ def _by_subject() -> dict[tuple[str, str], type[BaseModel]]:
                      sim.ArmTrajectoryResult)
     table |= _action(k.navigate, navigation.NavigateGoal, navigation.NavigateFeedback,
                      navigation.NavigateResult)
+    table |= _action(k.harvest, harvest.HarvestGoal, harvest.HarvestFeedback,
+                     harvest.HarvestResult)
     table |= _action(k.mission, mission.MissionGoal, mission.MissionFeedback,
                      mission.MissionResult)
     out = {}

@@ -15,7 +15,7 @@ import numpy as np
 
 from fabric.node import Node, Rejected, RequestError
 from schemas.base import Time
-from schemas.images import decode_depth_png, decode_jpeg
+from schemas.images import ImageDecodeError, decode_depth_png, decode_jpeg
 from schemas.perception import FruitList, FruitQuery, ImageAnnotations, SceneUpdate
 from schemas.sim import BaseState, CameraFrame, CameraRequest, JointState
 from services.perception import markers
@@ -66,7 +66,10 @@ class PerceptionService:
         if frame.depth_png is None:
             raise Rejected("the camera sent no depth")
         camera_in_map, base_from_map = self._camera_pose(frame)
-        rgb, depth = decode_jpeg(frame.color_jpeg), decode_depth_png(frame.depth_png)
+        try:
+            rgb, depth = decode_jpeg(frame.color_jpeg), decode_depth_png(frame.depth_png)
+        except ImageDecodeError as exc:
+            raise Rejected(f"the camera's frame is unreadable: {exc}") from exc
         detected = time.monotonic()
         detections = self._detector.detect(rgb)
         detect_ms = (time.monotonic() - detected) * 1000

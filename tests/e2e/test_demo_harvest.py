@@ -1,0 +1,36 @@
+"""`orchard demo --system irm` on one tree, end to end through the supervisor: recorder,
+simulator, perception, navigation, harvest and control as their own processes. The report's
+harvest is the simulator's judgement (its truth, read by the CLI alone)."""
+
+from __future__ import annotations
+
+import pytest
+
+from tests.e2e.conftest import last_json, orchard
+
+pytestmark = pytest.mark.e2e
+
+
+def test_irm_harvests_one_tree_as_the_simulator_judges(tmp_path) -> None:
+    world, recording = tmp_path / "w.json", tmp_path / "h.mcap"
+    assert orchard("world", "generate", "--seed", "11", "--out", str(world)).returncode == 0
+    run = orchard("demo", "--system", "irm", "--trees", "tree1", "--world", str(world),
+                  "--record", str(recording), "--json", cwd=tmp_path, timeout=420)
+    assert run.returncode == 0, run.stderr[-3000:]
+    report = last_json(run.stdout)
+    tree = report["per_tree"]["tree1"]
+    assert tree["fruits"] >= 5 and tree["harvested"] >= 0.6 * tree["fruits"], tree
+    # what the robot believed it harvested is what the simulator counts in the bin
+    believed = sum(o["outcome"] == "harvested" for stop in report["stops"]
+                   for o in stop["outcomes"])
+    assert believed == tree["harvested"] == report["harvested"]
+    assert report["attempts"] == tree["attempts"] >= tree["harvested"]
+    assert report["system"] == "irm" and report["mission_seconds"] > 0
+
+    summary = orchard("replay", str(recording), "--summary", "--json")
+    assert summary.returncode == 0, summary.stderr
+    channels = {c["topic"]: c["count"] for c in last_json(summary.stdout)["channels"]}
+    for subject in ("harvest/harvest/_action/feedback", "harvest/harvest/_action/result",
+                    "perception/detections", "perception/fruit_markers"):
+        assert any(topic.endswith(subject) and count > 0 for topic, count in channels.items()), \
+            subject
