@@ -172,6 +172,11 @@ class Keys:
         return self.of("perception", "fruits")
 
     @property
+    def fruit_reports(self) -> str:
+        """Every fruit service reply again (FruitList), so a recording keeps the queries."""
+        return self.of("perception", "fruit_reports")
+
+    @property
     def detections(self) -> str:
         """foxglove.ImageAnnotations over the camera image each fruit query used."""
         return self.of("perception", "detections")

@@ -48,6 +48,7 @@ def _by_subject() -> dict[tuple[str, str], type[BaseModel]]:
         k.path: navigation.Path,
         k.grid: navigation.OccupancyGrid,
         k.fruits: perception.FruitQuery,
+        k.fruit_reports: perception.FruitList,
         k.detections: perception.ImageAnnotations,
         k.fruit_markers: perception.SceneUpdate,
         k.stations: harvest.StationRequest,

@@ -79,12 +79,15 @@ class PerceptionService:
         stamp = frame.header.stamp
         self._publish(stamp, detections)
         fruits = [f for f in self._fruits.fruits if f.confidence >= query.min_confidence]
-        return FruitList(
+        reply = FruitList(
             header=self._node.header(self._node.keys.fruits), image_stamp=stamp,
             sim_time=frame.sim_time, detections=len(detections),
             fruits=[_perceived(f, base_from_map, stamp, f in seen) for f in fruits],
             detect_ms=round(detect_ms, 2),
             total_ms=round((time.monotonic() - started) * 1000, 2))
+        self._node.publish(self._node.keys.fruit_reports, FruitList,
+                           **reply.model_dump(exclude={"header"}))
+        return reply
 
     def _camera_pose(self, frame: CameraFrame) -> tuple[np.ndarray, np.ndarray]:
         """The optical frame in map at the image's time, and map in base_link."""

@@ -31,6 +31,7 @@ def test_irm_harvests_one_tree_as_the_simulator_judges(tmp_path) -> None:
     assert summary.returncode == 0, summary.stderr
     channels = {c["topic"]: c["count"] for c in last_json(summary.stdout)["channels"]}
     for subject in ("harvest/harvest/_action/feedback", "harvest/harvest/_action/result",
-                    "perception/detections", "perception/fruit_markers"):
+                    "perception/fruit_reports", "perception/detections",
+                    "perception/fruit_markers"):
         assert any(topic.endswith(subject) and count > 0 for topic, count in channels.items()), \
             subject
