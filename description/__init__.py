@@ -35,6 +35,7 @@ MAX_ANGULAR_ACCEL = 6.0
 
 # Where link0 sits in base_link: on the top plate, 0.39 m forward, 0.38 m above the ground.
 ARM_MOUNT_XYZ = (0.39, 0.0, 0.248)
+SHOULDER_HEIGHT_IN_LINK0 = 0.2995  # joint0 (0.0775) + joint1 (0.222) origins in ROBOT.md
 
 # The arm folded back over the base while driving (joint0..joint5, rad): upper arm leaning back,
 # forearm folded forward above the bin, camera looking ahead. Its highest point is 0.94 m above

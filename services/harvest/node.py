@@ -15,6 +15,7 @@ import time
 
 import numpy as np
 
+import description
 from fabric.action import (
     Aborted,
     ActionClient,
@@ -58,7 +59,7 @@ from services.harvest.placement.planner import PlanningMaps, WorldContext, plan_
 from services.harvest.selection import Candidate, select, workspace_radius
 
 log = logging.getLogger(__name__)
-SHOULDER_IN_LINK0 = np.array([0.0, 0.0, 0.2995])  # joint0 + joint1 origins (ROBOT.md)
+SHOULDER_IN_LINK0 = np.array([0.0, 0.0, description.SHOULDER_HEIGHT_IN_LINK0])
 CANCEL_POLL_S = 0.01  # how often a playing arm motion looks for a cancel of the harvest
 
 

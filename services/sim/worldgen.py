@@ -16,11 +16,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from description import ARM_MOUNT_XYZ, BASE_LINK_HEIGHT, FOOTPRINT_LENGTH
+from description import (
+    ARM_MOUNT_XYZ,
+    BASE_LINK_HEIGHT,
+    FOOTPRINT_LENGTH,
+    SHOULDER_HEIGHT_IN_LINK0,
+)
 from schemas.geometry import Pose2D
 from schemas.world import Bounds, Branch, Canopy, Fruit, Leaf, Obstacle, Tree, Trunk, World
 
-SHOULDER_HEIGHT_IN_LINK0 = 0.2995  # joint0 (0.0775) + joint1 (0.222) origins in ROBOT.md
 OUT_OF_REACH = ("behind", "high", "deep")
 
 

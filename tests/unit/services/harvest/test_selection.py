@@ -8,7 +8,7 @@ import pytest
 from services.harvest.reach.cache import load_or_build_map
 from services.harvest.selection import select, workspace_radius
 
-SHOULDER = np.array([0.0, 0.0, 0.2995])
+SHOULDER = np.array([0.0, 0.0, 0.0775 + 0.222])  # joint0 and joint1 origins in the URDF
 
 
 @pytest.fixture(scope="module")
