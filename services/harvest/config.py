@@ -11,6 +11,20 @@ from services.harvest.reach.cache import DEFAULT_MAP_PATH
 # Over the bin on the Husky's rear, tcp pointing down, 0.25 m above its rim (least squares on
 # the URDF's kinematics near the stow pose; the simulator judges each release: bin or ground).
 DROP_JOINTS = (-0.389, 1.697, -1.933, -0.679, -2.806, 0.0)
+# Where the camera looks from at a stop: pulled back 0.2 m behind link0 and 0.9 m above it, the
+# view yawed -0.55, 0 and +0.55 rad, pitched down 0.15 rad (top row) then 0.6 rad (bottom row).
+# From a nominal stop the arm base is 0.25-0.35 m from the canopy, too near for one image: these
+# six saw 90 % of the lane-side fruits that any view could show, on worlds 3 and 4 (least squares
+# on the URDF's kinematics, each pose collision-free).
+LOOK_JOINTS = (
+    (-0.978, 1.113, -0.987, 0.440, -1.835, 0.054),
+    (-0.428, 1.113, -0.987, 0.440, -1.835, 0.054),
+    (0.122, 1.113, -0.987, 0.440, -1.835, 0.054),
+    (0.147, 0.875, -0.530, 0.554, -2.479, 0.217),
+    (-0.403, 0.875, -0.530, 0.554, -2.479, 0.217),
+    (-0.953, 0.875, -0.530, 0.554, -2.479, 0.217),
+)
+Joints = tuple[float, float, float, float, float, float]
 
 
 class HarvestConfig(Strict):
@@ -20,7 +34,9 @@ class HarvestConfig(Strict):
                           "(built and cached when absent; its IRM beside it)")
     percentile: float = Field(default=40.0, ge=0, le=100, description="rm and irm attempt a "
                               "fruit whose CRS reaches this percentile of the map's")
-    drop_joints: tuple[float, float, float, float, float, float] = DROP_JOINTS
+    drop_joints: Joints = DROP_JOINTS
+    look_joints: tuple[Joints, ...] = Field(default=LOOK_JOINTS, min_length=1,
+                                            description="The views perceived from, in order")
     capture_cost_s: float = Field(default=0.5, ge=0, description="Seconds one image capture "
                                   "and its detection cost a robot (added to mission time)")
     grip_cost_s: float = Field(default=0.5, ge=0, description="Seconds to close or open the "

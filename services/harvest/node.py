@@ -50,7 +50,7 @@ from schemas.sim import (
 from schemas.world import load_world
 from services.harvest.arm.kinematics import arm_kinematics
 from services.harvest.config import HarvestConfig
-from services.harvest.pick.motion import MotionSettings
+from services.harvest.pick.motion import MotionPlanningError, MotionSettings
 from services.harvest.pick.scene import PlanningScene, map_to_arm_base, tree_obstacles
 from services.harvest.pick.timing import TimedPath
 from services.harvest.picking import ArmFailed, Canceled, Picker
@@ -119,22 +119,27 @@ class HarvestService:
     # --- harvesting
     def _execute(self, goal: ServerGoal[HarvestGoal, HarvestFeedback]) -> HarvestResult:
         spent = _Clock(self._config)
-        perceived = self._perceive(goal.goal.forget, spent)
         with self._lock:
             base = self._base
         assert base is not None
+        arm = _FabricArm(self, goal)
+        picker = Picker(PlanningScene(tree_obstacles(self._world.trees, base)),
+                        np.array(self._config.drop_joints), MotionSettings(
+                            seed=self._config.plan_seed))
+        goal.publish_feedback(HarvestFeedback(phase="perceive", recognised=0, harvested=0,
+                                              remaining=0))
+        try:
+            perceived = self._perceive(goal.goal.forget, spent, picker, arm)
+        except Canceled:
+            return HarvestResult(outcomes=[], sim_seconds=round(spent.total, 3))
         wanted = goal.goal.fruit_ids
         fruits = [f for f in perceived.fruits if wanted is None or f.id in wanted]
-        arm = _FabricArm(self, goal)
         points = np.array([[f.position_map.x, f.position_map.y, f.position_map.z]
                            for f in fruits]).reshape(-1, 3)
         tcp, _ = arm_kinematics().tool_pose(arm.joints()[None])  # the camera rides beside it
         candidates = select(goal.goal.system, [f.id for f in fruits],
                             map_to_arm_base(points, base), tcp[0], self._maps.rmap,
                             SHOULDER_IN_LINK0, self._radius, self._config.percentile)
-        picker = Picker(PlanningScene(tree_obstacles(self._world.trees, base)),
-                        np.array(self._config.drop_joints), MotionSettings(
-                            seed=self._config.plan_seed))
         run = _GoalRun(goal, {f.id: f.position_map for f in fruits}, len(candidates))
         for candidate in candidates:
             run.outcomes.append(self._attempt(run, candidate, picker, arm, spent))
@@ -164,15 +169,28 @@ class HarvestService:
         run.harvested += result.harvested
         return outcome("harvested" if result.harvested else "failed", result.reason, seconds)
 
-    def _perceive(self, forget: bool, spent: _Clock) -> FruitList:
+    def _perceive(self, forget: bool, spent: _Clock, picker: Picker,
+                  arm: _FabricArm) -> FruitList:
+        """Look from each view in turn; perception fuses them (from scratch on a new tree)."""
         if forget:
             self._tried.clear()
-        try:
-            fruits = self._node.request(self._node.keys.fruits, FruitQuery(forget=forget),
-                                        FruitList, timeout=self._config.request_timeout_s)
-        except RequestError as exc:
-            raise Aborted(f"no fruits from perception: {exc}") from exc
-        spent.add(0.0, fruits.total_ms / 1000, 0, captures=1)
+        fruits = None
+        for i, view in enumerate(self._config.look_joints):
+            try:
+                seconds = picker.move_to(arm, np.array(view))
+            except (MotionPlanningError, ArmFailed) as exc:
+                log.warning("view %d skipped: %s", i + 1, exc)
+                continue
+            spent.add(seconds, 0.0, 0)
+            try:
+                fruits = self._node.request(
+                    self._node.keys.fruits, FruitQuery(forget=forget and fruits is None),
+                    FruitList, timeout=self._config.request_timeout_s)
+            except RequestError as exc:
+                raise Aborted(f"no fruits from perception: {exc}") from exc
+            spent.add(0.0, 0.0, 0, captures=1)
+        if fruits is None:
+            raise Aborted("no view of the tree could be reached")
         return fruits
 
 

@@ -109,6 +109,12 @@ class Picker:
         outcome.harvested = released
         outcome.reason = "" if released else "the fruit was lost before the bin"
 
+    def move_to(self, arm: Arm, joints: np.ndarray) -> float:
+        """Plan from where the arm is to `joints` and go; the simulated seconds it took.
+        Raises MotionPlanningError (no path), ArmFailed or Canceled."""
+        plan = plan_motion(self.scene, arm.joints(), joints, self.settings)
+        return arm.move(plan.trajectory)
+
     def _line(self, start: np.ndarray, end: np.ndarray) -> TimedPath:
         """Straight in joint space (the tcp moves along the approach axis, 5 cm), timed."""
         s = self.settings

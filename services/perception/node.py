@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import logging
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -30,6 +31,8 @@ from services.perception.states import StateBuffer
 
 log = logging.getLogger(__name__)
 MAP = "map"
+RATE_LIMITED = "rate limited"  # the simulator camera's reply to a capture asked too soon
+RETRY_S = 0.05
 
 
 class PerceptionService:
@@ -37,7 +40,8 @@ class PerceptionService:
         self._node, self._config = node, config
         self._detector = Detector(config.model, config.score_threshold, config.iou_threshold,
                                   config.threads)
-        self._lens = None if config.camera_info is None else read_camera_info(config.camera_info)
+        self._lens = (None if config.camera_info is None
+                      else read_camera_info(Path(config.camera_info)))
         self._camera_in_tcp = (nominal_camera_in_tcp() if config.hand_eye is None
                                else read_mount(config.hand_eye, config.hand_eye_method))
         self._rays: Rays | None = None
@@ -57,12 +61,7 @@ class PerceptionService:
 
     def _on_query(self, query: FruitQuery) -> FruitList:
         started = time.monotonic()
-        try:
-            frame = self._node.request(self._node.keys.camera_capture,
-                                       CameraRequest(include_depth=True), CameraFrame,
-                                       timeout=self._config.capture_timeout_s)
-        except RequestError as exc:
-            raise Rejected(f"no image: {exc}") from exc
+        frame = self._capture()
         if frame.depth_png is None:
             raise Rejected("the camera sent no depth")
         camera_in_map, base_from_map = self._camera_pose(frame)
@@ -88,6 +87,20 @@ class PerceptionService:
         self._node.publish(self._node.keys.fruit_reports, FruitList,
                            **reply.model_dump(exclude={"header"}))
         return reply
+
+    def _capture(self) -> CameraFrame:
+        """A new frame; the simulator's camera renders at most so often (services/sim/capture.py)
+        and says so ("rate limited"): then ask again a little later, until capture_timeout_s."""
+        deadline = time.monotonic() + self._config.capture_timeout_s
+        while True:
+            try:
+                return self._node.request(self._node.keys.camera_capture,
+                                          CameraRequest(include_depth=True), CameraFrame,
+                                          timeout=self._config.capture_timeout_s)
+            except RequestError as exc:
+                if RATE_LIMITED not in str(exc) or time.monotonic() > deadline:
+                    raise Rejected(f"no image: {exc}") from exc
+            time.sleep(RETRY_S)
 
     def _camera_pose(self, frame: CameraFrame) -> tuple[np.ndarray, np.ndarray]:
         """The optical frame in map at the image's time, and map in base_link."""

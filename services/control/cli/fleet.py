@@ -332,12 +332,14 @@ def cli_node(endpoint: str, robot: str, credentials: Credentials | None) -> Iter
 
 def mission(endpoint: str, robot: str, goal: MissionGoal, console: Console,
             credentials: Credentials | None = None
-            ) -> tuple[MissionResult, bool, list[FruitTruth] | None]:
+            ) -> tuple[MissionResult, bool, tuple[list[FruitTruth], list[FruitTruth]] | None]:
     """Send the mission to the executor and follow it; Ctrl-C or SIGTERM cancels it. Returns
-    the result, whether it was canceled (its result then ends early), and the fruits' truth at
-    the end (the simulator's evaluation channel, the judge's; None if none came)."""
+    the result, whether it was canceled (its result then ends early), and for a harvest the
+    fruits' truth before and after it (the simulator's evaluation channel, the judge's; None if
+    none came)."""
     with cli_node(endpoint, robot, credentials) as node:
         truth = _Latest(node, node.keys.ground_truth, GroundTruth)
+        before = truth.after(0.0, timeout=TRUTH_WAIT_S) if goal.kind == "harvest" else None
         client = ActionClient(node, node.keys.mission, MissionGoal, MissionFeedback,
                               MissionResult)
         with TourDisplay(console) as display:
@@ -346,8 +348,9 @@ def mission(endpoint: str, robot: str, goal: MissionGoal, console: Console,
         if outcome.result is None:
             raise FleetError(f"mission {outcome.status.value}: {outcome.reason}")
         console.print(report_table(outcome.result))
-        final = truth.after(time.monotonic(), timeout=TRUTH_WAIT_S)
-        return outcome.result, outcome.status is GoalStatus.CANCELED, final
+        after = truth.after(time.monotonic(), timeout=TRUTH_WAIT_S) if before else None
+        judged = (before, after) if before and after else None
+        return outcome.result, outcome.status is GoalStatus.CANCELED, judged
 
 
 def cancel_mission(endpoint: str, robot: str, credentials: Credentials | None) -> str:
@@ -395,7 +398,8 @@ def _follow(handle):
 
 
 def tour_report(result: MissionResult, canceled: bool = False,
-                truth: list[FruitTruth] | None = None, world: World | None = None) -> dict:
+                truth: tuple[list[FruitTruth], list[FruitTruth]] | None = None,
+                world: World | None = None) -> dict:
     report = {
         "kind": result.kind, "system": result.system,
         "stops": [s.model_dump(mode="json") for s in result.stops],
@@ -406,7 +410,7 @@ def tour_report(result: MissionResult, canceled: bool = False,
     }
     if result.kind == "harvest" and truth is not None:
         oracle = grasp_oracle(world) if world is not None else None
-        judged = harvest_report(result, truth, oracle)
+        judged = harvest_report(result, *truth, oracle)
         report |= {k: v for k, v in judged.items() if k != "sim_seconds"}
         report["mission_seconds"] = judged["sim_seconds"]
     return report

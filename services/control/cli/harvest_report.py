@@ -32,10 +32,13 @@ PAPER_TABLE_3 = {  # section 5.4, Table 3
 }
 
 
-def harvest_report(result: MissionResult, truth: list[FruitTruth],
+def harvest_report(result: MissionResult, before: list[FruitTruth], after: list[FruitTruth],
                    feasible: Callable[[str], set[str]] | None = None) -> dict:
-    """The report of `result`; `feasible(tree_id)` gives the true fruits of a tree that could be
-    harvested from its nominal stop (None: recall not computed)."""
+    """The report of `result` from the fruits' truth before the mission (where they hung) and
+    after it (where they ended); `feasible(tree_id)` gives the true fruits of a tree that could
+    be harvested from its nominal stop (None: recall not computed)."""
+    ended = {f.id: f.state for f in after}
+    truth = [f.model_copy(update={"state": ended.get(f.id, f.state)}) for f in before]
     report = _figures(result, truth, None, feasible)
     trees = sorted({f.tree_id for f in truth})
     report["per_tree"] = {tree: _figures(result, truth, tree, feasible) for tree in trees}
