@@ -11,12 +11,16 @@ from services.harvest.reach.cache import DEFAULT_MAP_PATH
 # Over the bin on the Husky's rear, tcp pointing down, 0.25 m above its rim (least squares on
 # the URDF's kinematics near the stow pose; the simulator judges each release: bin or ground).
 DROP_JOINTS = (-0.389, 1.697, -1.933, -0.679, -2.806, 0.0)
-# Where the camera looks from at a stop: pulled back 0.2 m behind link0 and 0.9 m above it, the
-# view yawed -0.55, 0 and +0.55 rad, pitched down 0.15 rad (top row) then 0.6 rad (bottom row).
-# From a nominal stop the arm base is 0.25-0.35 m from the canopy, too near for one image: these
-# six saw 90 % of the lane-side fruits that any view could show, on worlds 3 and 4 (least squares
-# on the URDF's kinematics, each pose collision-free).
+# Where the camera looks from at a stop: pulled back 0.2 m behind link0 and 0.9-0.95 m above it,
+# the view yawed -0.55, 0 and +0.55 rad, pitched up 0.3 rad, then down 0.15 and 0.6 rad. From a
+# nominal stop the arm base is 0.25-0.35 m from the canopy, too near for one image: on worlds 3
+# and 4 these nine saw 66 of 73 lane-side fruits, 13 of 13 high ones, 1 of 10 deep in the canopy
+# and 2 of 13 behind the trunk (without the upward row: 5 of 13 high). Least squares on the
+# URDF's kinematics; each pose collision-free.
 LOOK_JOINTS = (
+    (0.079, 1.179, -1.195, 0.473, -1.257, -0.008),
+    (-0.471, 1.179, -1.195, 0.473, -1.257, -0.008),
+    (-1.021, 1.179, -1.195, 0.473, -1.257, -0.008),
     (-0.978, 1.113, -0.987, 0.440, -1.835, 0.054),
     (-0.428, 1.113, -0.987, 0.440, -1.835, 0.054),
     (0.122, 1.113, -0.987, 0.440, -1.835, 0.054),

@@ -137,7 +137,10 @@ class HarvestService:
         points = np.array([[f.position_map.x, f.position_map.y, f.position_map.z]
                            for f in fruits]).reshape(-1, 3)
         tcp, _ = arm_kinematics().tool_pose(arm.joints()[None])  # the camera rides beside it
-        candidates = select(goal.goal.system, [f.id for f in fruits],
+        # at a station planned for them, its fruits are attempted as far as the arm reaches:
+        # the planner chose the pose for their grasps, the map's threshold was for the stop
+        system = "basic" if wanted is not None else goal.goal.system
+        candidates = select(system, [f.id for f in fruits],
                             map_to_arm_base(points, base), tcp[0], self._maps.rmap,
                             SHOULDER_IN_LINK0, self._radius, self._config.percentile)
         run = _GoalRun(goal, {f.id: f.position_map for f in fruits}, len(candidates))

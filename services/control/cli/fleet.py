@@ -205,7 +205,10 @@ def _finish(args: argparse.Namespace, console: Console, report: dict) -> int:
                     f"{report['total_wall_seconds']:.1f} s in all; recording {report['recording']}"
                     f" (orchard replay {report['recording']} --summary)")
     emit(args, console, report, closing)
-    done = not report["canceled"] and all(stop["reached"] for stop in report["stops"])
+    # a station the base could not get to is a fruit skipped, as in the paper; a tree's own
+    # stop missed is a mission that did not do its work
+    done = not report["canceled"] and all(stop["reached"] for stop in report["stops"]
+                                          if not stop.get("station"))
     return 0 if done else 1
 
 
