@@ -35,6 +35,8 @@ typecheck: $(STAMP)
 bench: $(STAMP)
 	$(PY) benchmarks/run.py
 	$(PY) benchmarks/reachability.py
+	$(PY) benchmarks/pick.py
+	$(PY) benchmarks/detector.py
 	$(PY) benchmarks/soak.py
 
 # Mutation testing of the core math and the restart policy (pyproject's [tool.mutmut]); not
