@@ -27,7 +27,8 @@ class TrackedFruit:
     weight: float  # sum of 1 / sigma^2 over its views
     miss: float  # prod(1 - score) over its views
     views: int
-    box: tuple[float, float, float, float] | None
+    box: tuple[float, float, float, float] | None  # in the latest view that saw it
+    score: float  # the detector's score there
     seen_in: int  # the view (FruitMap.view counter) that saw it last
 
     @property
@@ -68,7 +69,7 @@ class FruitMap:
 
     def _new(self, o: Observation) -> TrackedFruit:
         fruit = TrackedFruit(f"{self.prefix}-{self._next_id:04d}", o.position.copy(), o.radius_m,
-                             1.0 / o.sigma_m ** 2, 1.0 - o.score, 1, o.box, self.view)
+                             1.0 / o.sigma_m ** 2, 1.0 - o.score, 1, o.box, o.score, self.view)
         self._next_id += 1
         self.fruits.append(fruit)
         return fruit
@@ -79,5 +80,6 @@ class FruitMap:
         fruit.position = (fruit.position * fruit.weight + o.position * w) / total
         fruit.radius_m = (fruit.radius_m * fruit.weight + o.radius_m * w) / total
         fruit.weight, fruit.miss = total, fruit.miss * (1.0 - o.score)
-        fruit.views, fruit.box, fruit.seen_in = fruit.views + 1, o.box, self.view
+        fruit.views, fruit.box, fruit.score = fruit.views + 1, o.box, o.score
+        fruit.seen_in = self.view
         return fruit

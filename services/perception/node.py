@@ -74,14 +74,15 @@ class PerceptionService:
         detect_ms = (time.monotonic() - detected) * 1000
         if query.forget:
             self._fruits.forget()
-        seen = self._fruits.add(self._observations(frame, detections, depth, camera_in_map))
+        seen = {f.id for f in self._fruits.add(
+            self._observations(frame, detections, depth, camera_in_map))}
         stamp = frame.header.stamp
         self._publish(stamp, detections)
         fruits = [f for f in self._fruits.fruits if f.confidence >= query.min_confidence]
         reply = FruitList(
             header=self._node.header(self._node.keys.fruits), image_stamp=stamp,
             sim_time=frame.sim_time, detections=len(detections),
-            fruits=[_perceived(f, base_from_map, stamp, f in seen) for f in fruits],
+            fruits=[_perceived(f, base_from_map, stamp, f.id in seen) for f in fruits],
             detect_ms=round(detect_ms, 2),
             total_ms=round((time.monotonic() - started) * 1000, 2))
         self._node.publish(self._node.keys.fruit_reports, FruitList,
@@ -160,5 +161,5 @@ def _perceived(fruit: TrackedFruit, base_from_map: np.ndarray, stamp: Time,
         "position_base": dict(zip("xyz", (float(v) for v in in_base), strict=True)),
         "position_map": dict(zip("xyz", (float(v) for v in fruit.position), strict=True)),
         "box": None if box is None else {"x0": box[0], "y0": box[1], "x1": box[2], "y1": box[3],
-                                         "score": fruit.confidence},
+                                         "score": fruit.score},
     }
