@@ -3,7 +3,7 @@
 A query captures an image and its depth from where the camera is, detects fruits, places each
 in `map` through the calibrated camera, the joint states and base pose at the image's time, and
 fuses it with what earlier queries saw. It reads only what a robot has: camera frames, joint
-states, the base's pose estimate, its own calibration files; never an evaluation key.
+states, the base's pose estimate, its own calibration files; never the simulator's truth.
 """
 
 from __future__ import annotations
@@ -64,7 +64,7 @@ class PerceptionService:
         frame = self._capture()
         if frame.depth_png is None:
             raise Rejected("the camera sent no depth")
-        camera_in_map, base_from_map = self._camera_pose(frame)
+        camera_in_map, base_from_map = self._camera_in_map(frame)
         try:
             rgb, depth = decode_jpeg(frame.color_jpeg), decode_depth_png(frame.depth_png)
         except ImageDecodeError as exc:
@@ -103,7 +103,7 @@ class PerceptionService:
                     raise Rejected(f"no image: {exc}") from exc
             time.sleep(RETRY_S)
 
-    def _camera_pose(self, frame: CameraFrame) -> tuple[np.ndarray, np.ndarray]:
+    def _camera_in_map(self, frame: CameraFrame) -> tuple[np.ndarray, np.ndarray]:
         """The optical frame in map at the image's time, and map in base_link."""
         skew = self._config.state_skew_s
         joints = self._joints.at(frame.sim_time, skew)
