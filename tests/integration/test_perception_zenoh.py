@@ -35,7 +35,7 @@ REPO = Path(__file__).resolve().parents[2]
 LOOK_AHEAD = (0.0, 0.3, -1.9, 0.0, 0.0, 0.0)  # the camera level, looking along the base's x
 # Before the canopy's face (y = -0.8), 0.6-0.75 m ahead of the camera at (2.19, -1.39, 1.04).
 FRUITS = [Fruit(id=f"f{i}", tree_id="tree1", position=p, radius=r) for i, (p, r) in enumerate([
-    ((2.05, -0.78, 1.00), 0.04), ((2.35, -0.80, 1.12), 0.035), ((2.22, -0.76, 0.88), 0.045),
+    ((2.05, -0.78, 1.00), 0.04), ((2.35, -0.80, 1.12), 0.035), ((2.22, -0.76, 0.93), 0.045),
     ((1.98, -0.82, 1.18), 0.04)])]
 
 
@@ -56,8 +56,8 @@ def fleet(make_node, zenoh_endpoint, tmp_path):
     perception = _start("services.perception", zenoh_endpoint, {})
     client = make_node("client")
     try:
-        wait_for_queryable(client, client.keys.arm.send_goal, attempts=300)
-        wait_for_queryable(client, client.keys.fruits, attempts=300)
+        for key in (client.keys.arm.send_goal, client.keys.fruits):
+            _wait_for(client, key, seconds=90)  # the processes load the URDF, world, model
         yield client
     finally:
         for process in (perception, sim):
@@ -67,6 +67,17 @@ def fleet(make_node, zenoh_endpoint, tmp_path):
                 process.wait(20)
             except subprocess.TimeoutExpired:
                 process.kill()
+
+
+def _wait_for(client: Node, key: str, seconds: float) -> None:
+    deadline = time.monotonic() + seconds
+    while True:
+        try:
+            return wait_for_queryable(client, key)
+        except AssertionError:
+            if time.monotonic() > deadline:
+                raise
+            time.sleep(0.5)
 
 
 def _look(client: Node) -> None:

@@ -99,8 +99,9 @@ def test_fruits_in_view_are_found_from_images_and_joint_states_alone(fleet) -> N
     assert len(found) == len(FRUITS)
     for fruit in FRUITS:
         assert np.min(np.linalg.norm(found - np.array(fruit.position), axis=1)) < 0.03
-    for fruit in reply.fruits:  # base_link and map agree through the base's pose
-        assert fruit.position_base.y == pytest.approx(fruit.position_map.x - 2.0, abs=0.02)
+    for fruit in reply.fruits:  # base_link at (2.0, -2.2) facing +y: x = y_map + 2.2, y = 2 - x_map
+        assert fruit.position_base.x == pytest.approx(fruit.position_map.y + 2.2, abs=0.02)
+        assert fruit.position_base.y == pytest.approx(2.0 - fruit.position_map.x, abs=0.02)
     assert recording.read, "the recording transport saw nothing"
     assert not [k for k in recording.read if "evaluation" in k or "calibration" in k]
 
