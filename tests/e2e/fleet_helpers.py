@@ -7,10 +7,11 @@ from typing import Any, TypeVar
 
 from deploy.access import CLI_USER, find_credentials
 from deploy.client import SupervisorUnreachable, query_status
-from deploy.fleet import Fleet
+from deploy.fleet import Fleet, default_fleet_path, load_fleet
 from schemas.mission import FleetStatus, ServiceState
 
 HEARTBEAT = "tests.fleet_services.heartbeat"
+FLEET_SIZE = len(load_fleet(default_fleet_path()).services)  # the real fleet's services
 ROBOT = "fleettest"
 T = TypeVar("T")
 

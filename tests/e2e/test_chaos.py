@@ -18,7 +18,12 @@ import pytest
 from services.recorder.replay import summarize
 from tests.conftest import free_port
 from tests.e2e.conftest import last_json, orchard
-from tests.e2e.fleet_helpers import alive_pids, fleet_status, processes_mentioning
+from tests.e2e.fleet_helpers import (
+    FLEET_SIZE,
+    alive_pids,
+    fleet_status,
+    processes_mentioning,
+)
 from tests.waiting import wait_for
 
 pytestmark = pytest.mark.e2e
@@ -37,8 +42,9 @@ def test_a_tour_survives_or_explains_a_killed_service(tmp_path, victim: str) -> 
         stderr=subprocess.DEVNULL)
     tour = None
     try:
-        pids = wait_for(lambda: len(p := alive_pids(fleet_status(endpoint, run_dir))) == 4 and p,
-                        90, "the fleet up")
+        pids = wait_for(
+            lambda: len(p := alive_pids(fleet_status(endpoint, run_dir))) == FLEET_SIZE and p,
+            90, "the fleet up")
         tour = subprocess.Popen(
             [sys.executable, "-m", "services.control.cli", "run", "--tour", "--json",
              "--endpoint", endpoint, "--run-dir", str(run_dir)], cwd=tmp_path,

@@ -20,6 +20,7 @@ from schemas.keys import Keys
 from services.recorder.replay import summarize
 from tests.conftest import free_port
 from tests.e2e.conftest import last_json, orchard
+from tests.e2e.fleet_helpers import FLEET_SIZE
 from tests.waiting import wait_for
 
 pytestmark = pytest.mark.e2e
@@ -59,8 +60,8 @@ def fleet(tmp_path):
         stderr=subprocess.STDOUT, text=True)
     try:
         run_dir = tmp_path / "run"
-        status = wait_for(lambda: (s := _status(endpoint, run_dir)) and len(_pids(s)) == 4 and s,
-                          90)
+        status = wait_for(
+            lambda: (s := _status(endpoint, run_dir)) and len(_pids(s)) == FLEET_SIZE and s, 90)
         assert status["robot"] == ROBOT
         yield endpoint, process, recording, status, run_dir
     finally:

@@ -35,6 +35,7 @@ from schemas.sim import BaseCommand, BaseState
 from services.recorder.writer import RecordingWriter
 from tests.conftest import free_port
 from tests.e2e.conftest import last_json, orchard
+from tests.e2e.fleet_helpers import FLEET_SIZE
 from tests.waiting import wait_for
 
 pytestmark = pytest.mark.e2e
@@ -79,7 +80,7 @@ def fleet(tmp_path_factory) -> Iterator[RunningFleet]:
             if find_credentials(running.run_dir, endpoint, CLI_USER) is None:
                 return None
             pids = running.status()
-            return pids if pids is not None and len(pids) == 4 else None
+            return pids if pids is not None and len(pids) == FLEET_SIZE else None
 
         running.pids = wait_for(all_alive, 90, "the fleet alive")
         yield running

@@ -14,7 +14,7 @@ import pytest
 
 from tests.conftest import free_port
 from tests.e2e.conftest import last_json, orchard
-from tests.e2e.fleet_helpers import alive_pids, fleet_status
+from tests.e2e.fleet_helpers import FLEET_SIZE, alive_pids, fleet_status
 from tests.waiting import wait_for
 
 pytestmark = pytest.mark.e2e
@@ -30,7 +30,8 @@ def fleet(tmp_path_factory) -> Iterator[tuple[str, Path, Path]]:
                            endpoint], cwd=cwd, stdout=subprocess.DEVNULL,
                           stderr=subprocess.DEVNULL)
     try:
-        wait_for(lambda: len(alive_pids(fleet_status(endpoint, run_dir))) == 4, 90, "the fleet up")
+        wait_for(lambda: len(alive_pids(fleet_status(endpoint, run_dir))) == FLEET_SIZE, 90,
+                 "the fleet up")
         yield endpoint, run_dir, cwd
     finally:
         orchard("down", "--endpoint", endpoint, "--run-dir", str(run_dir), timeout=60)
