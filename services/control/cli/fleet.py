@@ -39,10 +39,8 @@ from services.control.cli.display import (
     status_table,
 )
 from services.control.cli.errors import FleetError, InputError
-from services.control.cli.harvest_report import grasp_oracle, harvest_report
 from services.control.cli.world import DEFAULT_WORLD_SEED, default_world, surveyed_world
 from services.recorder.config import default_recording_path
-from services.sim.worldgen import generate_world
 
 RUN_DIR = Path("run")
 # The simulator gets the launch's world file; the planners only its surveyed part (no fruits).
@@ -290,6 +288,8 @@ def demo(launch: Launch, goal: MissionGoal, console: Console) -> dict:
         raise FleetError(str(exc)) from exc
     finally:
         supervisor.stop()
+    from services.sim.worldgen import generate_world  # the judge's world: only for its report
+
     world = load_world(launch.world) if launch.world else generate_world(launch.default_seed)
     report = tour_report(result, canceled, truth, world)
     report["recordings"] = recordings  # more than one where the recorder restarted
@@ -412,6 +412,9 @@ def tour_report(result: MissionResult, canceled: bool = False,
         "wall_seconds": result.wall_seconds,
     }
     if result.kind == "harvest" and truth is not None:
+        # scipy's statistics and the pick's IK load only for a harvest's report
+        from services.control.cli.harvest_report import grasp_oracle, harvest_report
+
         oracle = grasp_oracle(world) if world is not None else None
         judged = harvest_report(result, *truth, oracle)
         report |= {k: v for k, v in judged.items() if k != "sim_seconds"}
