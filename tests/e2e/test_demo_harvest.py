@@ -11,14 +11,14 @@ from tests.e2e.conftest import last_json, orchard
 pytestmark = pytest.mark.e2e
 
 
-def test_irm_harvests_one_tree_as_the_simulator_judges(tmp_path) -> None:
+def test_irm_harvests_a_tree_as_the_simulator_judges(tmp_path) -> None:
     world, recording = tmp_path / "w.json", tmp_path / "h.mcap"
     assert orchard("world", "generate", "--seed", "11", "--out", str(world)).returncode == 0
-    run = orchard("demo", "--system", "irm", "--trees", "tree1", "--world", str(world),
+    run = orchard("demo", "--system", "irm", "--trees", "tree3", "--world", str(world),
                   "--record", str(recording), "--json", cwd=tmp_path, timeout=420)
     assert run.returncode == 0, run.stderr[-3000:]
     report = last_json(run.stdout)
-    tree = report["per_tree"]["tree1"]
+    tree = report["per_tree"]["tree3"]
     assert tree["fruits"] >= 5 and tree["harvested"] >= 0.6 * tree["fruits"], tree
     # what the robot believed it harvested is what the simulator counts in the bin
     believed = sum(o["outcome"] == "harvested" for stop in report["stops"]
