@@ -38,6 +38,11 @@ class HarvestConfig(Strict):
                           "(built and cached when absent; its IRM beside it)")
     percentile: float = Field(default=40.0, ge=0, le=100, description="rm and irm attempt a "
                               "fruit whose CRS reaches this percentile of the map's")
+    station_margin_m: float = Field(
+        default=0.15, ge=0, le=1.0,
+        description="Clearance of a station's footprint: 5 cm more than navigation's margin, "
+                    "so the base can turn out of it again (measured: with navigation's own "
+                    "0.10 m, a station near a trunk left no path out, world 1)")
     drop_joints: Joints = DROP_JOINTS
     look_joints: tuple[Joints, ...] = Field(default=LOOK_JOINTS, min_length=1,
                                             description="The views perceived from, in order")

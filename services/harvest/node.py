@@ -54,6 +54,7 @@ from services.harvest.pick.motion import MotionPlanningError, MotionSettings
 from services.harvest.pick.scene import PlanningScene, map_to_arm_base, tree_obstacles
 from services.harvest.pick.timing import TimedPath
 from services.harvest.picking import ArmFailed, Canceled, Picker
+from services.harvest.placement.config import BasePlanConfig
 from services.harvest.placement.plan import FruitTarget
 from services.harvest.placement.planner import PlanningMaps, WorldContext, plan_bases
 from services.harvest.selection import Candidate, select, workspace_radius
@@ -67,7 +68,8 @@ class HarvestService:
     def __init__(self, node: Node, config: HarvestConfig) -> None:
         self._node, self._config = node, config
         self._world = load_world(config.world)
-        self._maps = PlanningMaps.load(config.map_path)
+        self._maps = PlanningMaps.load(config.map_path, BasePlanConfig(
+            footprint_margin_m=config.station_margin_m))
         self._context = WorldContext.build(self._world, self._maps)
         self._radius = workspace_radius(self._maps.rmap, SHOULDER_IN_LINK0)
         self._lock = threading.Lock()
