@@ -71,3 +71,11 @@ def fleet_status(endpoint: str, run_dir: Path, robot: str = "husky1") -> FleetSt
 
 def alive_pids(status: FleetStatus | None) -> dict[str, int]:
     return {s.name: s.pid for s in status.services if s.alive and s.pid} if status else {}
+
+
+def missions_started(run_dir: Path) -> int:
+    """How many missions the fleet's executor has begun (its log says `stop 1/N` for each): a
+    signal or a kill timed from there, not from a CLI's start, finds the mission under way
+    however long the CLI took to start."""
+    log = Path(run_dir) / "logs" / "control.log"
+    return log.read_text().count(" stop 1/") if log.exists() else 0

@@ -22,6 +22,7 @@ from tests.e2e.fleet_helpers import (
     FLEET_SIZE,
     alive_pids,
     fleet_status,
+    missions_started,
     processes_mentioning,
 )
 from tests.waiting import wait_for
@@ -29,7 +30,7 @@ from tests.waiting import wait_for
 pytestmark = pytest.mark.e2e
 
 SERVICES = ("sim", "navigation", "control", "recorder")
-KILL_AFTER_S = 4.0  # into the tour: the base is driving to the first or second tree
+KILL_AFTER_S = 2.0  # into the tour: the base is driving to the first tree
 MUST_SURVIVE = {"navigation", "recorder"}
 
 
@@ -49,6 +50,7 @@ def test_a_tour_survives_or_explains_a_killed_service(tmp_path, victim: str) -> 
             [sys.executable, "-m", "services.control.cli", "run", "--tour", "--json",
              "--endpoint", endpoint, "--run-dir", str(run_dir)], cwd=tmp_path,
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        wait_for(lambda: missions_started(run_dir) > 0, 60, "the tour under way")
         time.sleep(KILL_AFTER_S)
         assert tour.poll() is None, "the tour ended before the kill"
         os.kill(pids[victim], signal.SIGKILL)

@@ -14,12 +14,12 @@ import pytest
 
 from tests.conftest import free_port
 from tests.e2e.conftest import last_json, orchard
-from tests.e2e.fleet_helpers import FLEET_SIZE, alive_pids, fleet_status
+from tests.e2e.fleet_helpers import FLEET_SIZE, alive_pids, fleet_status, missions_started
 from tests.waiting import wait_for
 
 pytestmark = pytest.mark.e2e
 
-INTO_THE_TOUR_S = 3.0
+INTO_THE_TOUR_S = 1.0
 
 
 @pytest.fixture(scope="module")
@@ -39,11 +39,13 @@ def fleet(tmp_path_factory) -> Iterator[tuple[str, Path, Path]]:
 
 
 def _start_tour(endpoint: str, run_dir: Path, cwd: Path) -> subprocess.Popen:
+    before = missions_started(run_dir)
     tour = subprocess.Popen(
         [sys.executable, "-m", "services.control.cli", "run", "--tour", "--json", "--endpoint",
          endpoint,
          "--run-dir", str(run_dir)], cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
         text=True)
+    wait_for(lambda: missions_started(run_dir) > before, 60, "the tour under way")
     time.sleep(INTO_THE_TOUR_S)
     assert tour.poll() is None, tour.communicate()
     return tour
