@@ -33,8 +33,10 @@ REQUIRED_SERVICES = ("sim", "navigation")  # a tour cannot start without them
 HARVESTERS = ("perception", "harvest")  # nor a harvest without these
 # A goal that ended so, or was refused so, met a restart: the same goal can succeed again once
 # the restarted service is back (and has heard from the simulator).
+# ("no base state for": a simulator quiet for longer than navigation waits, as a restarting one
+# is while it builds the world)
 RESTARTED = ("lost the action server", SIM_RESTARTED, "no reply", "unknown goal",
-             "no base state received yet")
+             "no base state received yet", "no base state for")
 SETTLE_S = 0.5  # after a restarted service's token is back, before the goal goes again
 
 

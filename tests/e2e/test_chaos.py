@@ -63,9 +63,11 @@ def test_a_tour_survives_or_explains_a_killed_service(tmp_path, victim: str) -> 
         ended_s = time.monotonic() - killed
         recordings = fleet_status(endpoint, run_dir).recordings
         survived = tour.returncode == 0 and last_json(out)["reached"] == 6
+        missed = [(s["tree_id"], s["reason"]) for s in last_json(out)["stops"]
+                  if not s["reached"]] if out.strip() else []
         print(f"{victim}: back in {restart_s:.1f} s; tour "
               f"{'reached 6/6' if survived else 'ended: ' + err.strip()[-300:]} "
-              f"{ended_s:.1f} s after the kill; recordings {recordings}")
+              f"{ended_s:.1f} s after the kill; missed {missed}; recordings {recordings}")
         if victim in MUST_SURVIVE or survived:
             assert survived, err[-2000:]
         else:
