@@ -7,7 +7,19 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="session", autouse=True)
+def planning_maps() -> None:
+    """The reachability map and its IRM, built once before any fleet starts: on a fresh clone
+    the harvest service would otherwise build them while a test waits for the fleet to be up
+    (a minute and more on a loaded 2-core machine)."""
+    from services.harvest.placement.planner import PlanningMaps
+
+    PlanningMaps.load()
 
 
 def orchard(*args: str, timeout: float = 120,
