@@ -46,7 +46,7 @@ def _pick(scene: PlanningScene, fruit: np.ndarray, seed: int) -> dict | None:
     ik_ms = (time.perf_counter() - began) * 1e3
     if choice is None:
         return None
-    settings = MotionSettings(seed=seed)
+    settings = MotionSettings(seed=seed, straight_first=False)  # the ten plans, always
     plan = plan_motion(scene, start, choice.pre_grasp, settings)
     baseline = plan_motion(scene, start, choice.pre_grasp,
                            dataclasses.replace(settings, candidates=1), shortcut=False)

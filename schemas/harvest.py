@@ -63,6 +63,10 @@ class StationRequest(Strict):
     """Plan base stations from which the arm can harvest these fruits."""
 
     fruits: list[PlanFruit] = Field(min_length=1, max_length=MAX_FRUITS_PER_GOAL)
+    facing_yaw: float | None = Field(
+        default=None, allow_inf_nan=False,
+        description="Only stations on the side of the row a base with this yaw faces it from "
+                    "(the lane the robot is in); None: either side")
 
 
 class Station(Strict):

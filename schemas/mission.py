@@ -24,6 +24,9 @@ class MissionGoal(Strict):
         default=None, min_length=1, max_length=MAX_TOUR_STOPS,
         description="The trees to visit, in order; None: every tree, in world order (an empty "
                     "list is refused: a tour of no trees is a mistake, not a success)")
+    sides: Literal["lane", "both"] = Field(
+        default="lane", description="lane: each tree from its nominal stop; both: then each "
+                                    "again from the far lane beyond the row, in reverse order")
 
 
 class MissionFeedback(Strict):
@@ -47,6 +50,8 @@ class StopReport(Strict):
                                   "or did not answer")
     station: bool = Field(default=False, description="A station planned by inverse "
                                                      "reachability, not the tree's nominal stop")
+    side: Literal["lane", "far"] = Field(default="lane", description="Which lane the stop (or "
+                                         "the station's tree visit) is on")
     outcomes: list[FruitOutcome] = Field(default=[], description="Each fruit's harvest there")
     harvest_seconds: float = Field(default=0.0, ge=0, description="Mission time harvesting")
     reason: str = ""

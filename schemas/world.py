@@ -21,7 +21,7 @@ from pydantic import AfterValidator, Field, ValidationError, model_validator
 
 from description import FOOTPRINT_LENGTH, FOOTPRINT_WIDTH
 from schemas.base import Strict
-from schemas.geometry import Pose2D
+from schemas.geometry import Pose2D, wrap_angle
 
 WORLD_FORMAT = "orchard-world/1"
 
@@ -127,6 +127,13 @@ class Tree(Strict):
     branches: list[Branch] = Field(default=[], max_length=MAX_BRANCHES_PER_TREE)
     foliage: list[Leaf] = Field(default=[], max_length=MAX_LEAVES_PER_TREE)
     nominal_stop: Pose2D = Field(description="Where the Husky base_link stops to harvest this tree")
+
+    @property
+    def far_stop(self) -> Pose2D:
+        """The nominal stop mirrored across the line along the row through the canopy's centre:
+        the same gap to the canopy, facing it from the lane beyond the row."""
+        stop, centre_y = self.nominal_stop, self.canopy.center[1]
+        return Pose2D(x=stop.x, y=2 * centre_y - stop.y, yaw=wrap_angle(-stop.yaw))
 
 
 class Fruit(Strict):

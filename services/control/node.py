@@ -85,7 +85,7 @@ class ControlService:
 
     def _validate(self, goal: MissionGoal) -> str | None:
         try:
-            plan_tour(self._world, goal.tree_ids)
+            plan_tour(self._world, goal.tree_ids, goal.sides)
         except ValueError as exc:
             return str(exc)
         required = REQUIRED_SERVICES + (HARVESTERS if goal.kind == "harvest" else ())
@@ -97,7 +97,7 @@ class ControlService:
         return None if self._pose is not None else "no base state from the simulator yet"
 
     def _execute(self, goal: ServerGoal[MissionGoal, MissionFeedback]) -> MissionResult:
-        stops = plan_tour(self._world, goal.goal.tree_ids)
+        stops = plan_tour(self._world, goal.goal.tree_ids, goal.goal.sides)
         started_wall, started_sim = time.monotonic(), self._sim_time
         harvesting = goal.goal.kind == "harvest"
         reports = []
@@ -149,9 +149,12 @@ class ControlService:
         if not left or goal.cancel_requested.is_set():
             return []
         try:
+            # touring both sides, each side's stations are kept to its lane: the other lane's
+            # visit sees those fruits from nearer than a drive round the row's end would
+            facing = nominal.target.yaw if goal.goal.sides == "both" else None
             plan = self._node.request(self._node.keys.stations, StationRequest(fruits=[
-                PlanFruit(id=o.fruit_id, position_map=o.position_map) for o in left]),
-                StationPlan, timeout=self._config.harvest_timeout_s)
+                PlanFruit(id=o.fruit_id, position_map=o.position_map) for o in left],
+                facing_yaw=facing), StationPlan, timeout=self._config.harvest_timeout_s)
         except RequestError as exc:
             log.warning("%s: no stations: %s", nominal.tree_id, exc)
             return []
@@ -159,7 +162,7 @@ class ControlService:
         for station in plan.stations:
             if goal.cancel_requested.is_set():
                 break
-            stop = Stop(nominal.tree_id, station.pose)
+            stop = Stop(nominal.tree_id, station.pose, nominal.side)
             report = self._visit(goal, index, count, stop, look=False)
             report = report.model_copy(update={"station": True})
             if report.reached:
@@ -184,7 +187,8 @@ class ControlService:
                    and position_error <= self._config.accept_position_error_m
                    and yaw_error <= self._config.accept_yaw_error_deg)
         seen = self._look() if look and reached and self._config.look_at_stops else None
-        return StopReport(tree_id=stop.tree_id, target=stop.target, reached=reached,
+        return StopReport(tree_id=stop.tree_id, target=stop.target, side=stop.side,
+                          reached=reached,
                           position_error_m=round(position_error, 4),
                           yaw_error_deg=round(yaw_error, 3),
                           sim_seconds=round(self._sim_time - started, 3), fruits_perceived=seen,

@@ -46,6 +46,10 @@ class HarvestConfig(Strict):
     drop_joints: Joints = DROP_JOINTS
     look_joints: tuple[Joints, ...] = Field(default=LOOK_JOINTS, min_length=1,
                                             description="The views perceived from, in order")
+    station_views: int = Field(
+        default=2, ge=1, description="At a station planned for known fruits, perceive from "
+        "only this many of the views, those that look nearest them (the stop's views saw the "
+        "tree already; each costs about a second of wall time and one capture)")
     capture_cost_s: float = Field(default=0.5, ge=0, description="Seconds one image capture "
                                   "and its detection cost a robot (added to mission time)")
     grip_cost_s: float = Field(default=0.5, ge=0, description="Seconds to close or open the "

@@ -57,7 +57,7 @@ from services.harvest.picking import ArmFailed, Canceled, Picker
 from services.harvest.placement.config import BasePlanConfig
 from services.harvest.placement.plan import FruitTarget
 from services.harvest.placement.planner import PlanningMaps, WorldContext, plan_bases
-from services.harvest.selection import Candidate, select, workspace_radius
+from services.harvest.selection import Candidate, select, views_towards, workspace_radius
 
 log = logging.getLogger(__name__)
 SHOULDER_IN_LINK0 = np.array([0.0, 0.0, description.SHOULDER_HEIGHT_IN_LINK0])
@@ -76,6 +76,7 @@ class HarvestService:
         self._joints: np.ndarray | None = None
         self._base: Pose2D | None = None
         self._tried: set[str] = set()  # fruit ids attempted at this tree: never twice
+        self._known: dict[str, np.ndarray] = {}  # the last perceived fruits, in map
         self._subscriptions = [
             node.subscribe(node.keys.joint_states, JointState, self._on_joints),
             node.subscribe(node.keys.base_state, BaseState, self._on_base)]
@@ -112,7 +113,8 @@ class HarvestService:
         start = (base.x, base.y) if base is not None else None
         fruits = [FruitTarget(f.id, (f.position_map.x, f.position_map.y, f.position_map.z))
                   for f in request.fruits]
-        plan = plan_bases(fruits, self._world, self._maps, start=start, context=self._context)
+        plan = plan_bases(fruits, self._world, self._maps, start=start, context=self._context,
+                          facing=request.facing_yaw)
         stations = [Station(pose=Pose2D(x=s.base[0], y=s.base[1], yaw=s.base[2]),
                             fruit_ids=s.fruit_ids) for s in plan.stations]
         return StationPlan(header=self._node.header(self._node.keys.stations), stations=stations,
@@ -130,11 +132,12 @@ class HarvestService:
                             seed=self._config.plan_seed))
         goal.publish_feedback(HarvestFeedback(phase="perceive", recognised=0, harvested=0,
                                               remaining=0))
+        wanted = goal.goal.fruit_ids
+        views = self._config.look_joints if wanted is None else self._views_towards(wanted, base)
         try:
-            perceived = self._perceive(goal.goal.forget, spent, picker, arm)
+            perceived = self._perceive(goal.goal.forget, views, spent, picker, arm)
         except Canceled:
             return HarvestResult(outcomes=[], sim_seconds=round(spent.total, 3))
-        wanted = goal.goal.fruit_ids
         fruits = [f for f in perceived.fruits if wanted is None or f.id in wanted]
         points = np.array([[f.position_map.x, f.position_map.y, f.position_map.z]
                            for f in fruits]).reshape(-1, 3)
@@ -174,13 +177,23 @@ class HarvestService:
         run.harvested += result.harvested
         return outcome("harvested" if result.harvested else "failed", result.reason, seconds)
 
-    def _perceive(self, forget: bool, spent: _Clock, picker: Picker,
+    def _views_towards(self, fruit_ids: list[str], base: Pose2D) -> tuple:
+        """At a station: the `station_views` look poses whose camera points nearest the planned
+        fruits (it looks along the tcp's approach axis), best first; all when none is known."""
+        known = [self._known[i] for i in fruit_ids if i in self._known]
+        views = self._config.look_joints
+        if not known:
+            return views
+        target = map_to_arm_base(np.mean(known, axis=0)[None], base)[0]
+        return views_towards(views, target, self._config.station_views)
+
+    def _perceive(self, forget: bool, views: tuple, spent: _Clock, picker: Picker,
                   arm: _FabricArm) -> FruitList:
         """Look from each view in turn; perception fuses them (from scratch on a new tree)."""
         if forget:
             self._tried.clear()
         fruits = None
-        for i, view in enumerate(self._config.look_joints):
+        for i, view in enumerate(views):
             try:
                 seconds = picker.move_to(arm, np.array(view))
             except (MotionPlanningError, ArmFailed) as exc:
@@ -196,6 +209,8 @@ class HarvestService:
             spent.add(0.0, 0.0, 0, captures=1)
         if fruits is None:
             raise Aborted("no view of the tree could be reached")
+        self._known = {f.id: np.array([f.position_map.x, f.position_map.y, f.position_map.z])
+                       for f in fruits.fruits}
         return fruits
 
 

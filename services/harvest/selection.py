@@ -4,7 +4,8 @@
 - rm and irm: only fruits whose composite reachability score (CRS, weights HI:RI:MI 5:3:2 in the
   map) clears the percentile threshold (40th by default), the paper's best.
 
-Fruits are attempted nearest the camera first (section 3.3).
+Fruits are attempted nearest the camera first (section 3.3). At a station planned for known
+fruits, the views perceived from are those that look nearest them.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from services.harvest.arm.kinematics import arm_kinematics
 from services.harvest.reach.map_file import ReachabilityMap
 
 
@@ -55,3 +57,12 @@ def select(system: str, ids: list[str], link0_points: np.ndarray, camera_link0: 
                                       f"({threshold:.3f})")
         out.append(Candidate(ids[i], points[i], crs, hi, attempt, why))
     return out
+
+
+def views_towards(views: tuple, target_link0: np.ndarray, count: int) -> tuple:
+    """The `count` look poses (joints) whose camera points nearest `target_link0`, best first:
+    the eye-in-hand camera looks along the tcp's approach axis (z)."""
+    tcp, rotation = arm_kinematics().tool_pose(np.array(views, float))
+    towards = np.asarray(target_link0, float) - tcp
+    cosine = np.einsum("ij,ij->i", rotation[:, :, 2], towards) / np.linalg.norm(towards, axis=1)
+    return tuple(views[i] for i in np.argsort(-cosine, kind="stable")[:count])

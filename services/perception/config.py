@@ -36,6 +36,11 @@ class PerceptionConfig(Strict):
     max_range_m: float = Field(default=2.5, gt=0, description="Fruits farther off are left out")
     gate_m: float = Field(default=0.05, gt=0, le=0.5,
                           description="A view's fruit within this of a known one is that fruit")
+    merge_share: float = Field(
+        default=0.6, ge=0, le=1, description="Two fruits whose centres lie closer than this "
+        "share of their radii's sum are one (two real ones cannot interpenetrate; measured: "
+        "duplicates 4-4.4 cm from a fruit of 4 cm radius gave second attempts on an empty "
+        "branch); 0: never merged")
     capture_timeout_s: float = Field(default=5.0, gt=0)
     state_skew_s: float = Field(
         default=0.1, gt=0, description="Sim seconds between an image and the joint and base "

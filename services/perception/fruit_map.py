@@ -1,6 +1,9 @@
 """The fruits perception believes in, in `map`: each new view's estimates are matched to the
 fruits already seen (one to one, nearest first, within a gate) and fused by their uncertainty;
-one that matches none is a new fruit with a new id."""
+one that matches none is a new fruit with a new id. Two fruits whose spheres would overlap by
+much are one fruit seen twice (a fruit split by a leaf into two boxes, an outlying depth) and
+are fused into the older id: two real fruits cannot interpenetrate, and a second id would send
+the arm to a fruit already in the bin."""
 
 from __future__ import annotations
 
@@ -37,8 +40,9 @@ class TrackedFruit:
 
 
 class FruitMap:
-    def __init__(self, gate_m: float = 0.05, prefix: str = "fruit") -> None:
-        self.gate_m, self.prefix = gate_m, prefix
+    def __init__(self, gate_m: float = 0.05, prefix: str = "fruit",
+                 merge_share: float = 0.6) -> None:
+        self.gate_m, self.prefix, self.merge_share = gate_m, prefix, merge_share
         self.fruits: list[TrackedFruit] = []
         self.view = 0
         self._next_id = 1
@@ -55,7 +59,24 @@ class FruitMap:
             fruit = matched.get(i)
             seen.append(self._new(observation) if fruit is None else
                         self._fuse(fruit, observation))
-        return seen
+        into = self._merge_overlapping()
+        return list({id(f): f for f in (into.get(f.id, f) for f in seen)}.values())
+
+    def _merge_overlapping(self) -> dict[str, TrackedFruit]:
+        """Fold each fruit whose centre lies closer to an older one's than `merge_share` of
+        their radii's sum into that one; the fruits folded, by id, and where they went."""
+        kept: list[TrackedFruit] = []
+        into: dict[str, TrackedFruit] = {}
+        for fruit in self.fruits:  # oldest first
+            host = next((k for k in kept if np.linalg.norm(k.position - fruit.position)
+                         < self.merge_share * (k.radius_m + fruit.radius_m)), None)
+            if host is None:
+                kept.append(fruit)
+            else:
+                _absorb(host, fruit)
+                into[fruit.id] = host
+        self.fruits = kept
+        return into
 
     def _match(self, observations: list[Observation]) -> dict[int, TrackedFruit]:
         if not observations or not self.fruits:
@@ -83,3 +104,13 @@ class FruitMap:
         fruit.views, fruit.box, fruit.score = fruit.views + 1, o.box, o.score
         fruit.seen_in = self.view
         return fruit
+
+
+def _absorb(host: TrackedFruit, other: TrackedFruit) -> None:
+    """`host` becomes the fusion of both, weighted by their certainty."""
+    total = host.weight + other.weight
+    host.position = (host.position * host.weight + other.position * other.weight) / total
+    host.radius_m = (host.radius_m * host.weight + other.radius_m * other.weight) / total
+    host.weight, host.miss, host.views = total, host.miss * other.miss, host.views + other.views
+    if other.seen_in > host.seen_in:
+        host.box, host.score, host.seen_in = other.box, other.score, other.seen_in

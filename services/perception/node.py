@@ -45,7 +45,7 @@ class PerceptionService:
         self._camera_in_tcp = (nominal_camera_in_tcp() if config.hand_eye is None
                                else read_mount(config.hand_eye, config.hand_eye_method))
         self._rays: Rays | None = None
-        self._fruits = FruitMap(config.gate_m)
+        self._fruits = FruitMap(config.gate_m, merge_share=config.merge_share)
         self._joints: StateBuffer[JointState] = StateBuffer()
         self._bases: StateBuffer[BaseState] = StateBuffer()
         self._subscriptions = [

@@ -33,7 +33,7 @@ OBSTACLE = (0.55, 0.55, 0.55, 1.0)
 WHITE = (1.0, 1.0, 1.0, 1.0)  # under a texture
 GROUND_MARGIN_M = 5.0
 GROUND_THICKNESS_M = 0.02
-BACKDROP_DISTANCE_M = 4.0  # beyond the row's far bound
+BACKDROP_DISTANCE_M = 4.0  # beyond each lane's outer bound
 BACKDROP_HEIGHT_M = 6.0
 
 
@@ -119,16 +119,18 @@ class SceneBuilder:
         self._add(_box(self.client, center, size, 0.0, self.look.soil), "ground", GROUND)
 
     def _backdrop(self, world: World) -> None:
-        """A wall of distant colour behind the row, visual only: no ray or body meets it."""
+        """A wall of distant colour beyond each lane, visual only: no ray or body meets it; the
+        far side's views look back across the row at the near one."""
         b = world.bounds
         half = ((b.x_max - b.x_min) / 2 + 3 * GROUND_MARGIN_M, 0.05, BACKDROP_HEIGHT_M / 2)
-        visual = self.client.createVisualShape(pybullet.GEOM_BOX, halfExtents=list(half),
-                                               rgbaColor=list(self.look.backdrop))
-        centre = ((b.x_min + b.x_max) / 2, b.y_max + BACKDROP_DISTANCE_M, half[2])
-        body = self.client.createMultiBody(baseMass=0, baseCollisionShapeIndex=-1,
-                                           baseVisualShapeIndex=visual,
-                                           basePosition=list(centre))
-        self.scene.names[body] = "backdrop"
+        for side, y in (("far", b.y_max + BACKDROP_DISTANCE_M),
+                        ("near", b.y_min - BACKDROP_DISTANCE_M)):
+            visual = self.client.createVisualShape(pybullet.GEOM_BOX, halfExtents=list(half),
+                                                   rgbaColor=list(self.look.backdrop))
+            body = self.client.createMultiBody(baseMass=0, baseCollisionShapeIndex=-1,
+                                               baseVisualShapeIndex=visual,
+                                               basePosition=[(b.x_min + b.x_max) / 2, y, half[2]])
+            self.scene.names[body] = f"backdrop/{side}"
 
     def _tree(self, tree: Tree) -> None:
         t = tree.trunk

@@ -1,6 +1,7 @@
 """Generated orchards like the paper's: one row of six trees, about 50 fruits.
 
-Trees stand along +x at y = 0 and the robot drives the lane at negative y. Each tree's nominal stop
+Trees stand along +x at y = 0 and the robot drives the lane at negative y, and may come round the
+row's end into the narrower lane beyond it to look from the far side. Each tree's nominal stop
 faces it (yaw = +pi/2) with the arm base a small gap outside the canopy. About two thirds of the
 fruits hang on the lane-facing side within the arm's reach from that stop; the rest are placed
 where the arm cannot get to from there (behind the trunk, too high, or deep in the canopy), as in
@@ -38,6 +39,10 @@ class GeneratorConfig:
     beyond_reach_m: float = 0.98  # and one this far as out of reach
     canopy_gap_m: tuple[float, float] = (0.25, 0.35)  # arm base to canopy surface, at the stop
     crate_count: tuple[int, int] = (1, 3)
+    # The lane beyond the row, from the tree line, where the far side's stops are: the base
+    # turns in place there inside its padded footprint (2.0 m left no path into tree 6's,
+    # seed 11); the near lane keeps its 3.6 m for the crates and the drive.
+    far_lane_m: float = 2.6
 
 
 def generate_world(seed: int, config: GeneratorConfig = GeneratorConfig()) -> World:
@@ -46,7 +51,7 @@ def generate_world(seed: int, config: GeneratorConfig = GeneratorConfig()) -> Wo
     for i, x in enumerate(xs):
         trees.append(_tree(rng, config, f"tree{i + 1}", x))
     fruits = _fruits(rng, config, trees)
-    bounds = Bounds(x_min=xs[0] - 4.5, x_max=xs[-1] + 3.0, y_min=-3.6, y_max=2.0)
+    bounds = Bounds(x_min=xs[0] - 4.5, x_max=xs[-1] + 3.0, y_min=-3.6, y_max=config.far_lane_m)
     lane_y = float(np.mean([t.nominal_stop.y for t in trees]))
     return World(
         name=f"orchard-{seed}",

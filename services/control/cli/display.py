@@ -46,7 +46,8 @@ def report_table(result: MissionResult) -> Table:
     for i, stop in enumerate(result.stops, 1):
         tried = [o for o in stop.outcomes if o.outcome != "skipped"]
         picked = sum(o.outcome == "harvested" for o in tried)
-        table.add_row(f"{i}{' (station)' if stop.station else ''}", stop.tree_id,
+        where = " (station)" if stop.station else ""
+        table.add_row(f"{i}{where}", stop.tree_id + (" far" if stop.side == "far" else ""),
                       "yes" if stop.reached else f"[red]no[/] {stop.reason}",
                       f"{stop.position_error_m:.3f}", f"{stop.yaw_error_deg:.2f}",
                       f"{stop.sim_seconds + stop.harvest_seconds:.1f}",

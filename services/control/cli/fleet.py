@@ -93,6 +93,9 @@ def add_parsers(subparsers) -> None:
                            "inverse reachability)")
     tour.add_argument("--trees", type=tree_ids, default=None,
                       help="comma-separated tree ids (default: all)")
+    tour.add_argument("--sides", choices=("lane", "both"), default=None,
+                      help="lane: each tree from its nominal stop; both: then again from the "
+                           "far lane (default: both for a harvest, lane for a tour)")
 
     subparsers.add_parser("up", parents=[fleet, launch], help="start the fleet and supervise it"
                           ).set_defaults(handler=_up)
@@ -184,8 +187,9 @@ def _goal(args: argparse.Namespace) -> MissionGoal:
     """The tour, or a harvest with the system asked; `--trees` (argtypes.tree_ids: at least one
     id) or None for every tree."""
     if args.system is None:
-        return MissionGoal(tree_ids=args.trees)
-    return MissionGoal(kind="harvest", system=args.system, tree_ids=args.trees)
+        return MissionGoal(tree_ids=args.trees, sides=args.sides or "lane")
+    return MissionGoal(kind="harvest", system=args.system, tree_ids=args.trees,
+                       sides=args.sides or "both")
 
 
 def _finish(args: argparse.Namespace, console: Console, report: dict) -> int:

@@ -7,8 +7,9 @@ CLI alone) against what the robot decided and believed.
 - `success_rate` = harvested / fruits, `error_rate` = failed_attempts / fruits;
 - `precision` of the decision to attempt: attempts that harvested their fruit / attempts;
   `recall`: of the fruits that could actually be harvested from their tree's nominal stop,
-  the share harvested from there. "Could": a collision-free grasp of its true centre exists
-  from the stop the robot reached (the pick's own IK and collision model, on the truth);
+  the share harvested from there (not from a station or the far lane). "Could": a
+  collision-free grasp of its true centre exists from the stop the robot reached (the pick's
+  own IK and collision model, on the truth);
 - `hi_outcome_spearman`: the rank correlation of each attempted fruit's HI and its outcome.
 """
 
@@ -60,7 +61,7 @@ def _figures(result: MissionResult, truth: list[FruitTruth], tree: str | None,
             if match is not None:
                 seen.add(match)
             if o.outcome != "skipped":
-                attempts.append((o, match, not stop.station))
+                attempts.append((o, match, _nominal(stop)))
     succeeded = [a for a in attempts if a[1] in in_bin]
     count = max(len(fruits), 1)
     figures = {
@@ -86,12 +87,17 @@ def _match(outcome: FruitOutcome, fruits: list[FruitTruth],
     return fruits[best].id if distance[best] <= MATCH_M else None
 
 
+def _nominal(stop) -> bool:
+    """The tree's nominal stop in the lane: where `recall`'s positives are judged from."""
+    return not stop.station and stop.side == "lane"
+
+
 def _recall(stops, attempts, in_bin: set[str],
             feasible: Callable[[str], set[str]] | None) -> float | None:
     if feasible is None:
         return None
     positives: set[str] = set()
-    for tree in {s.tree_id for s in stops if not s.station and s.reached}:
+    for tree in {s.tree_id for s in stops if _nominal(s) and s.reached}:
         positives |= feasible(tree)
     if not positives:
         return None

@@ -44,6 +44,8 @@ class MotionSettings:
     check_step_rad: float = 0.02
     shortcut_attempts: int = 60
     seed: int = 0
+    # A free straight move is what shortcutting would leave of any candidate: plan none then.
+    straight_first: bool = True
     max_velocities: tuple[float, ...] = field(default_factory=description.arm_max_velocities)
     max_accel: float = ARM_MAX_ACCEL
 
@@ -64,13 +66,21 @@ def plan_motion(scene: PlanningScene, start: np.ndarray, goal: np.ndarray,
     """Plan, shortcut (unless told not to) and time a motion from start to goal joints;
     MotionPlanningError where there is none."""
     clock = _Stopwatch()
-    candidates = plan_candidates(scene, start, goal, settings)
-    planned = min(candidates, key=path_length)
-    clock.lap("plan")
-    rng = np.random.default_rng(settings.seed)
-    path = shortcut_path(scene, planned, settings.shortcut_attempts, settings.check_step_rad,
-                         rng) if shortcut else planned
-    clock.lap("shortcut")
+    straight = (shortcut and settings.straight_first and scene.valid(start)
+                and scene.motion_valid(start, goal, settings.check_step_rad))
+    if straight:
+        candidates = [np.array([start, goal], dtype=float)]
+        planned = path = candidates[0]
+        clock.lap("plan")
+        clock.lap("shortcut")
+    else:
+        candidates = plan_candidates(scene, start, goal, settings)
+        planned = min(candidates, key=path_length)
+        clock.lap("plan")
+        rng = np.random.default_rng(settings.seed)
+        path = shortcut_path(scene, planned, settings.shortcut_attempts,
+                             settings.check_step_rad, rng) if shortcut else planned
+        clock.lap("shortcut")
     try:
         trajectory = time_path(scene, path, np.array(settings.max_velocities),
                                settings.max_accel, settings.check_step_rad)

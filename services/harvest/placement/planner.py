@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial import cKDTree
 
-from schemas.world import World
+from schemas.world import Tree, World
 from services.harvest.arm.collision import CollisionChecker
 from services.harvest.arm.kinematics import ArmKinematics, arm_kinematics
 from services.harvest.placement.candidates import (
@@ -166,15 +166,17 @@ class _Request:
 def plan_bases(fruits: Sequence[FruitTarget], world: World, maps: PlanningMaps,
                config: BasePlanConfig | None = None,
                start: tuple[float, float] | None = None,
-               context: WorldContext | None = None) -> BasePlan:
+               context: WorldContext | None = None, facing: float | None = None) -> BasePlan:
     """Stations covering `fruits` (world frame); drive order from `start` (default: the world's
-    robot_start). `context` (WorldContext.build) is built here when not given. `config` may
+    robot_start). `facing` (a yaw): only stations on the side of the row that a base so turned
+    faces it from (the lane it is in), scored by distance from each tree's stop on that side;
+    None: either side. `context` (WorldContext.build) is built here when not given. `config` may
     change the method, weights and grouping constants; the constants the tables were built
     with (tolerances, yaw samples, footprint margin) stay those of `maps.config`."""
     started = time.perf_counter()
     config = config or maps.config
     context = context or WorldContext.build(world, maps)
-    request = _prepare(fruits, world, maps, config, context)
+    request = _prepare(fruits, world, maps, config, context, facing)
     prepared = time.perf_counter()
     _collect_candidates(request)
     _validate(request)
@@ -198,16 +200,27 @@ def plan_bases(fruits: Sequence[FruitTarget], world: World, maps: PlanningMaps,
 
 
 def _prepare(fruits: Sequence[FruitTarget], world: World, maps: PlanningMaps,
-             config: BasePlanConfig, context: WorldContext) -> _Request:
+             config: BasePlanConfig, context: WorldContext, facing: float | None) -> _Request:
     positions = np.array([f.position for f in fruits], dtype=float).reshape(-1, 3)
-    stops = {t.id: (t.nominal_stop.x, t.nominal_stop.y) for t in world.trees}
+    sides = context.sides
+    if facing is not None:
+        sides = sides[np.cos(sides - facing) > 0]
+    stops = {t.id: _stop_facing(t, facing) for t in world.trees}
     trunks = np.array([t.trunk.position for t in world.trees], dtype=float)
     ids = [t.id for t in world.trees]
     references = np.array([
         stops.get(f.tree_id or "", stops[ids[int(np.argmin(np.hypot(*(trunks - p[:2]).T)))]])
         for f, p in zip(fruits, positions, strict=True)], dtype=float).reshape(-1, 2)
-    return _Request(maps, config, list(fruits), positions, context.footprint, context.sides,
+    return _Request(maps, config, list(fruits), positions, context.footprint, sides,
                     references)
+
+
+def _stop_facing(tree: Tree, facing: float | None) -> tuple[float, float]:
+    """The tree's stop on the side `facing` looks from (its nominal one when None)."""
+    stop = tree.nominal_stop
+    if facing is not None and math.cos(stop.yaw - facing) < 0:
+        stop = tree.far_stop
+    return stop.x, stop.y
 
 
 def _collect_candidates(request: _Request) -> None:

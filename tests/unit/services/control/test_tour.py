@@ -2,11 +2,16 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 
+from description import FOOTPRINT_LENGTH, FOOTPRINT_WIDTH
 from schemas.geometry import Pose2D
 from services.control.tour import plan_tour, stop_errors
 from services.sim.worldgen import generate_world
+from worldmap import FOOTPRINT_MARGIN_M
+from worldmap.footprint import Footprint
+from worldmap.grid import grid_from_world
 
 
 def test_tour_visits_every_tree_in_order_or_the_ones_asked() -> None:
@@ -35,3 +40,33 @@ def test_unknown_tree_ids_are_quoted_a_few_at_most() -> None:
     message = str(caught.value)
     assert "no-such-tree-0" in message and "and 399995 more" in message
     assert len(message) < 500
+
+
+def test_both_sides_come_back_along_the_far_lane_facing_each_tree() -> None:
+    world = generate_world(2)
+    stops = plan_tour(world, ["tree1", "tree2"], sides="both")
+    assert [(s.tree_id, s.side) for s in stops] == [
+        ("tree1", "lane"), ("tree2", "lane"), ("tree2", "far"), ("tree1", "far")]
+    tree = world.trees[0]
+    lane, far = stops[0].target, stops[3].target
+    cy = tree.canopy.center[1]
+    # the same distance from the canopy's centre, on the other side of it, facing it
+    assert far.x == pytest.approx(lane.x)
+    assert far.y - cy == pytest.approx(cy - lane.y) and far.y > cy > lane.y
+    assert math.cos(far.yaw) == pytest.approx(0.0, abs=1e-9)
+    assert math.sin(far.yaw) == pytest.approx(-1.0)
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3, 11])
+def test_every_far_stop_has_room_for_the_padded_base_to_turn(seed: int) -> None:
+    """The generated far lane is wide enough for navigation to reach and leave each far stop:
+    the padded footprint is free there at every heading it turns through."""
+    world = generate_world(seed)
+    grid = grid_from_world(world, 0.05)
+    padded = Footprint(grid, FOOTPRINT_LENGTH, FOOTPRINT_WIDTH, FOOTPRINT_MARGIN_M)
+    for stop in plan_tour(world, sides="both"):
+        if stop.side == "far":
+            t = stop.target
+            blocked = [yaw for yaw in np.linspace(-math.pi, math.pi, 36, endpoint=False)
+                       if padded.collides(t.x, t.y, float(yaw))]
+            assert not blocked, f"{stop.tree_id}: blocked at yaw {blocked[:3]}"

@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
+import description
+from services.harvest.config import LOOK_JOINTS
 from services.harvest.reach.cache import load_or_build_map
-from services.harvest.selection import select, workspace_radius
+from services.harvest.selection import select, views_towards, workspace_radius
 
 SHOULDER = np.array([0.0, 0.0, 0.0775 + 0.222])  # joint0 and joint1 origins in the URDF
 
@@ -45,3 +48,28 @@ def test_fruits_come_nearest_the_camera_first(rmap) -> None:
     order = [c.fruit_id for c in select("basic", ["far", "near", "mid"], points, camera, rmap,
                                         SHOULDER, 1.2, 40.0)]
     assert order == ["near", "mid", "far"]
+
+
+def _camera_axis_in_link0(q) -> tuple[np.ndarray, np.ndarray]:
+    """The tcp's position and approach axis (z) in link0, by Pinocchio on the URDF."""
+    model = pin.buildModelFromUrdf(str(description.URDF_PATH))
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, np.asarray(q, float))
+    tcp = (data.oMf[model.getFrameId(description.ARM_BASE_FRAME)].inverse()
+           * data.oMf[model.getFrameId(description.TOOL_FRAME)])
+    return tcp.translation, tcp.rotation[:, 2]
+
+
+@pytest.mark.parametrize("k", [0, 4, 8])
+def test_a_station_looks_from_the_views_that_point_nearest_the_fruits(k: int) -> None:
+    position, axis = _camera_axis_in_link0(LOOK_JOINTS[k])
+    target = position + 0.7 * axis  # straight ahead of view k
+    chosen = views_towards(LOOK_JOINTS, target, 3)
+    assert chosen[0] == LOOK_JOINTS[k] and len(chosen) == 3
+
+    def angle(q) -> float:
+        p, a = _camera_axis_in_link0(q)
+        return float(np.arccos(np.clip(a @ (target - p) / np.linalg.norm(target - p), -1, 1)))
+
+    others = sorted(LOOK_JOINTS, key=angle)
+    assert list(chosen) == others[:3]

@@ -36,7 +36,7 @@ def detour(blocked):
 @pytest.fixture(scope="module")
 def to_fruit(orchard):
     choice = solve_grasp(orchard.scene, orchard.fruits[0], STOW)
-    return plan_motion(orchard.scene, STOW, choice.pre_grasp)
+    return plan_motion(orchard.scene, STOW, choice.pre_grasp, MotionSettings(straight_first=False))
 
 
 def _all_valid(scene: PlanningScene, plan) -> None:
@@ -78,6 +78,17 @@ def test_the_same_seed_gives_the_same_motion_and_another_seed_another(blocked, d
     other = plan_motion(blocked[0], SWEEP_START, SWEEP_GOAL,
                         dataclasses.replace(MotionSettings(), seed=7), shortcut=False)
     assert other.candidate_lengths != detour.candidate_lengths
+
+
+def test_a_free_straight_move_is_taken_without_planning_and_equals_the_shortcut(orchard,
+                                                                                to_fruit) -> None:
+    goal = to_fruit.planned[-1]
+    assert orchard.scene.motion_valid(STOW, goal, MotionSettings().check_step_rad)
+    straight = plan_motion(orchard.scene, STOW, goal)
+    assert straight.candidate_lengths == (pytest.approx(np.linalg.norm(goal - STOW)),)
+    np.testing.assert_allclose(straight.path, to_fruit.path, atol=1e-12)
+    np.testing.assert_allclose(straight.trajectory.positions, to_fruit.trajectory.positions,
+                               atol=1e-12)
 
 
 def test_an_invalid_goal_is_refused_with_the_reason(blocked) -> None:

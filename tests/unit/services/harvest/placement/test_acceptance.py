@@ -273,3 +273,18 @@ def test_coverage_against_brute_force(maps, plans):
     coverage = len(assigned) / (len(assigned) + len(missed))
     print(f"coverage {coverage:.3f} ({len(assigned)} assigned, brute force also reaches {missed})")
     assert coverage >= 0.95
+
+
+def test_stations_facing_one_lane_stay_in_it(maps, plans):
+    """Touring both sides, each lane's stations are its own: none across the row, and each
+    lane's cover most of the fruits."""
+    world, fruits, _ = plans[1]
+    for facing, lane in ((math.pi / 2, -1.0), (-math.pi / 2, 1.0)):  # near lane: negative y
+        plan = plan_bases(fruits, world, maps, facing=facing)
+        assert plan.stations
+        for station in plan.stations:
+            x, y, yaw = station.base
+            tree = min(world.trees, key=lambda t: abs(t.trunk.position[0] - x))
+            assert (y - tree.canopy.center[1]) * lane > 0, station
+            assert math.cos(yaw - facing) > 0, station  # it faces the row from that lane
+        assert sum(len(s.fruit_ids) for s in plan.stations) > 0.7 * len(fruits)
