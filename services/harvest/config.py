@@ -11,22 +11,25 @@ from services.harvest.reach.cache import DEFAULT_MAP_PATH
 # Over the bin on the Husky's rear, tcp pointing down, 0.25 m above its rim (least squares on
 # the URDF's kinematics near the stow pose; the simulator judges each release: bin or ground).
 DROP_JOINTS = (-0.389, 1.697, -1.933, -0.679, -2.806, 0.0)
-# Where the camera looks from at a stop: pulled back 0.2 m behind link0 and 0.9-0.95 m above it,
-# the view yawed -0.55, 0 and +0.55 rad, pitched up 0.3 rad, then down 0.15 and 0.6 rad. From a
-# nominal stop the arm base is 0.25-0.35 m from the canopy, too near for one image: on worlds 3
-# and 4 these nine saw 66 of 73 lane-side fruits, 13 of 13 high ones, 1 of 10 deep in the canopy
-# and 2 of 13 behind the trunk (without the upward row: 5 of 13 high). Least squares on the
-# URDF's kinematics; each pose collision-free.
+# Where the camera looks from at a stop: 0.2 m behind link0 and, row by row, 0.95, 0.75 and
+# 0.6 m above it, pitched up 0.3 rad, down 0.1 and down 0.5 rad, each row yawed -0.55, 0 and
+# +0.55 rad (left to right, then back). From a nominal stop the arm base is 0.25-0.35 m from the
+# canopy, too near for one image. Of the generated fruits these nine saw, on worlds 3 and 4,
+# 67 of 73 lane-side, 13 of 13 high, 0 of 10 deep in the canopy and 3 of 13 behind the trunk
+# (those are seen from the far lane); on worlds 11 and 1, 63 of 70 lane-side. The unseen rest
+# hide behind foliage from anywhere in the lane the arm reaches: shifting the camera 0.2-0.35 m
+# sideways for parallax saw 62 and 58 of those 70. Least squares on the URDF's kinematics;
+# each pose collision-free.
 LOOK_JOINTS = (
-    (0.079, 1.179, -1.195, 0.473, -1.257, -0.008),
+    (-0.786, 1.150, -1.327, 0.254, -1.099, -0.046),
     (-0.471, 1.179, -1.195, 0.473, -1.257, -0.008),
-    (-1.021, 1.179, -1.195, 0.473, -1.257, -0.008),
-    (-0.978, 1.113, -0.987, 0.440, -1.835, 0.054),
-    (-0.428, 1.113, -0.987, 0.440, -1.835, 0.054),
-    (0.122, 1.113, -0.987, 0.440, -1.835, 0.054),
-    (0.147, 0.875, -0.530, 0.554, -2.479, 0.217),
-    (-0.403, 0.875, -0.530, 0.554, -2.479, 0.217),
-    (-0.953, 0.875, -0.530, 0.554, -2.479, 0.217),
+    (-0.167, 1.199, -1.135, 0.705, -1.319, 0.043),
+    (-0.110, 1.485, -1.414, 0.666, -1.727, 0.044),
+    (-0.433, 1.467, -1.478, 0.432, -1.661, -0.004),
+    (-0.765, 1.440, -1.623, 0.215, -1.492, -0.039),
+    (-0.764, 1.588, -1.775, 0.197, -1.887, -0.042),
+    (-0.428, 1.616, -1.618, 0.427, -2.068, -0.001),
+    (-0.097, 1.636, -1.545, 0.680, -2.143, 0.066),
 )
 Joints = tuple[float, float, float, float, float, float]
 

@@ -50,6 +50,7 @@ from schemas.sim import (
 from schemas.world import load_world
 from services.harvest.arm.kinematics import arm_kinematics
 from services.harvest.config import HarvestConfig
+from services.harvest.pick.grasp_pose import solve_grasp
 from services.harvest.pick.motion import MotionPlanningError, MotionSettings
 from services.harvest.pick.scene import PlanningScene, map_to_arm_base, tree_obstacles
 from services.harvest.pick.timing import TimedPath
@@ -114,11 +115,26 @@ class HarvestService:
         fruits = [FruitTarget(f.id, (f.position_map.x, f.position_map.y, f.position_map.z))
                   for f in request.fruits]
         plan = plan_bases(fruits, self._world, self._maps, start=start, context=self._context,
-                          facing=request.facing_yaw)
+                          facing=request.facing_yaw, grasp_check=self._pick_check())
         stations = [Station(pose=Pose2D(x=s.base[0], y=s.base[1], yaw=s.base[2]),
                             fruit_ids=s.fruit_ids) for s in plan.stations]
         return StationPlan(header=self._node.header(self._node.keys.stations), stations=stations,
                            unreachable=[u["id"] for u in plan.unreachable])
+
+    def _pick_check(self):
+        """The pick's own grasp test (its IK, with the trees' trunks and branches, which the
+        map's model lacks) at a candidate station, from the stowed arm; one scene per pose."""
+        scenes: dict[tuple[float, float, float], tuple[Pose2D, PlanningScene]] = {}
+        stow = np.array(description.STOW_JOINTS)
+
+        def check(base: tuple[float, float, float], fruit: np.ndarray) -> bool:
+            if base not in scenes:
+                pose = Pose2D(x=base[0], y=base[1], yaw=base[2])
+                scenes[base] = pose, PlanningScene(tree_obstacles(self._world.trees, pose))
+            pose, scene = scenes[base]
+            return solve_grasp(scene, map_to_arm_base(fruit[None], pose)[0], stow) is not None
+
+        return check
 
     # --- harvesting
     def _execute(self, goal: ServerGoal[HarvestGoal, HarvestFeedback]) -> HarvestResult:

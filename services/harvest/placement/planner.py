@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -128,6 +128,10 @@ def _meta_number(rmap: ReachabilityMap, *keys: str) -> float:
     return number
 
 
+# (base x, y, yaw in the world, fruit centre in the world) -> whether that grasp is possible
+GraspCheck = Callable[[tuple[float, float, float], np.ndarray], bool]
+
+
 @dataclass(frozen=True)
 class WorldContext:
     """What depends on the world but not on the fruits: the occupancy grid of navigation, the
@@ -161,22 +165,28 @@ class _Request:
     reasons: dict[int, str] = field(default_factory=dict)
     fallbacks: dict[int, list[Proposal]] = field(default_factory=dict)  # best first
     kd_seconds: float = 0.0
+    grasp_check: GraspCheck | None = None
 
 
 def plan_bases(fruits: Sequence[FruitTarget], world: World, maps: PlanningMaps,
                config: BasePlanConfig | None = None,
                start: tuple[float, float] | None = None,
-               context: WorldContext | None = None, facing: float | None = None) -> BasePlan:
+               context: WorldContext | None = None, facing: float | None = None,
+               grasp_check: GraspCheck | None = None) -> BasePlan:
     """Stations covering `fruits` (world frame); drive order from `start` (default: the world's
     robot_start). `facing` (a yaw): only stations on the side of the row that a base so turned
     faces it from (the lane it is in), scored by distance from each tree's stop on that side;
-    None: either side. `context` (WorldContext.build) is built here when not given. `config` may
+    None: either side. `grasp_check(base, fruit)`: a further test of each grasp the map's model
+    passed (the pick's own, with the trees, which the map does not know); a failing pair goes to
+    its fallbacks like any other. `context` (WorldContext.build) is built here when not given.
+    `config` may
     change the method, weights and grouping constants; the constants the tables were built
     with (tolerances, yaw samples, footprint margin) stay those of `maps.config`."""
     started = time.perf_counter()
     config = config or maps.config
     context = context or WorldContext.build(world, maps)
     request = _prepare(fruits, world, maps, config, context, facing)
+    request.grasp_check = grasp_check
     prepared = time.perf_counter()
     _collect_candidates(request)
     _validate(request)
@@ -453,7 +463,9 @@ def _solve_grasps(request: _Request,
     facing = np.array([p.facing for p, _ in pairs])
     fruit = request.positions[[f for _, f in pairs]]
     q = refine(maps.reach, maps.kinematics, maps.checker, base, facing, fruit)
-    return [(p, f, q[k]) for k, (p, f) in enumerate(pairs) if np.all(np.isfinite(q[k]))]
+    check = request.grasp_check
+    return [(p, f, q[k]) for k, (p, f) in enumerate(pairs) if np.all(np.isfinite(q[k]))
+            and (check is None or check(p.base, request.positions[f]))]
 
 
 def _ordered(stations: list[Station], origin: np.ndarray) -> tuple[list[Station], float]:

@@ -288,3 +288,23 @@ def test_stations_facing_one_lane_stay_in_it(maps, plans):
             assert (y - tree.canopy.center[1]) * lane > 0, station
             assert math.cos(yaw - facing) > 0, station  # it faces the row from that lane
         assert sum(len(s.fruit_ids) for s in plan.stations) > 0.7 * len(fruits)
+
+
+def test_a_grasp_the_pick_refuses_sends_its_fruit_to_another_pose_or_none(maps, plans):
+    world, fruits, by_method = plans[1]
+    plain = by_method["cover"]
+    refused = {plain.stations[0].base}  # the pick finds no grasp from the first station
+    calls = []
+
+    def check(base, fruit) -> bool:
+        calls.append(base)
+        return base not in refused
+
+    plan = plan_bases(fruits, world, maps, grasp_check=check)
+    assert calls and all(s.base not in refused for s in plan.stations)
+    moved = set(plain.stations[0].fruit_ids)
+    placed = {i for s in plan.stations for i in s.fruit_ids}
+    unreachable = {u["id"] for u in plan.unreachable}
+    assert moved <= placed | unreachable and moved & placed  # most find another station
+    nothing = plan_bases(fruits[:5], world, maps, grasp_check=lambda base, fruit: False)
+    assert not nothing.stations and len(nothing.unreachable) == 5
