@@ -32,6 +32,9 @@ MAX_LINEAR_SPEED = 1.0
 MAX_LINEAR_ACCEL = 3.0
 MAX_ANGULAR_SPEED = 2.0
 MAX_ANGULAR_ACCEL = 6.0
+# Every arm joint's acceleration limit (rad/s^2; the URDF has none): what the simulator plays
+# and the pick's timing plans under.
+ARM_MAX_ACCEL = 4.0
 
 # Where link0 sits in base_link: on the top plate, 0.39 m forward, 0.38 m above the ground.
 ARM_MOUNT_XYZ = (0.39, 0.0, 0.248)

@@ -6,6 +6,7 @@ import math
 
 from pydantic import Field, model_validator
 
+from description import ARM_MAX_ACCEL
 from schemas.base import Strict
 
 DEFAULT_STATE_FILE = "run/sim-state-{robot}.json"  # beside the supervisor's run/logs/
@@ -86,7 +87,8 @@ class SimConfig(Strict):
     camera: CameraConfig = CameraConfig()
     lidar: LidarConfig = LidarConfig()
     grasp_radius_m: float = Field(default=0.03, gt=0)
-    arm_accel_limit: float = Field(default=4.0, gt=0, description="rad/s^2, every joint")
+    arm_accel_limit: float = Field(default=ARM_MAX_ACCEL, gt=0,
+                                   description="rad/s^2, every joint")
     request_timeout_s: float = Field(default=10.0, gt=0,
                                      description="Wall seconds a query waits for the sim loop")
     state_file: str | None = Field(

@@ -1,6 +1,6 @@
-"""`orchard demo --system irm` on one tree, end to end through the supervisor: recorder,
-simulator, perception, navigation, harvest and control as their own processes. The report's
-harvest is the simulator's judgement (its truth, read by the CLI alone)."""
+"""`orchard demo --system irm` on one tree, from both lanes, end to end through the supervisor:
+recorder, simulator, perception, navigation, harvest and control as their own processes. The
+report's harvest is the simulator's judgement (its truth, read by the CLI alone)."""
 
 from __future__ import annotations
 
@@ -26,6 +26,9 @@ def test_irm_harvests_a_tree_as_the_simulator_judges(tmp_path) -> None:
     assert believed == tree["harvested"] == report["harvested"]
     assert report["attempts"] == tree["attempts"] >= tree["harvested"]
     assert report["system"] == "irm" and report["mission_seconds"] > 0
+    # round the row's end to the far lane, and the tree seen from there too
+    sides = [(stop["side"], stop["reached"]) for stop in report["stops"] if not stop["station"]]
+    assert sides == [("lane", True), ("far", True)], sides
 
     summary = orchard("replay", str(recording), "--summary", "--json")
     assert summary.returncode == 0, summary.stderr

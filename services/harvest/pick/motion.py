@@ -27,7 +27,6 @@ from services.harvest.pick.timing import TimedPath, TimingError, time_path
 
 ou.setLogLevel(ou.LOG_WARN)
 
-ARM_MAX_ACCEL = 4.0  # rad/s^2, every joint: the simulator's arm_accel_limit
 
 
 class MotionPlanningError(Exception):
@@ -47,7 +46,7 @@ class MotionSettings:
     # A free straight move is what shortcutting would leave of any candidate: plan none then.
     straight_first: bool = True
     max_velocities: tuple[float, ...] = field(default_factory=description.arm_max_velocities)
-    max_accel: float = ARM_MAX_ACCEL
+    max_accel: float = description.ARM_MAX_ACCEL
 
 
 @dataclass(frozen=True)

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 import description
+from description import ARM_MAX_ACCEL
 from schemas.sim import ArmTrajectoryGoal
-from services.harvest.pick.motion import ARM_MAX_ACCEL
 from services.harvest.pick.scene import PlanningScene
 from services.harvest.pick.timing import SAMPLE_DT_S, time_path
 from services.sim.trajectory import Trajectory, timing_violation

@@ -16,6 +16,7 @@ from services.perception.detector.network import YoloV5
 from services.perception.detector.train import (
     TrainConfig,
     TrainReport,
+    _start,
     learning_rate,
     make_optimizer,
 )
@@ -59,6 +60,21 @@ def test_batches_are_seeded_per_epoch(disc_dataset: Path) -> None:
     later = [b[0] for b in train_batches(data, 4, seed=3, epoch=1, cfg=cfg)]
     assert len(first) == 1 and all(torch.equal(a, b) for a, b in zip(first, again, strict=True))
     assert not torch.equal(first[0], later[0])
+
+
+def test_the_same_seed_trains_the_same_weights_and_another_seed_others(disc_dataset: Path) -> None:
+    """What makes `orchard perception train` reproduce the shipped weights: initial weights,
+    batches, augmentation and steps all follow the seed."""
+    data = DetectionSet(disc_dataset, "train")
+
+    def weights(seed: int) -> dict[str, torch.Tensor]:
+        run = _start(TrainConfig(epochs=2, batch=2, close_mosaic=0, seed=seed), len(data))
+        run.train_epoch(data, 0)
+        return {k: v.clone() for k, v in run.ema.module.state_dict().items()}
+
+    first, again, other = weights(5), weights(5), weights(6)
+    assert all(torch.equal(first[k], again[k]) for k in first)
+    assert not all(torch.equal(first[k], other[k]) for k in first)
 
 
 def test_learning_rate_warms_up_then_decays_to_its_final_fraction() -> None:
