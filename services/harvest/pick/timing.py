@@ -9,7 +9,8 @@ TOPP-RA (`toppra`) then finds the fastest timing along the spline within the lim
 the corners instead of stopping at them. TOPP-RA enforces its constraints at grid points only, so
 the samples handed out are checked against the true limits and the whole trajectory is slowed
 uniformly where they are exceeded (time scaled by k divides velocities by k, accelerations by
-k^2).
+k^2). Where no spline is clear (a corner or an end in near contact), each straight segment is
+timed on its own from rest to rest: slower, but exactly on the lines that were checked.
 """
 
 from __future__ import annotations
@@ -68,10 +69,27 @@ def time_path(scene: PlanningScene, path: np.ndarray, max_velocities: np.ndarray
     path = np.asarray(path, dtype=float)
     if np.allclose(path, path[0]):  # nowhere to go
         return TimedPath(np.zeros(1), path[:1].copy(), np.zeros((1, path.shape[1])))
-    spline = _clear_spline(scene, path, check_step_rad)
-    trajectory = _toppra(spline, LIMIT_SHARE * np.asarray(max_velocities),
-                         LIMIT_SHARE * max_accel)
-    return _sampled(trajectory, np.asarray(max_velocities), max_accel, sample_dt)
+    velocities = np.asarray(max_velocities)
+    try:
+        splines = [_clear_spline(scene, path, check_step_rad)]
+    except TimingError as exc:
+        logging.getLogger(__name__).info("%s: stopping at each of its %d corners", exc,
+                                         len(path) - 2)
+        splines = [toppra.SplineInterpolator([0.0, float(np.linalg.norm(b - a))], [a, b])
+                   for a, b in itertools.pairwise(path) if not np.allclose(a, b)]
+    timed = [_sampled(_toppra(spline, LIMIT_SHARE * velocities, LIMIT_SHARE * max_accel),
+                      velocities, max_accel, sample_dt) for spline in splines]
+    return _joined(timed)
+
+
+def _joined(parts: list[TimedPath]) -> TimedPath:
+    """One path through parts that each end at rest where the next starts."""
+    times, positions, velocities = [parts[0].times], [parts[0].positions], [parts[0].velocities]
+    for part in parts[1:]:
+        times.append(part.times[1:] + times[-1][-1])
+        positions.append(part.positions[1:])
+        velocities.append(part.velocities[1:])
+    return TimedPath(np.concatenate(times), np.vstack(positions), np.vstack(velocities))
 
 
 def _clear_spline(scene: PlanningScene, path: np.ndarray,

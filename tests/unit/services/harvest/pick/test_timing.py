@@ -63,3 +63,31 @@ def test_goal_points_are_a_timed_goal_the_simulator_accepts(timed) -> None:
     assert len(goal.points) == len(timed.times) - 1
     assert goal.points[-1].time_from_start_s == pytest.approx(timed.duration)
     assert timing_violation(goal.points, VMAX, CORNERED[0]) is None
+
+
+class OnlyThePolyline:
+    """A scene where nothing off the checked straight lines is free: no spline can be clear."""
+
+    def __init__(self, path: np.ndarray) -> None:
+        self.path = path
+
+    def valid(self, q: np.ndarray) -> bool:
+        return any(_off_segment(q, a, b) < 1e-6 for a, b in itertools.pairwise(self.path))
+
+
+def _off_segment(q: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    share = np.clip(np.dot(q - a, b - a) / np.dot(b - a, b - a), 0.0, 1.0)
+    return float(np.linalg.norm(q - (a + share * (b - a))))
+
+
+def test_where_no_spline_is_clear_it_stops_at_each_corner_on_the_checked_lines() -> None:
+    scene = OnlyThePolyline(CORNERED)
+    timed = time_path(scene, CORNERED, VMAX, ARM_MAX_ACCEL, 0.02)  # type: ignore[arg-type]
+    assert all(scene.valid(q) for q in timed.positions)
+    for corner in CORNERED[1:-1]:
+        at = np.flatnonzero(np.all(np.isclose(timed.positions, corner, atol=1e-9), axis=1))
+        assert len(at) == 1 and not np.any(timed.velocities[at[0]])  # at rest there
+    np.testing.assert_allclose(timed.positions[[0, -1]], CORNERED[[0, -1]], atol=1e-9)
+    assert timing_violation(ArmTrajectoryGoal(points=timed.goal_points()).points, VMAX,
+                            CORNERED[0]) is None
+    assert np.all(np.diff(timed.times) > 0)
