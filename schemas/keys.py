@@ -197,6 +197,12 @@ class Keys:
         """Queryable: a StationRequest in, a StationPlan out (inverse reachability)."""
         return self.of("harvest", "stations")
 
+    @property
+    def harvest_markers(self) -> str:
+        """foxglove.SceneUpdate in `map`: each arm motion's planned tcp path as it starts, and
+        each attempted fruit's outcome."""
+        return self.of("harvest", "markers")
+
     # control
     @property
     def mission(self) -> ActionKeys:

@@ -114,6 +114,16 @@ class TextPrimitive(Strict):
     text: str
 
 
+class LinePrimitive(Strict):
+    type: int = Field(default=0, ge=0, le=2,
+                      description="0: LINE_STRIP, 1: LINE_LOOP, 2: LINE_LIST")
+    pose: Pose
+    thickness: float = Field(gt=0)
+    scale_invariant: bool = True
+    points: list[Vector3]
+    color: Color
+
+
 class SceneEntity(Strict):
     timestamp: Time
     frame_id: str
@@ -121,6 +131,7 @@ class SceneEntity(Strict):
     lifetime: Duration = Duration(sec=0, nsec=0)
     frame_locked: bool = False
     spheres: list[SpherePrimitive] = []
+    lines: list[LinePrimitive] = []
     texts: list[TextPrimitive] = []
 
 
@@ -131,7 +142,8 @@ class SceneEntityDeletion(Strict):
 
 
 class SceneUpdate(Message):
-    """foxglove.SceneUpdate: the fruits perception believes in, in `map`."""
+    """foxglove.SceneUpdate: 3D markers (perception's fruits; the harvest's arm paths and
+    outcomes)."""
 
     deletions: list[SceneEntityDeletion] = []
     entities: list[SceneEntity]

@@ -52,6 +52,7 @@ def _by_subject() -> dict[tuple[str, str], type[BaseModel]]:
         k.detections: perception.ImageAnnotations,
         k.fruit_markers: perception.SceneUpdate,
         k.stations: harvest.StationRequest,
+        k.harvest_markers: perception.SceneUpdate,
         k.fleet_status: mission.FleetStatus,
         k.recording: mission.RecordingStarted,
     }

@@ -26,6 +26,7 @@ from fabric.action import (
 )
 from fabric.node import Node, RequestError
 from schemas.action import GoalStatus
+from schemas.base import Time
 from schemas.geometry import Pose2D
 from schemas.harvest import (
     FruitOutcome,
@@ -36,7 +37,7 @@ from schemas.harvest import (
     StationPlan,
     StationRequest,
 )
-from schemas.perception import FruitList, FruitQuery
+from schemas.perception import FruitList, FruitQuery, SceneUpdate
 from schemas.sim import (
     ArmTrajectoryFeedback,
     ArmTrajectoryGoal,
@@ -48,11 +49,17 @@ from schemas.sim import (
     JointState,
 )
 from schemas.world import load_world
+from services.harvest import markers
 from services.harvest.arm.kinematics import arm_kinematics
 from services.harvest.config import HarvestConfig
 from services.harvest.pick.grasp_pose import solve_grasp
 from services.harvest.pick.motion import MotionPlanningError, MotionSettings
-from services.harvest.pick.scene import PlanningScene, map_to_arm_base, tree_obstacles
+from services.harvest.pick.scene import (
+    PlanningScene,
+    arm_base_to_map,
+    map_to_arm_base,
+    tree_obstacles,
+)
 from services.harvest.pick.timing import TimedPath
 from services.harvest.picking import ArmFailed, Canceled, Picker
 from services.harvest.placement.config import BasePlanConfig
@@ -63,6 +70,7 @@ from services.harvest.selection import Candidate, select, views_towards, workspa
 log = logging.getLogger(__name__)
 SHOULDER_IN_LINK0 = np.array([0.0, 0.0, description.SHOULDER_HEIGHT_IN_LINK0])
 CANCEL_POLL_S = 0.01  # how often a playing arm motion looks for a cancel of the harvest
+PATH_EVERY = 5  # trajectory samples (0.02 s apart) per point of the path shown in a recording
 
 
 class HarvestService:
@@ -191,7 +199,12 @@ class HarvestService:
             return outcome("failed", "harvest canceled")
         seconds = spent.add(result.motion_s, result.compute_s, result.grips)
         run.harvested += result.harvested
-        return outcome("harvested" if result.harvested else "failed", result.reason, seconds)
+        kind = "harvested" if result.harvested else "failed"
+        position = run.positions[c.fruit_id]
+        self._node.publish(self._node.keys.harvest_markers, SceneUpdate, **markers.outcome(
+            Time.now(), c.fruit_id,
+            np.array([position.x, position.y, position.z]), kind, result.reason))
+        return outcome(kind, result.reason, seconds)
 
     def _views_towards(self, fruit_ids: list[str], base: Pose2D) -> tuple:
         """At a station: the `station_views` look poses whose camera points nearest the planned
@@ -272,12 +285,28 @@ class _FabricArm:
     def move(self, trajectory: TimedPath) -> float:
         if len(trajectory.times) < 2:
             return 0.0
+        self._show(trajectory)
         try:
             handle = self._service._arm.send_goal(ArmTrajectoryGoal(
                 points=trajectory.goal_points()))
         except GoalRejected as exc:
             raise ArmFailed(f"the arm refused the trajectory: {exc}") from exc
         return self._wait(handle)
+
+    def _show(self, trajectory: TimedPath) -> None:
+        """The tcp's path in `map` (a point every PATH_EVERY samples and the end) to the
+        recording, before the arm plays it."""
+        service = self._service
+        with service._lock:
+            base = service._base
+        if base is None:
+            return
+        picked = np.unique(np.append(np.arange(0, len(trajectory.times), PATH_EVERY),
+                                     len(trajectory.times) - 1))
+        tcp, _ = arm_kinematics().tool_pose(trajectory.positions[picked])
+        node = service._node
+        node.publish(node.keys.harvest_markers, SceneUpdate, **markers.motion(
+            Time.now(), arm_base_to_map(tcp, base)))
 
     def _wait(self, handle: ClientGoal) -> float:
         deadline = time.monotonic() + self._service._config.arm_timeout_s

@@ -52,6 +52,16 @@ class Rod:
         return float(np.linalg.norm(point - (self.start + share * axis)))
 
 
+def arm_base_to_map(points: np.ndarray, base: Pose2D) -> np.ndarray:
+    """(N, 3) points in link0 of the arm on a base_link at `base` -> `map`."""
+    mount = collision_checker().kinematics.base_in_root.translation
+    in_base = np.asarray(points, float) + mount
+    c, s = math.cos(base.yaw), math.sin(base.yaw)
+    return np.stack((base.x + c * in_base[:, 0] - s * in_base[:, 1],
+                     base.y + s * in_base[:, 0] + c * in_base[:, 1],
+                     BASE_LINK_HEIGHT + in_base[:, 2]), axis=1)
+
+
 def map_to_arm_base(points: np.ndarray, base: Pose2D) -> np.ndarray:
     """(N, 3) points in `map` -> link0 of the arm on a base_link at `base` (ground at z = 0)."""
     mount = collision_checker().kinematics.base_in_root.translation

@@ -24,7 +24,7 @@ from schemas.harvest import (
     StationPlan,
     StationRequest,
 )
-from schemas.perception import FruitList, FruitQuery
+from schemas.perception import FruitList, FruitQuery, SceneUpdate
 from schemas.world import Fruit
 from services.harvest.config import HarvestConfig
 from services.harvest.node import HarvestService
@@ -92,6 +92,8 @@ def _send(client: ActionClient, goal: HarvestGoal, feedback=None):
 
 def test_basic_harvests_the_fruits_in_reach_as_the_simulator_judges(fleet) -> None:
     client, sim = fleet
+    shown: list[SceneUpdate] = []
+    client.subscribe(client.keys.harvest_markers, SceneUpdate, shown.append)
     phases: list[str] = []
     handle = _send(_client(client), HarvestGoal(system="basic", forget=True),
                    lambda f: phases.append(f.phase))
@@ -104,10 +106,29 @@ def test_basic_harvests_the_fruits_in_reach_as_the_simulator_judges(fleet) -> No
     assert len(judged) >= 2, (outcomes, states)
     assert believed == judged  # no fruit counted harvested that the simulator does not see so
     assert {"approach", "grasp", "retreat", "drop", "done"} <= set(phases)
+    _shows_each_motion_and_outcome(shown, outcomes)
     assert result.result.sim_seconds > 0
     again = _send(_client(client), HarvestGoal(system="basic")).result(timeout=60)
     assert all(o.outcome == "skipped" and o.reason == "attempted already"
                for o in again.result.outcomes)  # no fruit is attempted twice
+
+
+@pytest.mark.parametrize("fleet", [1.0], indirect=True)  # real time: as a robot runs
+def _shows_each_motion_and_outcome(shown: list[SceneUpdate], outcomes: dict) -> None:
+    """The recording's markers: some planned tcp path ends on each harvested fruit (the straight
+    move in puts the tcp on its centre), and each attempt is a sphere of its outcome's colour."""
+    ends = np.array([[e.lines[0].points[-1].x, e.lines[0].points[-1].y, e.lines[0].points[-1].z]
+                     for u in shown for e in u.entities if e.id == "arm/planned_tcp_path"])
+    spheres = {e.id: e.spheres[0].color for u in shown for e in u.entities
+               if e.id.startswith("outcome/")}
+    for fruit_id, o in outcomes.items():
+        if o.outcome == "skipped":
+            continue
+        colour = spheres[f"outcome/{fruit_id}"]
+        assert (colour.g > colour.r) == (o.outcome == "harvested")
+        if o.outcome == "harvested":
+            p = o.position_map
+            assert np.min(np.linalg.norm(ends - [p.x, p.y, p.z], axis=1)) < 0.01
 
 
 @pytest.mark.parametrize("fleet", [1.0], indirect=True)  # real time: as a robot runs
