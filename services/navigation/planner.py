@@ -29,6 +29,7 @@ log = logging.getLogger(__name__)
 
 Validity = Callable[[float, float, float], bool]
 _SAME_POINT_M = 1e-3
+BACK_OUT_STEP_M = 0.25
 
 ou.setLogLevel(ou.LOG_WARN)
 
@@ -71,8 +72,17 @@ class Planner:
         contact = self.goal_contact(goal)
         if contact is not None:
             raise PlanningError(f"goal footprint overlaps {contact.describe()}")
-        valid = self._validity(start)
         began = time.perf_counter()
+        try:
+            return self._plan(start, goal, began)
+        except PlanningError:
+            backed = self._backed_out(start, goal, began)
+            if backed is None:
+                raise
+            return backed
+
+    def _plan(self, start: Pose2D, goal: Pose2D, began: float) -> Plan:
+        valid = self._validity(start)
         for attempt in range(1, self.settings.attempts + 1):
             # OMPL ignores a seed of 0 (it then draws fresh randomness), so count from 1
             points = self._solve(start, goal, valid, self.settings.seed + attempt)
@@ -90,6 +100,28 @@ class Planner:
                      attempt, *blocked)
         raise PlanningError(f"no collision-free path from ({start.x:.2f}, {start.y:.2f}) to "
                             f"({goal.x:.2f}, {goal.y:.2f}) in {self.settings.attempts} attempts")
+
+    def _backed_out(self, start: Pose2D, goal: Pose2D, began: float) -> Plan | None:
+        """From a start too tight to turn in (a harvest station beside a trunk, say): straight
+        back along the heading first, a step further each time up to max_reverse_m, and a plan
+        from there. None when backing out does not help."""
+        valid = self._validity(start)
+        c, s = math.cos(start.yaw), math.sin(start.yaw)
+        steps = max(1, math.floor(self.settings.max_reverse_m / BACK_OUT_STEP_M + 1e-9))
+        for k in range(1, steps + 1):
+            d = k * BACK_OUT_STEP_M
+            back = Pose2D(x=start.x - d * c, y=start.y - d * s, yaw=start.yaw)
+            if first_blocked(_drive(start.x, start.y, back.x, back.y, start.yaw, self._step_m),
+                             valid) is not None:
+                return None
+            try:
+                rest = self._plan(back, goal, began)
+            except PlanningError:
+                continue
+            log.info("backing out %.2f m first", d)
+            return Plan((start, *rest.waypoints), (True, *rest.reversing), rest.length_m + d,
+                        rest.attempts, time.perf_counter() - began)
+        return None
 
     def _route(self, start: Pose2D, points: list[tuple[float, float]],
                goal: Pose2D) -> tuple[list[Pose2D], list[bool]]:

@@ -78,3 +78,22 @@ def test_start_inside_the_margin_may_leave() -> None:
     plan = p.plan(near_trunk, GOAL)
     assert plan.waypoints[-1] == GOAL
     assert plan.reversing[0]  # backing away: turning there would sweep the trunk
+
+
+def test_a_start_too_tight_to_turn_in_backs_out_first() -> None:
+    """An IRM station beside tree 5's trunk (far lane, default world): every way out begins
+    with a turn that sweeps the padded footprint into the trunk, so the plan reverses first."""
+    from services.sim.worldgen import generate_world
+
+    p = planner(generate_world(11))
+    start = Pose2D(x=13.34, y=0.78, yaw=-1.7036)
+    goal = Pose2D(x=10.229, y=1.237, yaw=-math.pi / 2)
+    assert not p.padded.collides(start.x, start.y, start.yaw)
+    plan = p.plan(start, goal)
+    assert plan.reversing[0] and plan.waypoints[1].yaw == start.yaw
+    backed = math.hypot(plan.waypoints[1].x - start.x, plan.waypoints[1].y - start.y)
+    assert 0.2 <= backed <= 1.5
+    poses = list(executed_poses(list(plan.waypoints), list(plan.reversing), 0.02, 0.02))
+    assert not any(p.bare.collides(*pose) for pose in poses)
+    far = [pose for pose in poses if math.hypot(pose[0] - start.x, pose[1] - start.y) > 0.3]
+    assert not any(p.padded.collides(*pose) for pose in far)
