@@ -78,7 +78,7 @@ def main() -> int:
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as cwd:
         endpoint = free_endpoint()
-        up = subprocess.Popen([sys.executable, "-m", "services.control.cli", "up",
+        up = subprocess.Popen([sys.executable, "-m", "cli", "up",
                                "--endpoint", endpoint], cwd=cwd, stdout=subprocess.DEVNULL,
                               stderr=subprocess.DEVNULL)
         try:

@@ -15,5 +15,5 @@
 No process runs this yet: the harvest service (`node.py`, `config.py`, `__main__.py`) and `pick/`
 (grasp approach and joint-space motion planning, paper 3.3) come with the harvesting issue.
 The `orchard map` and `orchard plan` commands live with the rest of the CLI in
-`services/control/cli/`.
+`cli/`.
 """

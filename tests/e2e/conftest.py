@@ -24,7 +24,7 @@ def planning_maps() -> None:
 
 def orchard(*args: str, timeout: float = 120,
             cwd: Path | None = None) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "services.control.cli", *args], cwd=cwd or ROOT,
+    return subprocess.run([sys.executable, "-m", "cli", *args], cwd=cwd or ROOT,
                           capture_output=True, text=True, timeout=timeout)
 
 

@@ -38,7 +38,7 @@ MUST_SURVIVE = {"navigation", "recorder"}
 def test_a_tour_survives_or_explains_a_killed_service(tmp_path, victim: str) -> None:
     endpoint, run_dir = f"tcp/127.0.0.1:{free_port()}", tmp_path / "run"
     up = subprocess.Popen(
-        [sys.executable, "-m", "services.control.cli", "up", "--endpoint", endpoint,
+        [sys.executable, "-m", "cli", "up", "--endpoint", endpoint,
          "--record", str(tmp_path / "chaos.mcap")], cwd=tmp_path, stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL)
     tour = None
@@ -47,7 +47,7 @@ def test_a_tour_survives_or_explains_a_killed_service(tmp_path, victim: str) -> 
             lambda: len(p := alive_pids(fleet_status(endpoint, run_dir))) == FLEET_SIZE and p,
             90, "the fleet up")
         tour = subprocess.Popen(
-            [sys.executable, "-m", "services.control.cli", "run", "--tour", "--json",
+            [sys.executable, "-m", "cli", "run", "--tour", "--json",
              "--endpoint", endpoint, "--run-dir", str(run_dir)], cwd=tmp_path,
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         wait_for(lambda: missions_started(run_dir) > 0, 60, "the tour under way")

@@ -55,7 +55,7 @@ def fleet(tmp_path):
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     recording = tmp_path / "fleet.mcap"
     process = subprocess.Popen(
-        [sys.executable, "-m", "services.control.cli", "up", "--endpoint", endpoint,
+        [sys.executable, "-m", "cli", "up", "--endpoint", endpoint,
          "--record", str(recording)], cwd=tmp_path, stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT, text=True)
     try:

@@ -71,7 +71,7 @@ def fleet(tmp_path_factory) -> Iterator[RunningFleet]:
     cwd = tmp_path_factory.mktemp("secured")
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     process = subprocess.Popen(
-        [sys.executable, "-m", "services.control.cli", "up", "--endpoint", endpoint,
+        [sys.executable, "-m", "cli", "up", "--endpoint", endpoint,
          "--record", str(cwd / "fleet.mcap")], cwd=cwd, stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT, text=True)
     running = RunningFleet(endpoint, cwd / "run", process, {})

@@ -26,7 +26,7 @@ INTO_THE_TOUR_S = 1.0
 def fleet(tmp_path_factory) -> Iterator[tuple[str, Path, Path]]:
     cwd = tmp_path_factory.mktemp("cancel")
     endpoint, run_dir = f"tcp/127.0.0.1:{free_port()}", cwd / "run"
-    up = subprocess.Popen([sys.executable, "-m", "services.control.cli", "up", "--endpoint",
+    up = subprocess.Popen([sys.executable, "-m", "cli", "up", "--endpoint",
                            endpoint], cwd=cwd, stdout=subprocess.DEVNULL,
                           stderr=subprocess.DEVNULL)
     try:
@@ -41,7 +41,7 @@ def fleet(tmp_path_factory) -> Iterator[tuple[str, Path, Path]]:
 def _start_tour(endpoint: str, run_dir: Path, cwd: Path) -> subprocess.Popen:
     before = missions_started(run_dir)
     tour = subprocess.Popen(
-        [sys.executable, "-m", "services.control.cli", "run", "--tour", "--json", "--endpoint",
+        [sys.executable, "-m", "cli", "run", "--tour", "--json", "--endpoint",
          endpoint,
          "--run-dir", str(run_dir)], cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
         text=True)

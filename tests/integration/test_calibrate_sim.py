@@ -5,8 +5,9 @@ from __future__ import annotations
 
 import pytest
 
-from services.control.cli.calibrate import offline_sim
-from services.control.cli.calibration_runs import (
+from cli.calibrate import offline_sim
+from evaluation.calibration import CameraReport, CameraTruthWatch, HandEyeReport
+from services.perception.calibration_procedure import (
     CAMERA_VIEWS,
     calibrate_camera_session,
     calibrate_hand_eye_session,
@@ -27,11 +28,14 @@ MAX_ROTATION_DEG, MAX_TRANSLATION_MM = 0.2, 2.0
 def test_the_simulated_camera_then_its_mount_are_calibrated(seed, tmp_path) -> None:
     path = tmp_path / "camera_info.yaml"
     with offline_sim(seed=seed) as session:
-        camera = calibrate_camera_session(session, views=CAMERA_VIEWS, seed=seed)
-        write_camera_info(path, CameraInfo.from_calibration(camera.calibration, "camera_color"))
+        truth = CameraTruthWatch(session.node)
+        calibration = calibrate_camera_session(session, views=CAMERA_VIEWS, seed=seed)
+        camera = CameraReport(calibration, truth.latest(), CAMERA_VIEWS)
+        write_camera_info(path, CameraInfo.from_calibration(calibration, "camera_color"))
         info = read_camera_info(path)  # hand-eye PnPs with the file, as the README's flow does
-        hand_eye = calibrate_hand_eye_session(session, 12, info.camera_matrix, info.distortion,
-                                              seed=seed)
+        run = calibrate_hand_eye_session(session, 12, info.camera_matrix, info.distortion,
+                                         seed=seed)
+        hand_eye = HandEyeReport.of(run, truth.latest())
     assert len(camera.calibration.used) >= CAMERA_VIEWS - 1
     assert camera.calibration.rms_px <= MAX_RMS_PX
     for name, error in camera.relative_errors().items():

@@ -1,8 +1,12 @@
-"""The tree's import rules, read from the source with `ast`: the layout cannot drift unseen.
+"""The tree's rules, read from the source with `ast`: the layout cannot drift unseen.
 
-No service imports another service's package (the CLI may import any service's library to offer
-its commands), and no two modules import each other, directly or round a longer loop, at module
-level or inside a function.
+No service imports another service's package, and no shared library imports a service: only the
+consumers at the top of the tree (`cli/`, the front door; `evaluation/`, the judge; and the
+benchmarks) import services' libraries, and nothing the robot runs imports either of the first
+two. The simulator's truth stays with the judge: outside `evaluation/` and the simulator that
+publishes it, no runtime module names the evaluation keys, uses the truth's messages or imports
+the simulator's internals. No two modules import each other, directly or round a longer loop, at
+module level or inside a function.
 """
 
 from __future__ import annotations
@@ -14,8 +18,17 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 
 ROOT = Path(__file__).resolve().parents[2]
-PACKAGES = ("schemas", "fabric", "deploy", "description", "worldmap", "services", "benchmarks")
-CLI = "services.control.cli"
+LIBRARIES = ("schemas", "fabric", "deploy", "description", "worldmap")
+PACKAGES = (*LIBRARIES, "services", "cli", "evaluation", "benchmarks")
+# What the robot runs, and what it is operated with: none of it may read the simulator's truth.
+RUNTIME = (*LIBRARIES, "services", "cli")
+# The truth's keys and messages: the contract defines them (schemas.keys, schemas.sim), the
+# recorder's registry decodes them, the router's access control names who may read them.
+TRUTH_NAMES = {"ground_truth", "camera_truth", "GroundTruth", "CameraTruth", "FruitTruth"}
+TRUTH_CONTRACT = {"schemas.keys", "schemas.sim", "schemas.registry", "deploy.access"}
+# The simulator as a whole, which a CLI command may start (offline calibration), and the world
+# author whose files it reads; every other module of it is the simulator's inside.
+SIM_FRONT = {"services.sim", "services.sim.config", "services.sim.node", "services.sim.worldgen"}
 
 
 def _modules() -> dict[str, Path]:
@@ -60,20 +73,74 @@ def test_the_walk_sees_the_imports_it_should() -> None:
     # The rules below are only as good as the walk: check it on modules whose imports we know,
     # a module-level one, a function-level one and an `import x as y`.
     assert "services.harvest.reach.config" in GRAPH["services.harvest.reach.build"]
-    assert "services.harvest.reach.cache" in GRAPH["services.control.cli.fleet"]
-    assert "services.control.cli.map" in GRAPH["services.control.cli.main"]
+    assert "services.harvest.reach.cache" in GRAPH["cli.fleet"]
+    assert "cli.map" in GRAPH["cli.main"]
+    assert "evaluation.fruit_truth" in GRAPH["cli.fleet"]
+
+
+def _top(module: str) -> str:
+    return module.split(".")[0]
 
 
 def test_no_service_imports_another_services_package() -> None:
     foreign = {name: sorted(t for t in targets if _service(t) not in (None, _service(name)))
-               for name, targets in GRAPH.items() if _service(name) and not name.startswith(CLI)}
+               for name, targets in GRAPH.items() if _service(name)}
     assert not {name: targets for name, targets in foreign.items() if targets}
 
 
 def test_libraries_outside_services_import_no_service() -> None:
     for name in MODULES:
-        if name.split(".")[0] in ("schemas", "fabric", "deploy", "description", "worldmap"):
+        if _top(name) in LIBRARIES:
             assert not {t for t in GRAPH[name] if _service(t)}, name
+
+
+def test_only_the_front_door_and_the_judge_import_services() -> None:
+    importers = {_top(name) for name, targets in GRAPH.items()
+                 if _service(name) is None and any(_service(t) for t in targets)}
+    assert importers <= {"cli", "evaluation", "benchmarks"}
+    assert "cli" in importers and "evaluation" in importers  # the walk sees them
+
+
+def test_nothing_the_robot_runs_imports_the_cli_or_the_judge() -> None:
+    for name, targets in GRAPH.items():
+        if _top(name) in (*LIBRARIES, "services"):
+            assert not {t for t in targets if _top(t) in ("cli", "evaluation")}, name
+        if _top(name) == "evaluation":
+            assert not {t for t in targets if _top(t) == "cli"}, name
+
+
+def _names(path: Path) -> set[str]:
+    """Every identifier, attribute and imported name a module's source uses."""
+    found: set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Name):
+            found.add(node.id)
+        elif isinstance(node, ast.Attribute):
+            found.add(node.attr)
+        elif isinstance(node, ast.alias):
+            found.add(node.name.rpartition(".")[2])
+        elif isinstance(node, ast.Constant) and isinstance(node.value, str):
+            found.update(word for word in TRUTH_NAMES if f"/{word}" in node.value)
+    return found
+
+
+def _reads_truth(name: str) -> set[str]:
+    sim_inside = {t for t in GRAPH[name] if _service(t) == "sim" and t not in SIM_FRONT}
+    return (_names(MODULES[name]) & TRUTH_NAMES) | sim_inside
+
+
+def test_only_the_judge_and_the_simulator_read_the_truth() -> None:
+    readers = {name: sorted(_reads_truth(name)) for name in MODULES
+               if _top(name) in RUNTIME and _service(name) != "sim"
+               and name not in TRUTH_CONTRACT}
+    assert not {name: what for name, what in readers.items() if what}
+
+
+def test_the_truth_rule_sees_a_reader() -> None:
+    # the judge reads both keys and the simulator's inside; the walk must see that
+    assert {"ground_truth", "GroundTruth"} <= _reads_truth("evaluation.fruit_truth")
+    assert "camera_truth" in _reads_truth("evaluation.calibration")
+    assert "services.sim.simulator" in _reads_truth("evaluation.labelled_views")
 
 
 def test_no_import_cycles() -> None:

@@ -7,9 +7,9 @@ import math
 
 import pytest
 
+from cli.main import main as orchard
 from description import ARM_MOUNT_XYZ, BASE_LINK_HEIGHT
 from schemas.world import WorldFileError, parse_world
-from services.control.cli.main import main as orchard
 from services.sim.worldgen import SHOULDER_HEIGHT_IN_LINK0, generate_world
 
 

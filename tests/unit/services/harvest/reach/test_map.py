@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 from rich.console import Console
 
-from services.control.cli.errors import InputError
-from services.control.cli.map import add_parsers
+from cli.errors import InputError
+from cli.map import add_parsers
 from services.harvest.arm.collision import collision_checker
 from services.harvest.arm.kinematics import arm_kinematics, rotation_from_quaternion
 from services.harvest.reach import cache

@@ -8,10 +8,10 @@ import numpy as np
 import onnx
 import torch
 
-from services.perception.detector.data import DetectionSet, collate
+from evaluation.detector.data import DetectionSet, collate
+from evaluation.detector.train import TrainReport
 from services.perception.detector.export import OPSET, parity_error, run_onnx
 from services.perception.detector.network import Decoded, YoloV5
-from services.perception.detector.train import TrainReport
 
 
 def test_onnx_runtime_matches_torch_on_a_real_image(trained: TrainReport, disc_dataset: Path):

@@ -8,10 +8,10 @@ from pathlib import Path
 
 import numpy as np
 
-from services.perception.detector.evaluate import coco_map
+from evaluation.coco import coco_map
+from evaluation.detector.train import TrainReport
 from services.perception.detector.inference import Detector, postprocess
-from services.perception.detector.train import TrainReport
-from tests.unit.services.perception.detector.synthetic import disc_image
+from tests.unit.evaluation.detector.synthetic import disc_image
 
 
 def test_nms_keeps_the_best_of_overlapping_boxes_and_the_separate_one() -> None:

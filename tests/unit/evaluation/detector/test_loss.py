@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from services.perception.detector.loss import LossWeights, YoloLoss, assign, ciou
+from evaluation.detector.loss import LossWeights, YoloLoss, assign, ciou
 from services.perception.detector.network import ANCHORS
 
 

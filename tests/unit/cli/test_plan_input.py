@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from rich.console import Console
 
-from services.control.cli.errors import InputError
-from services.control.cli.main import main as orchard
-from services.control.cli.plan import add_parsers, read_fruits
+from cli.errors import InputError
+from cli.main import main as orchard
+from cli.plan import add_parsers, read_fruits
 from services.harvest.reach.map_file import ARRAYS, urdf_sha256
 from services.sim.worldgen import generate_world
 

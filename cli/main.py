@@ -10,10 +10,10 @@ import argparse
 
 from rich.console import Console
 
+from cli import calibrate, fleet, perception, plan, replay, world
+from cli import map as reachability_map
+from cli.errors import FleetError, InputError
 from schemas.world import WorldFileError
-from services.control.cli import calibrate, fleet, perception, plan, replay, world
-from services.control.cli import map as reachability_map
-from services.control.cli.errors import FleetError, InputError
 
 COMMAND_GROUPS = (world, fleet, reachability_map, plan, replay, calibrate, perception)
 

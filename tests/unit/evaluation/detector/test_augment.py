@@ -8,7 +8,7 @@ import cv2
 import numpy as np
 import pytest
 
-from services.perception.detector.augment import (
+from evaluation.detector.augment import (
     AugmentConfig,
     augmented,
     flip_lr,

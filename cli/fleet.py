@@ -17,10 +17,21 @@ from pydantic import ValidationError
 from rich.console import Console
 from rich.logging import RichHandler
 
+from cli.argtypes import endpoint, new_file, tree_ids
+from cli.display import (
+    TourDisplay,
+    emit,
+    paper_table,
+    report_table,
+    status_table,
+)
+from cli.errors import FleetError, InputError
+from cli.world import DEFAULT_WORLD_SEED, default_world, surveyed_world
 from deploy.access import CLI_USER, find_credentials
 from deploy.client import query_status, request_shutdown
 from deploy.fleet import Fleet, FleetFileError, default_fleet_path, load_fleet
 from deploy.supervisor import FleetStartError, Supervisor, run_fleet
+from evaluation.fruit_truth import BeforeAfter, FruitTruthWatch, judge_world
 from fabric.action import ActionClient, GoalRejected
 from fabric.config import free_endpoint, zenoh_config
 from fabric.credentials import Credentials, CredentialsError
@@ -28,18 +39,7 @@ from fabric.node import Node, RequestError
 from fabric.transport import ZenohTransport
 from schemas.action import GoalStatus
 from schemas.mission import FleetStatus, MissionFeedback, MissionGoal, MissionResult
-from schemas.sim import FruitTruth, GroundTruth
 from schemas.world import World, describe_errors, load_world
-from services.control.cli.argtypes import endpoint, new_file, tree_ids
-from services.control.cli.display import (
-    TourDisplay,
-    emit,
-    paper_table,
-    report_table,
-    status_table,
-)
-from services.control.cli.errors import FleetError, InputError
-from services.control.cli.world import DEFAULT_WORLD_SEED, default_world, surveyed_world
 from services.recorder.config import default_recording_path
 
 RUN_DIR = Path("run")
@@ -292,10 +292,7 @@ def demo(launch: Launch, goal: MissionGoal, console: Console) -> dict:
         raise FleetError(str(exc)) from exc
     finally:
         supervisor.stop()
-    from services.sim.worldgen import generate_world  # the judge's world: only for its report
-
-    world = load_world(launch.world) if launch.world else generate_world(launch.default_seed)
-    report = tour_report(result, canceled, truth, world)
+    report = tour_report(result, canceled, truth, judge_world(launch.world, launch.default_seed))
     report["recordings"] = recordings  # more than one where the recorder restarted
     report["map_seconds"] = round(map_seconds, 2)
     report["fleet_startup_seconds"] = round(startup, 2)
@@ -339,14 +336,14 @@ def cli_node(endpoint: str, robot: str, credentials: Credentials | None) -> Iter
 
 def mission(endpoint: str, robot: str, goal: MissionGoal, console: Console,
             credentials: Credentials | None = None
-            ) -> tuple[MissionResult, bool, tuple[list[FruitTruth], list[FruitTruth]] | None]:
+            ) -> tuple[MissionResult, bool, BeforeAfter | None]:
     """Send the mission to the executor and follow it; Ctrl-C or SIGTERM cancels it. Returns
     the result, whether it was canceled (its result then ends early), and for a harvest the
     fruits' truth before and after it (the simulator's evaluation channel, the judge's; None if
     none came)."""
     with cli_node(endpoint, robot, credentials) as node:
-        truth = _Latest(node, node.keys.ground_truth, GroundTruth)
-        before = truth.after(0.0, timeout=TRUTH_WAIT_S) if goal.kind == "harvest" else None
+        truth = FruitTruthWatch(node)
+        before = truth.after(0.0) if goal.kind == "harvest" else None
         client = ActionClient(node, node.keys.mission, MissionGoal, MissionFeedback,
                               MissionResult)
         with TourDisplay(console) as display:
@@ -355,7 +352,7 @@ def mission(endpoint: str, robot: str, goal: MissionGoal, console: Console,
         if outcome.result is None:
             raise FleetError(f"mission {outcome.status.value}: {outcome.reason}")
         console.print(report_table(outcome.result))
-        after = truth.after(time.monotonic(), timeout=TRUTH_WAIT_S) if before else None
+        after = truth.after(time.monotonic()) if before else None
         judged = (before, after) if before and after else None
         return outcome.result, outcome.status is GoalStatus.CANCELED, judged
 
@@ -405,7 +402,7 @@ def _follow(handle):
 
 
 def tour_report(result: MissionResult, canceled: bool = False,
-                truth: tuple[list[FruitTruth], list[FruitTruth]] | None = None,
+                truth: BeforeAfter | None = None,
                 world: World | None = None) -> dict:
     report = {
         "kind": result.kind, "system": result.system,
@@ -417,33 +414,10 @@ def tour_report(result: MissionResult, canceled: bool = False,
     }
     if result.kind == "harvest" and truth is not None:
         # scipy's statistics and the pick's IK load only for a harvest's report
-        from services.control.cli.harvest_report import grasp_oracle, harvest_report
+        from evaluation.harvest_report import grasp_oracle, harvest_report
 
         oracle = grasp_oracle(world) if world is not None else None
         judged = harvest_report(result, *truth, oracle)
         report |= {k: v for k, v in judged.items() if k != "sim_seconds"}
         report["mission_seconds"] = judged["sim_seconds"]
     return report
-
-
-TRUTH_WAIT_S = 5.0
-
-
-class _Latest:
-    """The newest message on a key, and when it came."""
-
-    def __init__(self, node: Node, key: str, model: type) -> None:
-        self._message, self._at = None, 0.0
-        self._came = threading.Condition()
-        node.subscribe(key, model, self._on)
-
-    def _on(self, message) -> None:
-        with self._came:
-            self._message, self._at = message, time.monotonic()
-            self._came.notify_all()
-
-    def after(self, moment: float, timeout: float):
-        """The fruits of the first message that came after `moment`, or None."""
-        with self._came:
-            self._came.wait_for(lambda: self._at > moment, timeout)
-            return self._message.fruits if self._message is not None else None

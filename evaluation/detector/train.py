@@ -24,14 +24,15 @@ from pydantic import BaseModel, ConfigDict
 from torch import nn
 from torch.utils.flop_counter import FlopCounterMode
 
-from services.perception.detector.augment import AugmentConfig
-from services.perception.detector.data import (
+from evaluation.coco import coco_map
+from evaluation.detector.augment import AugmentConfig
+from evaluation.detector.data import (
     DetectionSet,
     eval_batches,
     read_metadata,
     train_batches,
 )
-from services.perception.detector.evaluate import coco_map
+from evaluation.detector.loss import LossWeights, YoloLoss
 from services.perception.detector.export import export_onnx
 from services.perception.detector.frame import CAMERA_WH, INPUT_HW
 from services.perception.detector.inference import (
@@ -40,7 +41,6 @@ from services.perception.detector.inference import (
     Detector,
     postprocess,
 )
-from services.perception.detector.loss import LossWeights, YoloLoss
 from services.perception.detector.network import ANCHORS, STRIDES, Decoded, YoloV5
 
 log = logging.getLogger(__name__)

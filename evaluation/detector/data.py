@@ -15,7 +15,7 @@ import cv2
 import numpy as np
 import torch
 
-from services.perception.detector.augment import AugmentConfig, Sample, augmented
+from evaluation.detector.augment import AugmentConfig, Sample, augmented
 from services.perception.detector.frame import INPUT_HW, to_input
 
 Batch = tuple[torch.Tensor, torch.Tensor]

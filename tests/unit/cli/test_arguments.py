@@ -9,8 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from services.control.cli import argtypes, fleet
-from services.control.cli.main import main as orchard
+from cli import argtypes, fleet
+from cli.main import main as orchard
 
 UNCREATABLE = "/proc/orchard-no-such-dir/out.json"  # no process can create files under /proc
 

@@ -13,9 +13,9 @@ from pathlib import Path
 
 from rich.console import Console
 
+from cli.argtypes import output_file
+from cli.errors import InputError
 from schemas.world import WORLD_FORMAT, WorldFileError, load_world
-from services.control.cli.argtypes import output_file
-from services.control.cli.errors import InputError
 
 
 def add_parsers(subparsers) -> None:

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 from faster_coco_eval import COCO, COCOeval_faster
 
-from services.control.cli.perception_eval import (
+from evaluation.perception_eval import (
     Scores,
     coco_files,
     coco_map,

@@ -22,9 +22,9 @@ import numpy as np
 from faster_coco_eval import COCO, COCOeval_faster
 from scipy.spatial.transform import Rotation
 
+from evaluation.labelled_views import JPEG_QUALITY, LabelledWorld, View, camera_poses
 from schemas.images import decode_jpeg, encode_jpeg
 from schemas.world import World
-from services.control.cli.perception_data import JPEG_QUALITY, LabelledWorld, View, camera_poses
 from services.perception.camera_info import CameraInfo
 from services.perception.detector.inference import Detection, Detector
 from services.perception.fruit_map import FruitMap, Observation

@@ -18,15 +18,15 @@ from pathlib import Path
 import zenoh
 from rich.console import Console
 
+from cli.argtypes import positive_float
+from cli.display import emit, summary_table
+from cli.errors import FleetError, InputError
+from cli.fleet import RUN_DIR, fleet_options, load
 from deploy.access import REPLAY_USER, find_credentials
 from fabric.config import zenoh_config
 from fabric.credentials import Credentials, CredentialsError
 from fabric.transport import ZenohTransport
 from schemas.keys import REPLAY_PREFIX, Keys, replayed, split
-from services.control.cli.argtypes import positive_float
-from services.control.cli.display import emit, summary_table
-from services.control.cli.errors import FleetError, InputError
-from services.control.cli.fleet import RUN_DIR, fleet_options, load
 from services.recorder import replay as recording
 
 

@@ -6,8 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from services.perception.detector.train import TrainConfig, TrainReport, train
-from tests.unit.services.perception.detector.synthetic import write_dataset
+from evaluation.detector.train import TrainConfig, TrainReport, train
+from tests.unit.evaluation.detector.synthetic import write_dataset
 
 
 @pytest.fixture(scope="session")

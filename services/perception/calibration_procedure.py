@@ -1,14 +1,15 @@
-"""The calibration procedures: where to hold the board, where to drive the arm, what to solve.
+"""The calibration procedures a robot runs: where to hold the board, where to drive the arm,
+what to solve.
 
 Pure functions over a small `CameraSession` (the board, the arm, the camera and the robot's
-kinematics), so the same procedure runs against the simulator over Zenoh (`orchard calibrate`)
-or a fake in a test. The camera's truth is only compared against at the end: the procedure
-itself plans with the nominal figures the fleet knows (the URDF's mount, the datasheet pinhole).
+kinematics), so the same procedure runs against the simulator over Zenoh (`orchard calibrate`),
+a real robot, or a fake in a test. It plans with the nominal figures the fleet knows (the URDF's
+mount, the datasheet pinhole); scoring a result against the camera as built is the judge's
+(`evaluation/calibration.py`).
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -24,6 +25,7 @@ from services.perception.camera_calibration import (
     calibrate_camera,
 )
 from services.perception.hand_eye import HandEyeResult, calibrate_hand_eye, pose_error
+from services.perception.kinematics import nominal_camera_in_tcp
 
 BOARD = Checkerboard(cols=9, rows=6, square_m=0.025)
 CAMERA_VIEWS = 30  # seeds 0-3: 20 left an intrinsic up to 0.33 % off (0.5 % asked), 30 0.24 %
@@ -45,16 +47,6 @@ class Pinhole:
         return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
 
 
-@dataclass(frozen=True)
-class Truth:
-    """The camera as built (evaluation only): true pinhole, distortion and mount offset (the
-    true optical frame in the nominal one, 4x4)."""
-
-    pinhole: Pinhole
-    distortion: np.ndarray
-    mount_offset: np.ndarray
-
-
 class CameraSession(Protocol):
     """What a calibration needs of a robot: poses are 4x4, joints joint0..joint5 in rad."""
 
@@ -73,34 +65,8 @@ class CameraSession(Protocol):
 
     def place_board(self, board_in_map: np.ndarray, board: Checkerboard) -> None: ...
 
-    def capture(self) -> tuple[np.ndarray, Truth]:
-        """An image (H, W, 3) and, for evaluation, the camera's truth behind it."""
-
-
-def _transform(xyz: Sequence[float], rpy: Sequence[float]) -> np.ndarray:
-    pose = np.eye(4)
-    pose[:3, :3] = Rotation.from_euler("xyz", rpy).as_matrix()
-    pose[:3, 3] = xyz
-    return pose
-
-
-def nominal_camera_in_tcp() -> np.ndarray:
-    """The URDF's optical frame in the tcp frame (link6 -> tcp, link6 -> camera_link -> optical)."""
-    joints = {(j.parent, j.child): j for j in description.urdf_joints().values()}
-
-    def origin(parent: str, child: str) -> np.ndarray:
-        joint = joints[parent, child]
-        return _transform(joint.xyz, joint.rpy)
-
-    return (np.linalg.inv(origin("link6", description.TOOL_FRAME)) @ origin("link6", "camera_link")
-            @ origin("camera_link", description.CAMERA_OPTICAL_FRAME))
-
-
-def pose_from(position: Sequence[float], quaternion_xyzw: Sequence[float]) -> np.ndarray:
-    pose = np.eye(4)
-    pose[:3, :3] = Rotation.from_quat(quaternion_xyzw).as_matrix()
-    pose[:3, 3] = position
-    return pose
+    def capture(self) -> np.ndarray:
+        """An image (H, W, 3)."""
 
 
 def _board_outline(board: Checkerboard) -> np.ndarray:
@@ -163,45 +129,16 @@ def camera_board_poses(count: int, camera: Pinhole, board: Checkerboard = BOARD,
     return poses
 
 
-@dataclass(frozen=True)
-class CameraReport:
-    calibration: CameraCalibration
-    truth: Truth
-    views: int
-
-    def relative_errors(self) -> dict[str, float]:
-        """(estimate - truth) / truth of fx, fy, cx, cy."""
-        k, t = self.calibration.camera_matrix, self.truth.pinhole
-        return {"fx": float(k[0, 0] / t.fx - 1), "fy": float(k[1, 1] / t.fy - 1),
-                "cx": float(k[0, 2] / t.cx - 1), "cy": float(k[1, 2] / t.cy - 1)}
-
-    def summary(self) -> dict:
-        k = self.calibration.camera_matrix
-        return {
-            "views": self.views, "used": len(self.calibration.used),
-            "rejected": list(self.calibration.rejected),
-            "reprojection_error_px": self.calibration.rms_px,
-            "fx": float(k[0, 0]), "fy": float(k[1, 1]), "cx": float(k[0, 2]),
-            "cy": float(k[1, 2]), "distortion": [float(d) for d in self.calibration.distortion],
-            "truth": {"fx": self.truth.pinhole.fx, "fy": self.truth.pinhole.fy,
-                      "cx": self.truth.pinhole.cx, "cy": self.truth.pinhole.cy,
-                      "distortion": [float(d) for d in self.truth.distortion]},
-            "relative_error": self.relative_errors(),
-        }
-
-
 def calibrate_camera_session(session: CameraSession, views: int = CAMERA_VIEWS,
-                             board: Checkerboard = BOARD, seed: int = 0) -> CameraReport:
+                             board: Checkerboard = BOARD, seed: int = 0) -> CameraCalibration:
     """Hold the board at `views` poses before the still camera, capture each, run Zhang's."""
     camera_in_map = (session.base_in_map() @ session.tcp_in_base(session.joints())
                      @ nominal_camera_in_tcp())
-    images, truth = [], None
+    images = []
     for pose in camera_board_poses(views, session.nominal, board, seed=seed):
         session.place_board(camera_in_map @ pose, board)
-        image, truth = session.capture()
-        images.append(image)
-    assert truth is not None
-    return CameraReport(calibrate_camera(images, board), truth, views)
+        images.append(session.capture())
+    return calibrate_camera(images, board)
 
 
 def hand_eye_joints(session: CameraSession, board_in_map: np.ndarray, count: int,
@@ -263,41 +200,19 @@ def _solve_ik(session: CameraSession, want: np.ndarray, start: np.ndarray,
 
 
 @dataclass(frozen=True)
-class HandEyeReport:
+class HandEyeRun:
+    """Each method's mount estimate, from `used` of `views` arm poses whose board was found."""
+
     results: dict[str, HandEyeResult]
-    truth_camera_in_tcp: np.ndarray
     views: int
     used: int
-
-    def errors(self) -> dict[str, tuple[float, float]]:
-        """Per method, (rotation error deg, translation error mm) against the true mount."""
-        return {name: pose_error(result.camera_in_tcp, self.truth_camera_in_tcp)
-                for name, result in self.results.items()}
-
-    def summary(self) -> dict:
-        errors = self.errors()
-        return {
-            "views": self.views, "used": self.used,
-            "true_camera_in_tcp": _pose_json(self.truth_camera_in_tcp),
-            "methods": {name: {"camera_in_tcp": _pose_json(result.camera_in_tcp),
-                               "rotation_error_deg": errors[name][0],
-                               "translation_error_mm": errors[name][1],
-                               "spread_deg": result.spread_deg, "spread_mm": result.spread_mm}
-                        for name, result in self.results.items()},
-        }
-
-
-def _pose_json(pose: np.ndarray) -> dict:
-    return {"translation": [float(v) for v in pose[:3, 3]],
-            "quaternion_xyzw": [float(v) for v in Rotation.from_matrix(pose[:3, :3]).as_quat()],
-            "matrix": [[float(v) for v in row] for row in pose]}
 
 
 def calibrate_hand_eye_session(session: CameraSession, views: int = 12,
                                camera_matrix: np.ndarray | None = None,
                                distortion: np.ndarray | None = None,
                                board: Checkerboard = BOARD, board_distance_m: float = 0.5,
-                               seed: int = 0) -> HandEyeReport:
+                               seed: int = 0) -> HandEyeRun:
     """Fix the board before the camera where the arm is, view it from `views` arm poses, PnP
     each with the given intrinsics (the nominal pinhole without them), solve AX = XB."""
     matrix = session.nominal.matrix if camera_matrix is None else camera_matrix
@@ -308,16 +223,12 @@ def calibrate_hand_eye_session(session: CameraSession, views: int = 12,
     facing[:3, 3] = np.array([0.0, 0.0, board_distance_m]) - _board_centre(board)
     board_in_map = camera_in_map @ facing
     session.place_board(board_in_map, board)
-    tcp, boards, truth = [], [], None
+    tcp, boards = [], []
     for q in hand_eye_joints(session, board_in_map, views, board, seed=seed):
         reached = session.move_arm(q)
-        image, truth = session.capture()
-        seen = board_in_camera(image, board, matrix, distortion)
+        seen = board_in_camera(session.capture(), board, matrix, distortion)
         if seen is not None:
             tcp.append(session.tcp_in_base(reached))
             boards.append(seen)
     session.move_arm(start)
-    assert truth is not None
-    results = calibrate_hand_eye(tcp, boards)
-    return HandEyeReport(results, nominal_camera_in_tcp() @ truth.mount_offset, views, len(tcp))
-
+    return HandEyeRun(calibrate_hand_eye(tcp, boards), views, len(tcp))

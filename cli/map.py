@@ -14,7 +14,7 @@ import numpy as np
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-from services.control.cli.argtypes import (
+from cli.argtypes import (
     existing_file,
     output_file,
     percentile,
@@ -22,7 +22,7 @@ from services.control.cli.argtypes import (
     positive_int,
     seed,
 )
-from services.control.cli.errors import InputError
+from cli.errors import InputError
 
 INDEX_CHOICES = ("ri", "mi", "hi", "crs", "manipulability")
 

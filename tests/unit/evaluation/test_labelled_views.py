@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from evaluation.labelled_views import LabelledWorld, camera_poses, write_split
 from schemas.world import Fruit, Leaf
-from services.control.cli.perception_data import LabelledWorld, camera_poses, write_split
 from services.sim.config import CameraConfig
 from services.sim.frames import Transform
 from services.sim.worldgen import generate_world

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
+from cli.fleet import Launch, supervisor_for
 from schemas.world import load_world
-from services.control.cli.fleet import Launch, supervisor_for
 from services.sim.worldgen import generate_world
 
 

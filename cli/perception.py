@@ -1,10 +1,10 @@
 """`orchard perception dataset|train|eval`: the fruit detector's data, training and scores.
 
 Offline, with no fleet: `dataset` renders labelled views of generated worlds in this process
-(perception_data.py), `train` trains the detector on them (services/perception/detector), and
+(evaluation/labelled_views.py), `train` trains the detector on them (evaluation/detector), and
 `eval` scores the shipped detector and the 3D localisation against the simulator's truth
-(perception_eval.py). The seeds the shipped model trained on are in its metadata; evaluate on
-others.
+(evaluation/perception_eval.py). The seeds the shipped model trained on are in its metadata;
+evaluate on others.
 """
 
 from __future__ import annotations
@@ -16,10 +16,10 @@ from pathlib import Path
 
 from rich.console import Console
 
-from services.control.cli import argtypes
-from services.control.cli.display import emit
-from services.control.cli.errors import InputError
-from services.control.cli.world import DEFAULT_WORLD_SEED
+from cli import argtypes
+from cli.display import emit
+from cli.errors import InputError
+from cli.world import DEFAULT_WORLD_SEED
 
 TRAIN_SEEDS = "1000-1039"
 VAL_SEEDS = "2000-2007"
@@ -80,7 +80,7 @@ def _dataset_dir(text: str) -> Path:
 
 
 def _dataset(args: argparse.Namespace, console: Console) -> int:
-    from services.control.cli.perception_data import write_dataset  # PyBullet: only here
+    from evaluation.labelled_views import write_dataset  # PyBullet: only here
 
     if args.out.exists() and (not args.out.is_dir() or any(args.out.iterdir())):
         raise InputError(f"--out {args.out}: exists and is not an empty directory")
@@ -111,7 +111,7 @@ def _move_into(staging: Path, out: Path) -> None:
 
 
 def _train(args: argparse.Namespace, console: Console) -> int:
-    from services.perception.detector.train import TrainConfig, train  # torch: only here
+    from evaluation.detector.train import TrainConfig, train  # torch: only here
 
     overrides = {k: v for k, v in (("epochs", args.epochs), ("batch", args.batch))
                  if v is not None}
@@ -125,16 +125,15 @@ def _train(args: argparse.Namespace, console: Console) -> int:
 
 
 def _eval(args: argparse.Namespace, console: Console) -> int:
-    from schemas.world import load_world
-    from services.control.cli.perception_eval import dump, evaluate
+    from evaluation.fruit_truth import judge_world
+    from evaluation.perception_eval import dump, evaluate
     from services.perception.camera_info import read_camera_info
     from services.perception.config import PerceptionConfig
     from services.perception.detector.inference import Detector
     from services.perception.mount_file import read_mount
-    from services.sim.worldgen import generate_world
 
     defaults = PerceptionConfig()
-    world = load_world(args.world) if args.world else generate_world(args.seed)
+    world = judge_world(args.world, args.seed)
     model = args.model or Path(defaults.model)
     try:
         lens = read_camera_info(args.camera_info or Path(str(defaults.camera_info)))

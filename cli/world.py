@@ -7,8 +7,8 @@ from pathlib import Path
 
 from rich.console import Console
 
+from cli.argtypes import output_file, seed
 from schemas.world import load_world
-from services.control.cli.argtypes import output_file, seed
 from services.sim.worldgen import generate_world
 
 DEFAULT_WORLD_SEED = 11

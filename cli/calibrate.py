@@ -2,10 +2,10 @@
 
 Offline and quick: no fleet. A simulator runs in this process on a private Zenoh router on a
 free loopback port, without the fleet's credentials or access control (nothing else is on that
-router, and it listens on loopback only); the procedure (`calibration_runs.py`, beside this
-module: an evaluation tool, so it stays out of the perception service) drives it over Zenoh as
-the fleet would: the board queryable, camera captures, the arm action, joint_states. The camera's
-truth (`sim/evaluation/camera_truth`) is read only to score the result.
+router, and it listens on loopback only); the procedure
+(`services/perception/calibration_procedure.py`) drives it over Zenoh as the fleet would: the
+board queryable, camera captures, the arm action, joint_states. The judge
+(`evaluation/calibration.py`) reads the camera as built, only to score the result.
 """
 
 from __future__ import annotations
@@ -22,6 +22,9 @@ import numpy as np
 from rich.console import Console
 
 import description
+from cli.display import emit
+from cli.errors import FleetError, InputError
+from evaluation.calibration import CameraReport, CameraTruthWatch, HandEyeReport
 from fabric.action import ActionClient
 from fabric.config import ROUTER_CONFIG, free_endpoint, zenoh_config
 from fabric.node import Node
@@ -37,21 +40,16 @@ from schemas.sim import (
     CalibrationBoardResponse,
     CameraFrame,
     CameraRequest,
-    CameraTruth,
     JointState,
     TrajectoryPoint,
 )
 from schemas.world import Bounds, Canopy, Tree, Trunk, World
-from services.control.cli.calibration_runs import (
+from services.perception.calibration_procedure import (
     CAMERA_VIEWS,
     Pinhole,
-    Truth,
     calibrate_camera_session,
     calibrate_hand_eye_session,
-    pose_from,
 )
-from services.control.cli.display import emit
-from services.control.cli.errors import FleetError, InputError
 from services.perception.camera_calibration import Checkerboard
 from services.perception.camera_info import CameraInfo, read_camera_info, write_camera_info
 from services.perception.mount_file import write_mount
@@ -102,9 +100,11 @@ def _at_least(minimum: int):
 def _camera(args: argparse.Namespace, console: Console) -> int:
     started = time.monotonic()
     with console.status("simulator starting"), offline_sim(args.seed) as session:
+        truth = CameraTruthWatch(session.node)
         ready = time.monotonic() - started
         console.print(f"simulator up in {ready:.1f} s; {args.views} board poses")
-        report = calibrate_camera_session(session, args.views, seed=args.seed)
+        calibration = calibrate_camera_session(session, args.views, seed=args.seed)
+        report = CameraReport(calibration, truth.latest(), args.views)
     write_camera_info(args.out, CameraInfo.from_calibration(report.calibration, CAMERA_NAME))
     summary = {**report.summary(), "out": str(args.out), "sim_startup_seconds": round(ready, 2),
                "wall_seconds": round(time.monotonic() - started, 2)}
@@ -128,17 +128,21 @@ def _hand_eye(args: argparse.Namespace, console: Console) -> int:
     started = time.monotonic()
     camera = None
     with console.status("simulator starting"), offline_sim(args.seed) as session:
+        truth = CameraTruthWatch(session.node)
         ready = time.monotonic() - started
         console.print(f"simulator up in {ready:.1f} s")
         if matrix is None:
             # with the datasheet's pinhole the mount comes out 0.3-0.8 deg and 4-12 mm off
             # (seeds 0-3): the intrinsics come first, from the same camera
             console.print(f"intrinsics first: {args.camera_views} board poses")
-            camera = calibrate_camera_session(session, args.camera_views, seed=args.seed)
-            matrix, distortion = camera.calibration.camera_matrix, camera.calibration.distortion
+            calibration = calibrate_camera_session(session, args.camera_views, seed=args.seed)
+            camera = CameraReport(calibration, truth.latest(),
+                                  args.camera_views)
+            matrix, distortion = calibration.camera_matrix, calibration.distortion
         console.print(f"{args.views} arm poses")
-        report = calibrate_hand_eye_session(session, args.views, matrix, distortion,
-                                            seed=args.seed)
+        run = calibrate_hand_eye_session(session, args.views, matrix, distortion,
+                                         seed=args.seed)
+        report = HandEyeReport.of(run, truth.latest())
     summary = report.summary()
     if args.method is not None:
         summary["methods"] = {args.method: summary["methods"][args.method]}
@@ -177,16 +181,14 @@ class SimSession:
     def __init__(self, node: Node, nominal: Pinhole, timeout_s: float = 20.0) -> None:
         from services.harvest.arm.kinematics import arm_kinematics  # Pinocchio: only here
 
-        self._node, self.nominal, self._timeout = node, nominal, timeout_s
+        self.node, self.nominal, self._timeout = node, nominal, timeout_s
         self._kinematics = arm_kinematics()
         self._lock = threading.Condition()
         self._joints: JointState | None = None
         self._base: BaseState | None = None
-        self._truths: dict[str, CameraTruth] = {}
         keys = node.keys
         node.subscribe(keys.joint_states, JointState, self._on("_joints"))
         node.subscribe(keys.base_state, BaseState, self._on("_base"))
-        node.subscribe(keys.camera_truth, CameraTruth, self._on_truth)
         self._arm = ActionClient(node, keys.arm, ArmTrajectoryGoal, ArmTrajectoryFeedback,
                                  ArmTrajectoryResult)
         mount = description.urdf_joints()["arm_mount"]
@@ -200,11 +202,6 @@ class SimSession:
                 setattr(self, name, message)
                 self._lock.notify_all()
         return store
-
-    def _on_truth(self, message: CameraTruth) -> None:
-        with self._lock:
-            self._truths[message.stamp.model_dump_json()] = message
-            self._lock.notify_all()
 
     def _wait(self, ready, what: str = "the simulator's state"):
         deadline = time.monotonic() + self._timeout
@@ -259,24 +256,18 @@ class SimSession:
             pose=Pose(position=Vector3(x=x, y=y, z=z), orientation=Quaternion(x=qx, y=qy, z=qz,
                                                                               w=qw)),
             columns=board.cols, rows=board.rows, square_m=board.square_m)
-        response = self._node.request(self._node.keys.calibration_board, request,
+        response = self.node.request(self.node.keys.calibration_board, request,
                                       CalibrationBoardResponse, timeout=self._timeout)
         if not response.placed:
             raise FleetError(f"the board was not placed: {response.reason}")
 
-    def capture(self) -> tuple[np.ndarray, Truth]:
+    def capture(self) -> np.ndarray:
         from schemas.images import decode_jpeg
 
-        frame = self._node.request(self._node.keys.camera_capture,
+        frame = self.node.request(self.node.keys.camera_capture,
                                    CameraRequest(include_depth=False), CameraFrame,
                                    timeout=self._timeout)
-        stamp = frame.header.stamp.model_dump_json()
-        truth = self._wait(lambda: self._truths.pop(stamp, None), "camera truth")
-        i, p = truth.intrinsics, truth.mount_offset
-        mount = pose_from((p.position.x, p.position.y, p.position.z),
-                          (p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w))
-        return decode_jpeg(frame.color_jpeg), Truth(
-            Pinhole(i.width, i.height, i.fx, i.fy, i.cx, i.cy), np.array(truth.distortion), mount)
+        return decode_jpeg(frame.color_jpeg)
 
 
 @contextmanager

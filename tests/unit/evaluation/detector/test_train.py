@@ -9,17 +9,17 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from services.perception.detector.augment import AugmentConfig
-from services.perception.detector.data import DetectionSet, collate, train_batches
-from services.perception.detector.loss import LossWeights, YoloLoss
-from services.perception.detector.network import YoloV5
-from services.perception.detector.train import (
+from evaluation.detector.augment import AugmentConfig
+from evaluation.detector.data import DetectionSet, collate, train_batches
+from evaluation.detector.loss import LossWeights, YoloLoss
+from evaluation.detector.train import (
     TrainConfig,
     TrainReport,
     _start,
     learning_rate,
     make_optimizer,
 )
+from services.perception.detector.network import YoloV5
 
 
 def test_a_few_steps_on_one_batch_lower_the_loss(disc_dataset: Path) -> None:

@@ -1,0 +1,49 @@
+"""The fruits as they really are: the simulator's `ground_truth`, and the world it was built from.
+
+Only the judge reads either: a mission's report compares what the robot says it harvested with
+where the fruits really went.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from pathlib import Path
+
+from fabric.node import Node
+from schemas.sim import FruitTruth, GroundTruth
+from schemas.world import World, load_world
+
+TRUTH_WAIT_S = 5.0
+# the fruits before a harvest and after it: what the report is judged on
+BeforeAfter = tuple[list[FruitTruth], list[FruitTruth]]
+
+
+class FruitTruthWatch:
+    """The newest fruit truth on a session, and when it came."""
+
+    def __init__(self, node: Node) -> None:
+        self._message: GroundTruth | None = None
+        self._at = 0.0
+        self._came = threading.Condition()
+        node.subscribe(node.keys.ground_truth, GroundTruth, self._on)
+
+    def _on(self, message: GroundTruth) -> None:
+        with self._came:
+            self._message, self._at = message, time.monotonic()
+            self._came.notify_all()
+
+    def after(self, moment: float, timeout: float = TRUTH_WAIT_S) -> list[FruitTruth] | None:
+        """The fruits of the first message that came after `moment`, or None."""
+        with self._came:
+            self._came.wait_for(lambda: self._at > moment, timeout)
+            return self._message.fruits if self._message is not None else None
+
+
+def judge_world(world_file: Path | None, default_seed: int) -> World:
+    """The whole world the simulator ran, fruits and all: the file given, or the generated one."""
+    if world_file is not None:
+        return load_world(world_file)
+    from services.sim.worldgen import generate_world  # the generator: only for a default world
+
+    return generate_world(default_seed)
