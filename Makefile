@@ -23,8 +23,11 @@ $(STAMP): pyproject.toml
 demo: $(STAMP)
 	$(VENV)/bin/orchard demo --system irm
 
+# unit and integration in two workers (about half the time on two cores); the e2e tier starts
+# whole fleets, each wanting the machine, so it runs alone
 test: $(STAMP)
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n 2 tests/unit tests/integration
+	$(PY) -m pytest -q tests/e2e
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

@@ -26,7 +26,7 @@ from scipy.spatial import cKDTree
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from services.harvest.placement.plan import FruitTarget
+from services.harvest.placement.fruits_and_stations import FruitTarget
 from services.harvest.placement.planner import PlanningMaps, WorldContext, plan_bases
 from services.sim.worldgen import generate_world
 

@@ -21,8 +21,8 @@ from pathlib import Path
 
 from deploy.access import CLI_USER, find_credentials
 from deploy.client import SupervisorUnreachable, query_status
-from fabric.config import free_endpoint, zenoh_config
-from fabric.transport import ZenohTransport
+from fabric.config import free_endpoint
+from fabric.session import open_client
 from schemas.keys import Keys
 
 ROBOT = "husky1"  # deploy/fleet.toml's
@@ -61,7 +61,7 @@ def soak(endpoint: str, run_dir: Path, sessions: int) -> float:
     credentials = find_credentials(run_dir, endpoint, CLI_USER)
     started = time.monotonic()
     for _ in range(sessions):
-        transport = ZenohTransport(zenoh_config(connect=[endpoint], credentials=credentials))
+        transport = open_client([endpoint], credentials)
         try:
             for _ in range(QUERIES):
                 for key in targets:

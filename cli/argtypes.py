@@ -5,13 +5,19 @@ from __future__ import annotations
 import argparse
 import os
 import tempfile
+from functools import partial
 from pathlib import Path
 
 from pydantic import ValidationError
 
 from fabric.endpoint import check_endpoint
 from schemas.mission import MissionGoal
+from schemas.text import shorten
 from schemas.world import MAX_SEED, describe_errors
+
+# A value quoted back in an error: at most 80 characters of it, its blanks and control characters
+# shown.
+_quote = partial(shorten, limit=80, quoted=True)
 
 
 def positive_float(text: str) -> float:
@@ -142,7 +148,3 @@ def _check_parent(path: Path, text: str) -> None:
     except OSError as exc:
         raise argparse.ArgumentTypeError(f"cannot create {_quote(text)}: {parent} is not "
                                          f"writable ({exc.strerror})") from None
-
-
-def _quote(text: str, limit: int = 80) -> str:
-    return repr(text if len(text) <= limit else text[:limit] + "...")

@@ -12,7 +12,6 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
-import zenoh
 from pydantic import ValidationError
 from rich.console import Console
 from rich.logging import RichHandler
@@ -33,11 +32,12 @@ from deploy.fleet import Fleet, FleetFileError, default_fleet_path, load_fleet
 from deploy.supervisor import FleetStartError, Supervisor, run_fleet
 from evaluation.fruit_truth import BeforeAfter, FruitTruthWatch, judge_world
 from fabric.action import ActionClient, GoalRejected
-from fabric.config import free_endpoint, zenoh_config
+from fabric.config import free_endpoint
 from fabric.credentials import Credentials, CredentialsError
 from fabric.node import Node, RequestError
-from fabric.transport import ZenohTransport
+from fabric.session import ConnectError, open_client
 from schemas.action import GoalStatus
+from schemas.failure import FailureCode
 from schemas.mission import FleetStatus, MissionFeedback, MissionGoal, MissionResult
 from schemas.world import World, describe_errors, load_world
 from services.recorder.config import default_recording_path
@@ -319,11 +319,9 @@ def ensure_map(console: Console) -> float:
 def cli_node(endpoint: str, robot: str, credentials: Credentials | None) -> Iterator[Node]:
     """A session of the CLI's own on the fleet's router, closed on leaving."""
     try:
-        transport = ZenohTransport(zenoh_config(connect=[endpoint], credentials=credentials))
-    except zenoh.ZError as exc:
-        raise FleetError(f"cannot connect to a fleet on {endpoint}: start one with `orchard up` "
-                         "(its router refuses every connection without its credentials)"
-                         ) from exc
+        transport = open_client([endpoint], credentials)
+    except ConnectError as exc:
+        raise FleetError(str(exc)) from exc
     node = Node("cli", robot, transport)
     try:
         if not transport.wait_for_router(timeout=5.0):
@@ -377,7 +375,7 @@ def _send_with_retry(client: ActionClient, goal: MissionGoal, on_feedback, tries
         try:
             return client.send_goal(goal, on_feedback, timeout=2.0)
         except GoalRejected as exc:
-            if "no reply" not in str(exc) or attempt == tries - 1:
+            if exc.code is not FailureCode.NO_REPLY or attempt == tries - 1:
                 raise FleetError(f"the mission was not accepted: {exc}") from exc
             time.sleep(0.25)
     raise AssertionError("unreachable")

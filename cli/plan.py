@@ -37,7 +37,7 @@ def add_parsers(subparsers) -> None:
 
 def read_fruits(path: Path):
     """FruitTargets from a list of {id, position[, tree_id]} or a world file; InputError else."""
-    from services.harvest.placement.plan import FruitTarget
+    from services.harvest.placement.fruits_and_stations import FruitTarget
 
     try:
         data = json.loads(Path(path).read_text())

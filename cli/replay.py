@@ -15,7 +15,6 @@ import threading
 from collections.abc import Callable
 from pathlib import Path
 
-import zenoh
 from rich.console import Console
 
 from cli.argtypes import positive_float
@@ -23,8 +22,8 @@ from cli.display import emit, summary_table
 from cli.errors import FleetError, InputError
 from cli.fleet import RUN_DIR, fleet_options, load
 from deploy.access import REPLAY_USER, find_credentials
-from fabric.config import zenoh_config
 from fabric.credentials import Credentials, CredentialsError
+from fabric.session import ConnectError, open_client
 from fabric.transport import ZenohTransport
 from schemas.keys import REPLAY_PREFIX, Keys, replayed, split
 from services.recorder import replay as recording
@@ -76,10 +75,9 @@ def replay_recording(path: Path, speed: float, fleet_file: Path | None, endpoint
     except CredentialsError as exc:
         raise InputError(str(exc)) from exc
     try:
-        transport = ZenohTransport(zenoh_config(connect=[endpoint], credentials=credentials))
-    except zenoh.ZError as exc:
-        raise FleetError(f"no Zenoh router on {endpoint} (or it refused this connection): "
-                         "start the fleet or give --endpoint") from exc
+        transport = open_client([endpoint], credentials)
+    except ConnectError as exc:
+        raise FleetError(str(exc)) from exc
     stop = threading.Event()
     previous = signal.signal(signal.SIGINT, lambda *_: stop.set())
     try:

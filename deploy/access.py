@@ -7,14 +7,19 @@ an HMAC of its password, so the password itself never crosses the link). The rou
 connection without valid credentials, and its access control (default deny) lets through only:
 
 - a service (user `service-<name>`): publish, serve queries, reply and declare liveliness tokens
-  on its own keys `orchard/<robot>/<name>/**`; subscribe to and watch the fleet's keys except
-  the simulator's evaluation and calibration keys (the recorder: everything, it keeps the run);
-  query only the services it drives (QUERIES: the mission executor asks navigation and the
-  simulator, perception the simulator's camera), never the supervisor;
+  on its own keys `orchard/<robot>/<name>/**`, and be asked only there; subscribe to, watch and
+  ask about the fleet's liveliness tokens and keys except the simulator's evaluation and
+  calibration keys (the recorder: everything, it keeps the run); query only the services it
+  drives (QUERIES: the mission executor asks navigation, harvest, perception and the simulator;
+  harvest the simulator and perception; perception the simulator; of the simulator, never its
+  evaluation and calibration keys), never the supervisor;
 - the CLI (`cli`): subscribe to and watch `orchard/<robot>/**` and `replay/**`; query only the
   mission action and the supervisor; it publishes nothing, so it moves the robot only through a
   mission goal;
 - replay (`replay`): publish under `replay/**` only, and ask which services are alive.
+
+docs/ARCHITECTURE.md ("Who may do what on the fabric") lists every rule as a table, and a test
+holds the two together.
 
 The credentials live in `<run_dir>/auth/<endpoint>/<user>.json` (directory 0700, files 0600)
 while the fleet runs; the router's `user:password` list exists only while the router opens.

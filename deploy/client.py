@@ -8,18 +8,16 @@ from __future__ import annotations
 
 import time
 
-import zenoh
-
 from fabric.codec import decode
-from fabric.config import zenoh_config
 from fabric.credentials import Credentials
 from fabric.node import error_text
+from fabric.session import ConnectError, open_client
 from fabric.transport import Reply, ZenohTransport
+from schemas.failure import FailureCode
 from schemas.keys import Keys
 from schemas.mission import FleetStatus
 
 POLL_S = 0.1
-TIMEOUT = b"Timeout"  # the error Zenoh replies with when a queryable did not answer in time
 
 
 class SupervisorUnreachable(RuntimeError):
@@ -49,7 +47,7 @@ def _ask(endpoint: str, key: str, timeout: float,
                 raise SupervisorUnreachable(f"no supervisor answered on {key} via {endpoint} "
                                             f"within {timeout:g} s: is the fleet up?")
             replies = transport.query(key, b"{}", remaining)
-            answered = [r for r in replies if r.ok or r.payload != TIMEOUT]
+            answered = [r for r in replies if r.code is not FailureCode.TIMEOUT]
             if answered:
                 return _fleet_status(key, next((r for r in answered if r.ok), answered[0]))
             time.sleep(min(POLL_S, max(deadline - time.monotonic(), 0)))  # no route yet
@@ -61,13 +59,10 @@ def _connect(endpoint: str, credentials: Credentials | None, deadline: float) ->
     """A client session on the router, tried until `deadline` (a fleet may be starting)."""
     while True:
         try:
-            return ZenohTransport(zenoh_config(connect=[endpoint], credentials=credentials))
-        except zenoh.ZError as exc:
+            return open_client([endpoint], credentials)
+        except ConnectError as exc:
             if time.monotonic() + POLL_S > deadline:
-                who = f"user {credentials.user!r}" if credentials else "no credentials"
-                raise SupervisorUnreachable(
-                    f"cannot connect to {endpoint} with {who}: is the fleet up? (a fleet's "
-                    "router refuses every connection without its credentials)") from exc
+                raise SupervisorUnreachable(str(exc)) from exc
             time.sleep(POLL_S)
 
 

@@ -12,7 +12,8 @@ from pydantic import ConfigDict, Field, ValidationError, field_validator
 from fabric.endpoint import check_endpoint
 from schemas.base import Strict
 from schemas.keys import check_name
-from schemas.world import decode_text, describe_errors
+from schemas.text import read_text_file
+from schemas.world import describe_errors
 
 _MODULE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*$")
 
@@ -86,14 +87,8 @@ MAX_FLEET_FILE_BYTES = 1024 * 1024
 
 def load_fleet(path: str | Path) -> Fleet:
     path = Path(path)
-    try:
-        with path.open("rb") as stream:
-            data = stream.read(MAX_FLEET_FILE_BYTES + 1)
-    except OSError as exc:
-        raise FleetFileError(f"{path}: cannot read ({exc.strerror})") from exc
-    if len(data) > MAX_FLEET_FILE_BYTES:
-        raise FleetFileError(f"{path}: larger than 1 MiB, the limit of a fleet file")
-    return parse_fleet(decode_text(data, str(path), FleetFileError), source=str(path))
+    text = read_text_file(path, MAX_FLEET_FILE_BYTES, "fleet file", FleetFileError)
+    return parse_fleet(text, source=str(path))
 
 
 def parse_fleet(text: str, source: str = "fleet") -> Fleet:

@@ -150,10 +150,10 @@ def world_views(seed: int, count: int, rule: LabelRule = LabelRule()) -> Iterato
 
 def write_split(folder: Path, seeds: list[int], views_per_world: int,
                 rule: LabelRule = LabelRule()) -> dict:
-    """YOLO layout: images/NAME.jpg and labels/NAME.txt (`0 cx cy w h`, normalised; ignore
-    regions left out); returns counts."""
-    (folder / "images").mkdir(parents=True, exist_ok=True)
-    (folder / "labels").mkdir(parents=True, exist_ok=True)
+    """YOLO layout: images/NAME.jpg, labels/NAME.txt (`0 cx cy w h`, normalised) and the ignore
+    regions in ignore/NAME.txt, the same format; returns counts."""
+    for part in ("images", "labels", "ignore"):
+        (folder / part).mkdir(parents=True, exist_ok=True)
     images = boxes = ignored = 0
     for seed in seeds:
         for i, view in enumerate(world_views(seed, views_per_world, rule)):
@@ -162,10 +162,11 @@ def write_split(folder: Path, seeds: list[int], views_per_world: int,
             cv2.imwrite(str(folder / "images" / f"{name}.jpg"), bgr,
                         [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])
             kept = [label for label in view.labels if not label.ignore]
-            (folder / "labels" / f"{name}.txt").write_text(
-                "".join(_yolo_line(label.box, view.rgb.shape) for label in kept))
-            images, boxes, ignored = (images + 1, boxes + len(kept),
-                                      ignored + len(view.labels) - len(kept))
+            hidden = [label for label in view.labels if label.ignore]
+            for part, labels in (("labels", kept), ("ignore", hidden)):
+                (folder / part / f"{name}.txt").write_text(
+                    "".join(_yolo_line(label.box, view.rgb.shape) for label in labels))
+            images, boxes, ignored = images + 1, boxes + len(kept), ignored + len(hidden)
     return {"images": images, "boxes": boxes, "ignored": ignored, "seeds": seeds}
 
 

@@ -13,15 +13,14 @@ camera pose) only scores.
 from __future__ import annotations
 
 import json
-import logging
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from faster_coco_eval import COCO, COCOeval_faster
 from scipy.spatial.transform import Rotation
 
+from evaluation.coco import coco_files, coco_map
 from evaluation.labelled_views import JPEG_QUALITY, LabelledWorld, View, camera_poses
 from schemas.images import decode_jpeg, encode_jpeg
 from schemas.world import World
@@ -46,6 +45,12 @@ class Scores:
     detections: list[list[Detection]] = field(default_factory=list)
     detect_ms: list[float] = field(default_factory=list)
     errors_m: list[float] = field(default_factory=list)
+
+    def coco_files(self, width: int, height: int) -> tuple[dict, list[dict]]:
+        """COCO ground truth (ignore regions as crowds) and every detection mAP ranks."""
+        ranked = [[d for d in found if d.score >= MAP_SCORE_FLOOR] for found in self.detections]
+        return coco_files(self.truth, self.ignored, [[d.box for d in found] for found in ranked],
+                          [[d.score for d in found] for found in ranked], (width, height))
 
 
 def evaluate(world: World, views: int, detector: Detector, lens: CameraInfo,
@@ -105,36 +110,6 @@ def _iou(a, b) -> float:
     return inter / union if union > 0 else 0.0
 
 
-def coco_files(scores: Scores, width: int, height: int) -> tuple[dict, list[dict]]:
-    """COCO ground truth (ignore regions as iscrowd) and detection results."""
-    images, annotations, results = [], [], []
-    for i, (truth, ignored, found) in enumerate(
-            zip(scores.truth, scores.ignored, scores.detections, strict=True), start=1):
-        images.append({"id": i, "width": width, "height": height, "file_name": f"{i:05d}.jpg"})
-        for crowd, boxes in ((0, truth), (1, ignored)):
-            for x0, y0, x1, y1 in boxes:
-                annotations.append({"id": len(annotations) + 1, "image_id": i, "category_id": 1,
-                                    "bbox": [x0, y0, x1 - x0, y1 - y0],
-                                    "area": (x1 - x0) * (y1 - y0), "iscrowd": crowd})
-        results += [{"image_id": i, "category_id": 1, "score": d.score,
-                     "bbox": [d.box[0], d.box[1], d.box[2] - d.box[0], d.box[3] - d.box[1]]}
-                    for d in found if d.score >= MAP_SCORE_FLOOR]
-    truth_file = {"images": images, "annotations": annotations,
-                  "categories": [{"id": 1, "name": "fruit"}]}
-    return truth_file, results
-
-
-def coco_map(truth_file: dict, results: list[dict]) -> tuple[float, float]:
-    """(mAP50, mAP50-95) by faster-coco-eval."""
-    if not results:
-        return 0.0, 0.0
-    quiet = logging.getLogger(__name__).debug
-    truth = COCO(truth_file, print_function=quiet)
-    evaluator = COCOeval_faster(truth, truth.loadRes(results), "bbox", print_function=quiet)
-    evaluator.run()
-    return float(evaluator.stats[1]), float(evaluator.stats[0])
-
-
 def precision_recall(scores: Scores, threshold: float) -> tuple[float, float, int, int, int]:
     """At the service's threshold, one to one at IoU 0.5 (greedy by score); a detection on an
     ignore region is neither right nor wrong."""
@@ -167,7 +142,7 @@ def _fused_errors(fused: FruitMap, truth_by_id: dict[str, np.ndarray]) -> list[f
 
 def _summary(scores: Scores, fused: FruitMap, truth_by_id: dict[str, np.ndarray],
              threshold: float, lens: CameraInfo) -> dict:
-    truth_file, results = coco_files(scores, lens.width, lens.height)
+    truth_file, results = scores.coco_files(lens.width, lens.height)
     map50, map50_95 = coco_map(truth_file, results)
     precision, recall, tp, fp, total = precision_recall(scores, threshold)
     errors, fused_errors = np.array(scores.errors_m), np.array(_fused_errors(fused, truth_by_id))

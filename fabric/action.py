@@ -21,7 +21,7 @@ from typing import Generic, TypeVar
 from pydantic import BaseModel
 
 from fabric.codec import encode
-from fabric.node import Node, Rejected, RequestError, cap_text
+from fabric.node import MAX_ERROR_CHARS, CodedError, Node, Rejected, RequestError
 from schemas.action import (
     ACTIVE_GOAL,
     ActionFeedback,
@@ -35,7 +35,9 @@ from schemas.action import (
     GoalStatus,
     ResultRequest,
 )
+from schemas.failure import FailureCode
 from schemas.keys import ActionKeys
+from schemas.text import shorten
 
 log = logging.getLogger(__name__)
 
@@ -49,8 +51,8 @@ _FETCH_PERIOD_S = 2.0
 _LOST_AFTER_FETCHES = 3
 
 
-class Aborted(Exception):
-    """Raised by an executor: the goal failed, for this reason."""
+class Aborted(CodedError):
+    """Raised by an executor: the goal failed, for this reason and code."""
 
 
 @dataclass
@@ -61,6 +63,8 @@ class ServerGoal(Generic[G, F]):
     cancel_requested: threading.Event = field(default_factory=threading.Event)
 
 
+# None accepts the goal; a reason refuses it as invalid_goal. A validator whose refusal callers
+# act on raises Rejected with its code instead.
 Validator = Callable[[G], str | None]
 Executor = Callable[[ServerGoal[G, F]], R]
 
@@ -83,16 +87,18 @@ class ActionServer(Generic[G, F, R]):
         node.serve(keys.get_result, ResultRequest, self._on_get_result)
 
     def _on_goal(self, request: GoalRequest) -> GoalResponse:
-        reason = self._validate(request.goal)
+        refusal = self._refusal(request.goal)
         with self._lock:
-            if reason is None and self._active is not None:
-                reason = f"busy with goal {self._active.goal_id}"
-            if reason is None and request.goal_id in self._statuses:
-                reason = f"goal id {request.goal_id} was already used"
-            if reason is not None:
-                reason = cap_text(reason)
+            if refusal is None and self._active is not None:
+                refusal = Rejected(f"busy with goal {self._active.goal_id}", FailureCode.BUSY)
+            if refusal is None and request.goal_id in self._statuses:
+                refusal = Rejected(f"goal id {request.goal_id} was already used",
+                                   FailureCode.BAD_REQUEST)
+            if refusal is not None:
+                reason = shorten(str(refusal), MAX_ERROR_CHARS)
                 log.info("rejected goal %s: %s", request.goal_id, reason)
-                return self._response(GoalResponse, request.goal_id, accepted=False, reason=reason)
+                return self._response(GoalResponse, request.goal_id, accepted=False, reason=reason,
+                                      code=refusal.code)
             handle: ServerGoal = ServerGoal(request.goal_id, request.goal,
                                             partial(self._publish_feedback, request.goal_id))
             self._active = handle
@@ -101,24 +107,33 @@ class ActionServer(Generic[G, F, R]):
                          daemon=True).start()
         return self._response(GoalResponse, request.goal_id, accepted=True)
 
+    def _refusal(self, goal: BaseModel) -> Rejected | None:
+        """Why the validator refuses the goal; None when it accepts it."""
+        try:
+            reason = self._validate(goal)
+        except Rejected as exc:
+            return exc
+        return None if reason is None else Rejected(reason, FailureCode.INVALID_GOAL)
+
     def _run(self, handle: ServerGoal) -> None:
         self._set_status(handle.goal_id, GoalStatus.EXECUTING)
-        result, reason = None, ""
+        result, reason, code = None, "", None
         try:
             result = self._execute(handle)
             canceled = handle.cancel_requested.is_set()
             status = GoalStatus.CANCELED if canceled else GoalStatus.SUCCEEDED
         except Aborted as exc:
-            status, reason = GoalStatus.ABORTED, str(exc)
+            status, reason, code = GoalStatus.ABORTED, str(exc), exc.code
         except Exception as exc:
             log.exception("goal %s failed", handle.goal_id)
-            status, reason = GoalStatus.ABORTED, f"internal error: {exc}"
+            status, code = GoalStatus.ABORTED, FailureCode.INTERNAL
+            reason = f"internal error: {exc}"
         if status is GoalStatus.ABORTED and handle.cancel_requested.is_set():
             status = GoalStatus.CANCELED
-        reason = cap_text(reason)
+        reason = shorten(reason, MAX_ERROR_CHARS)
         message = self._result_model(header=self._node.header(self._keys.result),
                                      goal_id=handle.goal_id, status=status, result=result,
-                                     reason=reason)
+                                     reason=reason, code=code)
         # Free the server before anyone hears the result: a client that sends its next goal the
         # moment this one ends must not be told the server is busy.
         with self._lock:
@@ -152,7 +167,7 @@ class ActionServer(Generic[G, F, R]):
         if result is not None:
             return result
         if status is None:
-            raise Rejected(f"unknown goal {request.goal_id}")
+            raise Rejected(f"unknown goal {request.goal_id}", FailureCode.UNKNOWN_GOAL)
         return self._result_model(header=self._node.header(self._keys.get_result),
                                   goal_id=request.goal_id, status=status)
 
@@ -172,8 +187,8 @@ class ActionServer(Generic[G, F, R]):
         return model(header=self._node.header(self._keys.send_goal), goal_id=goal_id, **fields)
 
 
-class GoalRejected(RuntimeError):
-    pass
+class GoalRejected(CodedError, RuntimeError):
+    """The server refused the goal (`code` says why), or did not answer."""
 
 
 class ClientGoal(Generic[R]):
@@ -248,10 +263,10 @@ class ActionClient(Generic[G, F, R]):
             response = self._node.request(self._keys.send_goal, request, GoalResponse, timeout)
         except RequestError as exc:
             self._forget(goal_id)
-            raise GoalRejected(str(exc)) from exc
+            raise GoalRejected(str(exc), exc.code) from exc
         if not response.accepted:
             self._forget(goal_id)
-            raise GoalRejected(response.reason)
+            raise GoalRejected(response.reason, response.code)
         return handle
 
     def _on_result(self, message: ActionResult) -> None:
@@ -285,9 +300,14 @@ class ActionClient(Generic[G, F, R]):
             self._lose(handle, f"{self._server} stopped")
 
     def _lose(self, handle: ClientGoal, why: str) -> None:
-        self._deliveries.put(partial(self._on_result, self._result_model(
-            header=self._node.header(self._keys.result), goal_id=handle.goal_id,
-            status=GoalStatus.ABORTED, reason=f"lost the action server: {why}")))
+        self._deliveries.put(partial(self._on_result, self._lost(handle, why)))
+
+    def _lost(self, handle: ClientGoal, why: object) -> ActionResult:
+        """The result of a goal whose server is gone."""
+        return self._result_model(header=self._node.header(self._keys.result),
+                                  goal_id=handle.goal_id, status=GoalStatus.ABORTED,
+                                  reason=f"lost the action server: {why}",
+                                  code=FailureCode.SERVER_LOST)
 
     def _fetch_result(self, handle: ClientGoal) -> None:
         """Ask for the result; a server that stops answering or forgets the goal (it died, or
@@ -299,10 +319,8 @@ class ActionClient(Generic[G, F, R]):
         except RequestError as exc:
             handle._unanswered += 1
             # a server that answers but does not know the goal restarted: it is gone for good
-            if handle._unanswered >= _LOST_AFTER_FETCHES or "unknown goal" in str(exc):
-                self._on_result(self._result_model(
-                    header=self._node.header(self._keys.result), goal_id=handle.goal_id,
-                    status=GoalStatus.ABORTED, reason=f"lost the action server: {exc}"))
+            if handle._unanswered >= _LOST_AFTER_FETCHES or exc.code is FailureCode.UNKNOWN_GOAL:
+                self._on_result(self._lost(handle, exc))
             return
         handle._unanswered = 0
         if message.status.terminal:

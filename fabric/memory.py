@@ -14,12 +14,15 @@ import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from fabric.transport import LivelinessCallback, QueryHandler, Reply, SampleCallback
+from fabric.transport import (
+    LivelinessCallback,
+    QueryHandler,
+    Reply,
+    SampleCallback,
+    timeout_reply,
+)
 
 log = logging.getLogger(__name__)
-
-# The error reply Zenoh's `get` ends with when a queryable has not answered by the timeout.
-_TIMEOUT_ERROR = b"Timeout"
 
 
 def key_matches(pattern: str, key: str) -> bool:
@@ -193,7 +196,7 @@ class MemoryTransport:
         for queryable in targets:
             queryable.submit(_Query(key, payload, replies))
         arrived, complete = replies.wait(timeout)
-        return arrived if complete else [*arrived, Reply(key, _TIMEOUT_ERROR, ok=False)]
+        return arrived if complete else [*arrived, timeout_reply(key)]
 
     def declare_token(self, key: str) -> _Handle:
         handle = self._register(self.bus.tokens, key, lambda: self._notify(key, False))

@@ -13,7 +13,9 @@ from pydantic import BaseModel
 from fabric.codec import DecodeError, decode, encode
 from fabric.transport import Closeable, LivelinessCallback, Reply, Transport
 from schemas.base import ErrorReply, Header, Time
+from schemas.failure import FailureCode
 from schemas.keys import Keys
+from schemas.text import shorten
 
 log = logging.getLogger(__name__)
 
@@ -21,12 +23,21 @@ M = TypeVar("M", bound=BaseModel)
 R = TypeVar("R", bound=BaseModel)
 
 
-class Rejected(Exception):
-    """Raised by a query handler to answer with an error reply that carries this reason."""
+class CodedError(Exception):
+    """A failure whose code (for programs to match) travels beside its text (for people)."""
+
+    def __init__(self, text: str, code: FailureCode | None = None) -> None:
+        super().__init__(text)
+        self.code = code
 
 
-class RequestError(RuntimeError):
-    """A request got an error reply, or none in time."""
+class Rejected(CodedError):
+    """Raised by a query handler to answer with an error reply that carries this reason and
+    code."""
+
+
+class RequestError(CodedError, RuntimeError):
+    """A request got an error reply, or none in time; `code` says which, where it is known."""
 
 
 class Node:
@@ -72,24 +83,24 @@ class Node:
                 return Reply(key, encode(handler(request)), ok=True)
             except DecodeError as exc:
                 self._count_bad(key, exc)
-                return self._error(key, str(exc))
+                return self._error(key, str(exc), FailureCode.BAD_REQUEST)
             except Rejected as exc:
-                return self._error(key, str(exc))
+                return self._error(key, str(exc), exc.code)
 
         return self._keep(self.transport.serve(key, on_query, after_reply))
 
     def request(self, key: str, request: BaseModel, model: type[R], timeout: float = 5.0) -> R:
         replies = self.transport.query(key, encode(request), timeout)
         if not replies:
-            raise RequestError(f"{key}: no reply within {timeout:.1f} s")
+            raise RequestError(f"{key}: no reply within {timeout:.1f} s", FailureCode.NO_REPLY)
         # Zenoh may list its Timeout error before a good reply from another queryable
         reply = next((r for r in replies if r.ok), replies[0])
         if not reply.ok:
-            raise RequestError(f"{key}: {error_text(reply.payload)}")
+            raise RequestError(f"{key}: {error_text(reply.payload)}", error_code(reply))
         try:
             return decode(model, reply.payload)
         except DecodeError as exc:
-            raise RequestError(f"{key}: bad reply: {exc}") from exc
+            raise RequestError(f"{key}: bad reply: {exc}", FailureCode.BAD_REPLY) from exc
 
     def watch_liveliness(self, key: str, callback: LivelinessCallback) -> Closeable:
         """`callback(token, alive)` for every token under `key`, those alive now first; closed
@@ -117,19 +128,13 @@ class Node:
         self.bad_messages += 1
         log.warning("rejected a message on %s: %s", key, exc)
 
-    def _error(self, key: str, text: str) -> Reply:
-        return Reply(key, encode(ErrorReply(error=cap_text(text), key=key)), ok=False)
+    def _error(self, key: str, text: str, code: FailureCode | None) -> Reply:
+        error = shorten(text, MAX_ERROR_CHARS)
+        return Reply(key, encode(ErrorReply(error=error, key=key, code=code)), ok=False)
 
 
+# What an error reply or a goal's rejection quotes stays small whatever the request held.
 MAX_ERROR_CHARS = 2000
-
-
-def cap_text(text: str, limit: int = MAX_ERROR_CHARS) -> str:
-    """At most `limit` characters of `text`, saying how many were cut: what an error reply or a
-    rejection quotes stays small whatever the request held."""
-    if len(text) <= limit:
-        return text
-    return f"{text[:limit]}... ({len(text) - limit} more characters)"
 
 
 def error_text(payload: bytes) -> str:
@@ -137,3 +142,13 @@ def error_text(payload: bytes) -> str:
         return decode(ErrorReply, payload).error
     except DecodeError:
         return payload.decode(errors="replace")
+
+
+def error_code(reply: Reply) -> FailureCode | None:
+    """Why an error reply failed: the transport's own code (a timeout), else the ErrorReply's."""
+    if reply.code is not None:
+        return reply.code
+    try:
+        return decode(ErrorReply, reply.payload).code
+    except DecodeError:
+        return None

@@ -12,13 +12,11 @@ import threading
 from collections.abc import Callable
 from typing import Protocol, TypeVar
 
-import zenoh
 from pydantic import BaseModel, ValidationError
 
-from fabric.config import zenoh_config
 from fabric.credentials import ENV_VAR, CredentialsError, credentials_from_environment
 from fabric.node import Node
-from fabric.transport import ZenohTransport
+from fabric.session import ConnectError, open_client
 from schemas.world import WorldFileError, describe_errors
 
 C = TypeVar("C", bound=BaseModel)
@@ -66,11 +64,9 @@ def run_service(name: str, config_model: type[C], service: Callable[[Node, C], S
         print(f"{name}: {exc}", file=sys.stderr)
         return 2
     try:
-        transport = ZenohTransport(zenoh_config(connect=args.connect, credentials=credentials))
-    except zenoh.ZError as exc:
-        log.error("cannot connect to the router at %s (not there, or it refused %s): %s",
-                  args.connect, f"user {credentials.user!r}" if credentials else
-                  "a connection without credentials", exc)
+        transport = open_client(args.connect, credentials)
+    except ConnectError as exc:
+        log.error("%s: %s", exc, exc.__cause__)  # Zenoh's own words, for whoever reads the log
         return 1
     node = Node(name, args.robot, transport)
     _stop_on_signals(node)

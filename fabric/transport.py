@@ -11,7 +11,12 @@ from typing import Protocol
 
 import zenoh
 
+from schemas.failure import FailureCode
+
 log = logging.getLogger(__name__)
+
+# The error reply Zenoh's `get` ends with when a queryable has not answered by the timeout.
+_ZENOH_TIMEOUT = b"Timeout"
 
 
 @dataclass(frozen=True)
@@ -19,6 +24,12 @@ class Reply:
     key: str
     payload: bytes
     ok: bool
+    code: FailureCode | None = None  # set by the transport for the errors it makes itself
+
+
+def timeout_reply(key: str) -> Reply:
+    """What a query gets from the transport when a queryable did not answer in time."""
+    return Reply(key, _ZENOH_TIMEOUT, ok=False, code=FailureCode.TIMEOUT)
 
 
 class Closeable(Protocol):
@@ -93,7 +104,7 @@ class ZenohTransport:
                 s = reply.ok
                 replies.append(Reply(str(s.key_expr), s.payload.to_bytes(), ok=True))
             elif reply.err is not None:
-                replies.append(Reply(key, reply.err.payload.to_bytes(), ok=False))
+                replies.append(_error_reply(key, reply.err.payload.to_bytes()))
         return replies
 
     def declare_token(self, key: str) -> Closeable:
@@ -116,6 +127,11 @@ class ZenohTransport:
         if not self._closed:
             self._closed = True
             self._session.close()
+
+
+def _error_reply(key: str, payload: bytes) -> Reply:
+    """An error reply; Zenoh's own Timeout (its payload, nothing else, says so) gets its code."""
+    return timeout_reply(key) if payload == _ZENOH_TIMEOUT else Reply(key, payload, ok=False)
 
 
 class _Undeclare:

@@ -12,6 +12,7 @@ from typing import Generic, TypeVar
 from pydantic import Field
 
 from schemas.base import Message, Strict
+from schemas.failure import FailureCode
 
 GoalT = TypeVar("GoalT")
 FeedbackT = TypeVar("FeedbackT")
@@ -43,6 +44,8 @@ class GoalResponse(Message):
     goal_id: GoalId
     accepted: bool
     reason: str = ""
+    code: FailureCode | None = Field(default=None, description="Why it was rejected, for "
+                                     "programs (reason says it for people); None if accepted")
 
 
 class CancelRequest(Message):
@@ -69,6 +72,8 @@ class ActionResult(Message, Generic[ResultT]):
     status: GoalStatus
     result: ResultT | None = None
     reason: str = ""
+    code: FailureCode | None = Field(default=None, description="Why it failed, for programs "
+                                     "(reason says it for people); None if nothing failed")
 
 
 class GoalInfo(Strict):

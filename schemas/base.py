@@ -7,6 +7,8 @@ from typing import Self
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from schemas.failure import FailureCode
+
 
 class Strict(BaseModel):
     """Rejects unknown fields so a typo in a message is an error, not a silent default."""
@@ -55,3 +57,5 @@ class ErrorReply(Strict):
 
     error: str
     key: str
+    code: FailureCode | None = Field(default=None, description="What was wrong, for programs "
+                                     "(error says it for people)")

@@ -13,6 +13,7 @@ from typing import Literal
 from pydantic import Field
 
 from schemas.base import Message, Strict
+from schemas.failure import FailureCode
 from schemas.geometry import Pose2D, Vector3
 from schemas.world import Id
 
@@ -47,6 +48,8 @@ class FruitOutcome(Strict):
     crs: float | None = Field(default=None, description="Composite reachability score there")
     hi: float | None = Field(default=None, description="Harvestability index there")
     sim_seconds: float = Field(default=0.0, ge=0, description="Spent on this fruit")
+    code: FailureCode | None = Field(default=None, description="Why it was skipped or failed, "
+                                     "for programs, where one is known")
 
 
 class HarvestResult(Strict):

@@ -7,6 +7,7 @@ from typing import Literal
 from pydantic import Field
 
 from schemas.base import Message, Strict
+from schemas.failure import FailureCode
 from schemas.geometry import Pose2D
 from schemas.harvest import FruitOutcome, System
 from schemas.world import Id
@@ -55,6 +56,8 @@ class StopReport(Strict):
     outcomes: list[FruitOutcome] = Field(default=[], description="Each fruit's harvest there")
     harvest_seconds: float = Field(default=0.0, ge=0, description="Mission time harvesting")
     reason: str = ""
+    code: FailureCode | None = Field(default=None, description="Why the stop was not reached "
+                                     "or harvested, for programs, where one is known")
 
 
 class MissionResult(Strict):

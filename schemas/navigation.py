@@ -51,6 +51,7 @@ class OccupancyGrid(Message):
     data: str = Field(json_schema_extra={"contentEncoding": "base64"})
 
 
-# How an aborted navigate goal begins its reason when the simulator restarted under it: the plan
-# was for the old simulator's robot, so the mission executor sends the goal again.
+# How an aborted navigate goal begins its reason when the simulator restarted under it (its code:
+# sim_restarted): the plan was for the old simulator's robot, so the mission executor sends the
+# goal again.
 SIM_RESTARTED = "the simulator restarted"

@@ -22,6 +22,9 @@ from pydantic import AfterValidator, Field, ValidationError, model_validator
 from description import FOOTPRINT_LENGTH, FOOTPRINT_WIDTH
 from schemas.base import Strict
 from schemas.geometry import Pose2D, wrap_angle
+from schemas.text import read_text_file, shorten
+from worldmap import FOOTPRINT_MARGIN_M
+from worldmap.shapes import Box, Circle
 
 WORLD_FORMAT = "orchard-world/1"
 
@@ -55,7 +58,7 @@ FRUIT_RADIUS_M = (0.005, 0.2)
 MAX_YAW_RAD = 2 * math.pi
 # The Husky's footprint at a nominal stop keeps navigation's default margin clear (a goal closer
 # than that to an obstacle is refused); at the start the bare footprint must be clear.
-STOP_CLEARANCE_M = 0.10
+STOP_CLEARANCE_M = FOOTPRINT_MARGIN_M
 
 
 def _finite(low: float, high: float, *, gt: bool = False) -> Any:
@@ -95,6 +98,10 @@ class Trunk(Strict):
     position: Point2
     radius: Annotated[float, _finite(*TRUNK_RADIUS_M)]
     height: Annotated[float, _finite(*TRUNK_HEIGHT_M)]
+
+    def outline(self) -> Circle:
+        """Its footprint on the ground."""
+        return Circle(self.position[0], self.position[1], self.radius)
 
 
 CanopyRadius = Annotated[float, _finite(0.0, MAX_CANOPY_RADIUS_M, gt=True)]
@@ -157,6 +164,11 @@ class Obstacle(Strict):
     center: Point3
     size: tuple[ObstacleSide, ObstacleSide, ObstacleHeight]
     yaw: Annotated[float, _finite(-MAX_YAW_RAD, MAX_YAW_RAD)] = 0.0
+
+    def outline(self) -> Box:
+        """Its footprint on the ground."""
+        return Box.at(self.center[0], self.center[1], self.yaw, self.size[0] / 2,
+                      self.size[1] / 2)
 
 
 class Bounds(Strict):
@@ -229,18 +241,16 @@ class World(Strict):
 
     def _footprint_problem(self, pose: Pose2D, clearance: float) -> str | None:
         """What the footprint at `pose`, grown by `clearance`, overlaps or crosses; None: clear."""
-        box = _Box(pose.x, pose.y, pose.yaw, FOOTPRINT_LENGTH / 2 + clearance,
-                   FOOTPRINT_WIDTH / 2 + clearance)
+        box = Box.at(pose.x, pose.y, pose.yaw, FOOTPRINT_LENGTH / 2 + clearance,
+                     FOOTPRINT_WIDTH / 2 + clearance)
         b = self.bounds
         if any(not b.contains(x, y) for x, y in box.corners()):
             return "reaches outside bounds"
         for tree in self.trees:
-            if box.meets_circle(*tree.trunk.position, tree.trunk.radius):
+            if box.meets(tree.trunk.outline()):
                 return f"overlaps the trunk of tree {tree.id!r}"
         for obstacle in self.obstacles:
-            other = _Box(obstacle.center[0], obstacle.center[1], obstacle.yaw,
-                         obstacle.size[0] / 2, obstacle.size[1] / 2)
-            if box.meets_box(other):
+            if box.meets(obstacle.outline()):
                 return f"overlaps obstacle {obstacle.id!r}"
         return None
 
@@ -251,44 +261,6 @@ class World(Strict):
         """The bodies the simulator builds for this world (besides the ground and the robot)."""
         return (sum(1 + len(t.branches) + len(t.foliage) for t in self.trees) + len(self.fruits)
                 + len(self.obstacles))
-
-
-class _Box:
-    """A rectangle in the plane: centre, yaw and half extents along its own x and y."""
-
-    def __init__(self, x: float, y: float, yaw: float, half_x: float, half_y: float) -> None:
-        self.x, self.y, self.half_x, self.half_y = x, y, half_x, half_y
-        self.c, self.s = math.cos(yaw), math.sin(yaw)
-        self.radius = math.hypot(half_x, half_y)
-
-    def corners(self) -> list[tuple[float, float]]:
-        return [(self.x + self.c * u - self.s * v, self.y + self.s * u + self.c * v)
-                for u in (-self.half_x, self.half_x) for v in (-self.half_y, self.half_y)]
-
-    def meets_circle(self, cx: float, cy: float, r: float) -> bool:
-        dx, dy = cx - self.x, cy - self.y
-        if math.hypot(dx, dy) >= self.radius + r:
-            return False
-        u, v = self.c * dx + self.s * dy, -self.s * dx + self.c * dy
-        gap_u, gap_v = max(abs(u) - self.half_x, 0.0), max(abs(v) - self.half_y, 0.0)
-        return gap_u * gap_u + gap_v * gap_v < r * r
-
-    def meets_box(self, other: _Box) -> bool:
-        """The separating-axis test: touching edges do not count as overlap."""
-        dx, dy = other.x - self.x, other.y - self.y
-        if math.hypot(dx, dy) >= self.radius + other.radius:
-            return False
-        for ax, ay in ((self.c, self.s), (-self.s, self.c), (other.c, other.s),
-                       (-other.s, other.c)):
-            reach = self._reach(ax, ay) + other._reach(ax, ay)
-            if abs(dx * ax + dy * ay) >= reach:
-                return False
-        return True
-
-    def _reach(self, ax: float, ay: float) -> float:
-        """Half the box's extent along the unit axis (ax, ay)."""
-        return (self.half_x * abs(self.c * ax + self.s * ay)
-                + self.half_y * abs(-self.s * ax + self.c * ay))
 
 
 def _check_pose(label: str, pose: Pose2D) -> None:
@@ -318,36 +290,19 @@ class WorldFileError(ValueError):
 
 def load_world(path: str | Path) -> World:
     path = Path(path)
-    try:
-        with path.open("rb") as stream:
-            data = stream.read(MAX_WORLD_FILE_BYTES + 1)
-    except OSError as exc:
-        raise WorldFileError(f"{path}: cannot read ({exc.strerror})") from exc
-    if len(data) > MAX_WORLD_FILE_BYTES:
-        raise WorldFileError(f"{path}: larger than {MAX_WORLD_FILE_BYTES // 2**20} MiB, the "
-                             "limit of a world file")
-    return parse_world(data, source=str(path))
+    text = read_text_file(path, MAX_WORLD_FILE_BYTES, "world file", WorldFileError)
+    return parse_world(text, source=str(path))
 
 
-def parse_world(text: str | bytes, source: str = "world") -> World:
-    if isinstance(text, bytes):
-        text = decode_text(text, source, WorldFileError)
+def parse_world(text: str, source: str = "world") -> World:
     try:
         return World.model_validate_json(text, strict=True)
     except ValidationError as exc:
         raise WorldFileError(f"{source}: invalid world file\n{describe_errors(exc)}") from exc
 
 
-def decode_text(data: bytes, source: str, error: type[Exception]) -> str:
-    """UTF-8 text, or `error` saying where the first byte that is not lies."""
-    try:
-        return data.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise error(f"{source}: not a UTF-8 text file (byte {exc.start} is 0x{data[exc.start]:02x})"
-                    ) from None
-
-
 MAX_ERRORS_SHOWN = 20
+MAX_MESSAGE_CHARS = 300  # of each problem's message: one may quote the whole bad input
 
 
 def describe_errors(exc: ValidationError, limit: int = MAX_ERRORS_SHOWN) -> str:
@@ -357,14 +312,7 @@ def describe_errors(exc: ValidationError, limit: int = MAX_ERRORS_SHOWN) -> str:
     lines = []
     for err in errors[:limit]:
         where = ".".join(str(p) for p in err["loc"]) or "(root)"
-        lines.append(f"  {where}: {_shorten(err['msg'])}")
+        lines.append(f"  {where}: {shorten(err['msg'], MAX_MESSAGE_CHARS)}")
     if len(errors) > limit:
         lines.append(f"  ... and {len(errors) - limit} more")
     return "\n".join(lines)
-
-
-_MAX_MESSAGE_CHARS = 300
-
-
-def _shorten(text: str) -> str:
-    return text if len(text) <= _MAX_MESSAGE_CHARS else text[:_MAX_MESSAGE_CHARS] + "..."

@@ -2,7 +2,11 @@
 
 Layout: `DIR/{train,val}/images/*.jpg` (RGB, 640x480) and `DIR/{train,val}/labels/*.txt` of the
 same stem, one line per box `class cx cy w h`, normalised to the image; `DIR/dataset.json`
-describes how it was made. An image without a label file has no fruit.
+describes how it was made. An image without a label file has no fruit. Beside `labels/`,
+`ignore/*.txt` of the same stem and format holds the image's ignore regions (fruits too hidden to
+ask a detector for): validation's mAP, like `orchard perception eval`'s, neither rewards nor
+punishes a detection on one; the loss does not use them. An image without an ignore file
+(datasets written before there were any) has none.
 """
 
 from __future__ import annotations
@@ -53,6 +57,9 @@ class DetectionSet:
             raise FileNotFoundError(f"no images in {root / 'images'}")
         self.labels = [_to_pixels(read_labels(root / "labels" / f"{p.stem}.txt"))
                        for p in self.image_paths]
+        # x1, y1, x2, y2 in input pixels: scored, never trained on
+        self.ignored = [_to_pixels(read_labels(root / "ignore" / f"{p.stem}.txt"))[:, 1:5]
+                        for p in self.image_paths]
         self._images: dict[int, np.ndarray] = {}
 
     def __len__(self) -> int:

@@ -24,7 +24,7 @@ from pydantic import BaseModel, ConfigDict
 from torch import nn
 from torch.utils.flop_counter import FlopCounterMode
 
-from evaluation.coco import coco_map
+from evaluation.coco import coco_files, coco_map
 from evaluation.detector.augment import AugmentConfig
 from evaluation.detector.data import (
     DetectionSet,
@@ -173,7 +173,7 @@ def evaluate_onnx(onnx_path: Path, data: DetectionSet, threads: int) -> tuple[fl
 
 def _map(data: DetectionSet, boxes: list, scores: list) -> tuple[float, float]:
     truth = [labels[:, 1:5] for labels in data.labels]
-    return coco_map(truth, boxes, scores, (INPUT_HW[1], INPUT_HW[0]))
+    return coco_map(*coco_files(truth, data.ignored, boxes, scores, (INPUT_HW[1], INPUT_HW[0])))
 
 
 def _fitness(map50: float, map50_95: float) -> float:

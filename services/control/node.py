@@ -10,6 +10,7 @@ import time
 from fabric.action import ActionClient, ActionServer, ClientGoal, GoalRejected, ServerGoal
 from fabric.node import Node, RequestError
 from schemas.action import GoalStatus
+from schemas.failure import FailureCode
 from schemas.geometry import Pose2D
 from schemas.harvest import (
     HarvestFeedback,
@@ -20,24 +21,18 @@ from schemas.harvest import (
     StationRequest,
 )
 from schemas.mission import MissionFeedback, MissionGoal, MissionResult, StopReport
-from schemas.navigation import SIM_RESTARTED, NavigateFeedback, NavigateGoal, NavigateResult
+from schemas.navigation import NavigateFeedback, NavigateGoal, NavigateResult
 from schemas.perception import FruitList, FruitQuery
 from schemas.sim import BaseState, Clock
 from schemas.world import load_world
 from services.control.config import ControlConfig
+from services.control.retry import SETTLE_S, Drive, met_a_restart
 from services.control.tour import Stop, plan_tour, stop_errors
 
 log = logging.getLogger(__name__)
 
 REQUIRED_SERVICES = ("sim", "navigation")  # a tour cannot start without them
 HARVESTERS = ("perception", "harvest")  # nor a harvest without these
-# A goal that ended so, or was refused so, met a restart: the same goal can succeed again once
-# the restarted service is back (and has heard from the simulator).
-# ("no base state for": a simulator quiet for longer than navigation waits, as a restarting one
-# is while it builds the world)
-RESTARTED = ("lost the action server", SIM_RESTARTED, "no reply", "unknown goal",
-             "no base state received yet", "no base state for")
-SETTLE_S = 0.5  # after a restarted service's token is back, before the goal goes again
 
 
 class ControlService:
@@ -91,10 +86,11 @@ class ControlService:
         required = REQUIRED_SERVICES + (HARVESTERS if goal.kind == "harvest" else ())
         with self._lock:
             down = [s for s in required if s not in self._alive]
+            posed = self._pose is not None
         if down:
             return (f"{' and '.join(down)} not running (no liveliness token): "
                     "`orchard status` shows why")
-        return None if self._pose is not None else "no base state from the simulator yet"
+        return None if posed else "no base state from the simulator yet"
 
     def _execute(self, goal: ServerGoal[MissionGoal, MissionFeedback]) -> MissionResult:
         stops = plan_tour(self._world, goal.goal.tree_ids, goal.goal.sides)
@@ -122,7 +118,8 @@ class ControlService:
         try:
             handle = self._harvest.send_goal(request)
         except GoalRejected as exc:
-            return report.model_copy(update={"reason": f"harvest refused: {exc}"})
+            return report.model_copy(update={"reason": f"harvest refused: {exc}",
+                                             "code": exc.code})
         deadline = time.monotonic() + self._config.harvest_timeout_s
         while not handle.wait(0.25):
             if goal.cancel_requested.is_set() or time.monotonic() > deadline:
@@ -131,10 +128,11 @@ class ControlService:
         try:
             result = handle.result(timeout=5.0)
         except TimeoutError:
-            return report.model_copy(update={"reason": "the harvest did not end"})
+            return report.model_copy(update={"reason": "the harvest did not end",
+                                             "code": FailureCode.TIMEOUT})
         if result.result is None:
             return report.model_copy(update={"reason": f"harvest {result.status.value}: "
-                                                       f"{result.reason}"})
+                                                       f"{result.reason}", "code": result.code})
         outcomes = result.result.outcomes
         return report.model_copy(update={
             "outcomes": outcomes, "harvest_seconds": result.result.sim_seconds,
@@ -145,7 +143,7 @@ class ControlService:
         """irm: the fruits the map ruled out from the nominal stop, from stations planned by
         inverse reachability (a station whose footprint is blocked is never proposed)."""
         left = [o for o in nominal.outcomes
-                if o.outcome == "skipped" and o.reason.startswith("CRS")]
+                if o.outcome == "skipped" and o.code is FailureCode.BELOW_THRESHOLD]
         if not left or goal.cancel_requested.is_set():
             return []
         try:
@@ -180,10 +178,12 @@ class ControlService:
 
         started = self._sim_time
         log.info("stop %d/%d: %s at %s", index + 1, count, stop.tree_id, stop.target)
-        status, reason = self._drive(goal, stop, relay)
-        assert self._pose is not None  # the goal was validated only once a pose had come
-        position_error, yaw_error = stop_errors(self._pose, stop.target)
-        reached = (status is GoalStatus.SUCCEEDED
+        drive = self._drive(goal, stop, relay)
+        with self._lock:
+            pose = self._pose
+        assert pose is not None  # the goal was validated only once a pose had come
+        position_error, yaw_error = stop_errors(pose, stop.target)
+        reached = (drive.status is GoalStatus.SUCCEEDED
                    and position_error <= self._config.accept_position_error_m
                    and yaw_error <= self._config.accept_yaw_error_deg)
         seen = self._look() if look and reached and self._config.look_at_stops else None
@@ -192,7 +192,7 @@ class ControlService:
                           position_error_m=round(position_error, 4),
                           yaw_error_deg=round(yaw_error, 3),
                           sim_seconds=round(self._sim_time - started, 3), fruits_perceived=seen,
-                          reason=reason)
+                          reason=drive.reason, code=drive.code)
 
     def _look(self) -> int | None:
         """How many fruits the fruit service sees of this tree (it forgets the last one's);
@@ -205,25 +205,25 @@ class ControlService:
             return None
         return len(reply.fruits)
 
-    def _drive(self, goal: ServerGoal, stop: Stop, relay) -> tuple[GoalStatus, str]:
+    def _drive(self, goal: ServerGoal, stop: Stop, relay) -> Drive:
         """Send the stop's goal; send it again, a bounded number of times, when navigation or
-        the simulator restarted under it (once the restarted service is back)."""
+        the simulator restarted under it (services/control/retry.py), once the restarted
+        service is back."""
         for attempt in range(self._config.navigate_retries + 1):
-            status, reason = self._drive_once(goal, stop, relay)
-            retryable = status is GoalStatus.ABORTED and any(r in reason for r in RESTARTED)
-            if not retryable or attempt == self._config.navigate_retries:
-                return status, reason
-            log.warning("stop %s: %s; sending the goal again (%d of %d)", stop.tree_id, reason,
-                        attempt + 1, self._config.navigate_retries)
+            drive = self._drive_once(goal, stop, relay)
+            if not met_a_restart(drive) or attempt == self._config.navigate_retries:
+                return drive
+            log.warning("stop %s: %s; sending the goal again (%d of %d)", stop.tree_id,
+                        drive.reason, attempt + 1, self._config.navigate_retries)
             for service in REQUIRED_SERVICES:
                 if not self._wait_alive(service, self._config.service_return_timeout_s):
-                    return status, (f"{reason}; {service} did not come back within "
-                                    f"{self._config.service_return_timeout_s:g} s")
+                    return drive._replace(reason=f"{drive.reason}; {service} did not come back "
+                                          f"within {self._config.service_return_timeout_s:g} s")
             if goal.cancel_requested.wait(SETTLE_S):
-                return GoalStatus.CANCELED, "mission canceled"
+                return Drive(GoalStatus.CANCELED, "mission canceled")
         raise AssertionError("unreachable")
 
-    def _drive_once(self, goal: ServerGoal, stop: Stop, relay) -> tuple[GoalStatus, str]:
+    def _drive_once(self, goal: ServerGoal, stop: Stop, relay) -> Drive:
         request = NavigateGoal(
             target=stop.target,
             position_tolerance_m=self._config.stop_position_tolerance_m,
@@ -231,15 +231,16 @@ class ControlService:
         try:
             handle = self._navigate.send_goal(request, relay)
         except GoalRejected as exc:
-            return GoalStatus.ABORTED, f"navigation rejected the goal: {exc}"
+            return Drive(GoalStatus.ABORTED, f"navigation rejected the goal: {exc}", exc.code)
         deadline = time.monotonic() + self._config.navigate_timeout_s
         while not handle.wait(0.25):
             if goal.cancel_requested.is_set() or time.monotonic() > deadline:
                 _cancel_quietly(handle)
-                return GoalStatus.CANCELED, "mission canceled" if goal.cancel_requested.is_set() \
-                    else "navigation timed out"
+                if goal.cancel_requested.is_set():
+                    return Drive(GoalStatus.CANCELED, "mission canceled")
+                return Drive(GoalStatus.CANCELED, "navigation timed out", FailureCode.TIMEOUT)
         result = handle.result(timeout=1.0)
-        return result.status, result.reason
+        return Drive(result.status, result.reason, result.code)
 
 
 def _cancel_quietly(handle: ClientGoal) -> None:

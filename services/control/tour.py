@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 from schemas.geometry import Pose2D, wrap_angle
+from schemas.text import shorten
 from schemas.world import World
 
 Side = Literal["lane", "far"]
@@ -45,7 +46,7 @@ def plan_tour(world: World, tree_ids: list[str] | None = None,
 def quote_some(items: list[str], limit: int = 5, width: int = 64) -> str:
     """The first `limit` items (each cut to `width` characters) and how many more: an error
     never echoes a huge request back."""
-    shown = [item if len(item) <= width else item[:width] + "..." for item in items[:limit]]
+    shown = [shorten(item, width) for item in items[:limit]]
     more = f" and {len(items) - limit} more" if len(items) > limit else ""
     return ", ".join(shown) + more
 

@@ -7,6 +7,7 @@ from pydantic import Field
 
 from schemas.base import Strict
 from services.harvest.reach.cache import DEFAULT_MAP_PATH
+from worldmap import FOOTPRINT_MARGIN_M
 
 # Over the bin on the Husky's rear, tcp pointing down, 0.25 m above its rim (least squares on
 # the URDF's kinematics near the stow pose; the simulator judges each release: bin or ground).
@@ -33,6 +34,10 @@ LOOK_JOINTS = (
 )
 Joints = tuple[float, float, float, float, float, float]
 
+# A station keeps this much more clear than navigation's margin, so the base can turn out of it
+# again (measured: with navigation's own margin, a station near a trunk left no path out, world 1).
+STATION_TURN_ROOM_M = 0.05
+
 
 class HarvestConfig(Strict):
     world: str = Field(description="The surveyed world (trunks, branches, obstacles): the "
@@ -42,7 +47,9 @@ class HarvestConfig(Strict):
     percentile: float = Field(default=40.0, ge=0, le=100, description="rm and irm attempt a "
                               "fruit whose CRS reaches this percentile of the map's")
     station_margin_m: float = Field(
-        default=0.15, ge=0, le=1.0,
+        # rounded: 0.1 + 0.05 is 0.15000000000000002 in binary, and the resolved configuration
+        # is printed at start-up
+        default=round(FOOTPRINT_MARGIN_M + STATION_TURN_ROOM_M, 6), ge=0, le=1.0,
         description="Clearance of a station's footprint: 5 cm more than navigation's margin, "
                     "so the base can turn out of it again (measured: with navigation's own "
                     "0.10 m, a station near a trunk left no path out, world 1)")

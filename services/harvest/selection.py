@@ -14,7 +14,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from schemas.failure import FailureCode
+from schemas.geometry import Pose2D
 from services.harvest.arm.kinematics import arm_kinematics
+from services.harvest.pick.scene import map_to_arm_base
 from services.harvest.reach.map_file import ReachabilityMap
 
 
@@ -26,6 +29,7 @@ class Candidate:
     hi: float
     attempt: bool
     reason: str = ""  # why not, when not attempted
+    code: FailureCode | None = None  # the same, for programs (control plans stations for it)
 
 
 def workspace_radius(rmap: ReachabilityMap, shoulder: np.ndarray) -> float:
@@ -48,14 +52,15 @@ def select(system: str, ids: list[str], link0_points: np.ndarray, camera_link0: 
         crs, hi = float(scores["crs"][i]), float(scores["hi"][i])
         distance = float(np.linalg.norm(points[i] - shoulder))
         if system == "basic":
-            attempt = distance <= radius_m
+            attempt, code = distance <= radius_m, FailureCode.OUTSIDE_WORKSPACE
             why = "" if attempt else (f"outside the workspace ({distance:.2f} m from the "
                                       f"shoulder, boundary {radius_m:.2f} m)")
         else:
             attempt = bool(scores["ri"][i] > 0) and crs >= threshold
+            code = FailureCode.BELOW_THRESHOLD
             why = "" if attempt else (f"CRS {crs:.3f} below the {percentile:g}th percentile "
                                       f"({threshold:.3f})")
-        out.append(Candidate(ids[i], points[i], crs, hi, attempt, why))
+        out.append(Candidate(ids[i], points[i], crs, hi, attempt, why, None if attempt else code))
     return out
 
 
@@ -66,3 +71,15 @@ def views_towards(views: tuple, target_link0: np.ndarray, count: int) -> tuple:
     towards = np.asarray(target_link0, float) - tcp
     cosine = np.einsum("ij,ij->i", rotation[:, :, 2], towards) / np.linalg.norm(towards, axis=1)
     return tuple(views[i] for i in np.argsort(-cosine, kind="stable")[:count])
+
+
+def station_views(views: tuple, fruit_ids: list[str], known_map: dict[str, np.ndarray],
+                  base: Pose2D, count: int) -> tuple:
+    """At a station planned for `fruit_ids`: the `count` views that look nearest the middle of
+    those last perceived (`known_map`, in map) from a base at `base`, best first; all `views`,
+    in order, when none of them was."""
+    known = [known_map[i] for i in fruit_ids if i in known_map]
+    if not known:
+        return views
+    target = map_to_arm_base(np.mean(known, axis=0)[None], base)[0]
+    return views_towards(views, target, count)

@@ -13,10 +13,10 @@ import time
 
 from description import BASE_FRAME, FOOTPRINT_LENGTH, FOOTPRINT_WIDTH
 from fabric.action import Aborted, ActionServer, ServerGoal
-from fabric.node import Node
+from fabric.node import Node, Rejected
+from schemas.failure import FailureCode
 from schemas.geometry import Pose2D, Twist2D, compose
 from schemas.navigation import (
-    SIM_RESTARTED,
     NavigateFeedback,
     NavigateGoal,
     NavigateResult,
@@ -24,14 +24,16 @@ from schemas.navigation import (
     Path,
 )
 from schemas.sim import BaseCommand, BaseState, FrameTransforms, LaserScan
-from schemas.world import World, load_world
+from schemas.world import load_world
 from services.navigation import messages
 from services.navigation.base_states import BaseStates
 from services.navigation.config import NavigationConfig
 from services.navigation.follower import PathFollower, Phase, Tolerances
 from services.navigation.planner import Plan, Planner, PlannerSettings, PlanningError
+from services.navigation.restarts import SimStarts, restart_reason
+from services.navigation.world_grid import world_grid
 from worldmap.footprint import Footprint
-from worldmap.grid import Grid, grid_from_world
+from worldmap.grid import Grid
 
 log = logging.getLogger(__name__)
 
@@ -49,7 +51,7 @@ class NavigationService:
                                          attempts=config.planner_attempts, seed=config.seed,
                                          start_escape_m=config.start_escape_m,
                                          max_reverse_m=config.max_reverse_m)
-        self._use_grid(_timed_grid(load_world(config.world), config.grid_resolution_m))
+        self._use_grid(world_grid(load_world(config.world), config.grid_resolution_m))
         self._states = BaseStates()
         self._scan: LaserScan | None = None
         self._laser_mounts: dict[str, Pose2D] = {}
@@ -58,8 +60,9 @@ class NavigationService:
             self._subscriptions += [
                 node.subscribe(node.keys.scan, LaserScan, self._on_scan),
                 node.subscribe(node.keys.tf_static, FrameTransforms, self._on_tf_static)]
-        self._sim_starts = 0  # how often a simulator token appeared: a new one is a restart
-        self._sim_watch = node.watch_liveliness(node.keys.alive("sim"), self._on_sim_liveliness)
+        self._sim_starts = SimStarts()  # a simulator token appearing during a goal: a restart
+        self._sim_watch = node.watch_liveliness(node.keys.alive("sim"),
+                                                self._sim_starts.on_liveliness)
         self._navigate = ActionServer(node, node.keys.navigate, NavigateGoal, NavigateFeedback,
                                       NavigateResult, self._execute, validate=self._validate)
 
@@ -69,10 +72,6 @@ class NavigationService:
         while not self._node.shutdown.is_set():
             self._refresh_grid()
             self._node.shutdown.wait(self._config.grid_period_s)
-
-    def _on_sim_liveliness(self, _key: str, alive: bool) -> None:
-        if alive:
-            self._sim_starts += 1
 
     def _use_grid(self, grid: Grid) -> None:
         """Swap in a planner over a new grid; a running goal keeps the planner it took."""
@@ -111,25 +110,27 @@ class NavigationService:
             return
         self._use_grid(self._grid.with_scan(scan, compose(base.pose, mount)))
 
-    def _validate(self, goal: NavigateGoal) -> str | None:
+    def _validate(self, goal: NavigateGoal) -> None:
+        """Refuse (raise Rejected) a goal navigation cannot take, with the code saying why:
+        the mission executor sends it again once a base state has come."""
         if self._states.latest()[1] is None:
-            return f"no base state received yet on {self._node.keys.base_state}"
+            raise Rejected(f"no base state received yet on {self._node.keys.base_state}",
+                           FailureCode.NO_BASE_STATE)
         planner = self._planner
         target, bounds = goal.target, planner.padded.grid.bounds
         if not bounds.contains(target.x, target.y):
-            return (f"goal ({target.x:.2f}, {target.y:.2f}) is off the map: bounds are "
-                    f"x {bounds.x_min:.2f}..{bounds.x_max:.2f}, "
-                    f"y {bounds.y_min:.2f}..{bounds.y_max:.2f}")
+            raise Rejected(f"goal ({target.x:.2f}, {target.y:.2f}) is off the map: bounds are "
+                           f"x {bounds.x_min:.2f}..{bounds.x_max:.2f}, "
+                           f"y {bounds.y_min:.2f}..{bounds.y_max:.2f}", FailureCode.NOT_REACHABLE)
         contact = planner.goal_contact(target)
         if contact is not None:
-            return (f"goal footprint (with {self._config.footprint_margin_m:.2f} m margin) "
-                    f"overlaps {contact.describe()}")
-        return None
+            raise Rejected(f"goal footprint (with {self._config.footprint_margin_m:.2f} m "
+                           f"margin) overlaps {contact.describe()}", FailureCode.NOT_REACHABLE)
 
     def _execute(self, goal: ServerGoal[NavigateGoal, NavigateFeedback]) -> NavigateResult:
         count, state = self._states.latest()
         if state is None:
-            raise Aborted("no base state")
+            raise Aborted("no base state", FailureCode.NO_BASE_STATE)
         target = goal.goal.target
         goal.publish_feedback(NavigateFeedback(
             pose=state.pose, velocity=state.velocity, phase="planning",
@@ -137,7 +138,7 @@ class NavigationService:
         try:
             plan = self._planner.plan(state.pose, target)
         except PlanningError as exc:
-            raise Aborted(str(exc)) from exc
+            raise Aborted(str(exc), FailureCode.NOT_REACHABLE) from exc
         log.info("goal %s: %d waypoints, %.2f m, planned in %.0f ms (%d attempts)", goal.goal_id,
                  len(plan.waypoints), plan.length_m, plan.seconds * 1e3, plan.attempts)
         self._node.publish(self._node.keys.path, Path, poses=list(plan.waypoints))
@@ -152,7 +153,7 @@ class NavigationService:
         tolerances = Tolerances(request.position_tolerance_m, request.yaw_tolerance_rad)
         follower = PathFollower(plan.waypoints, tolerances, config.follower, plan.reversing)
         started, previous, next_feedback = state.sim_time, state.sim_time, 0.0
-        sim_starts = self._sim_starts
+        sim_starts = self._sim_starts.count
         while True:
             newer = self._states.wait_after(count, config.base_state_timeout_s,
                                             goal.cancel_requested)
@@ -160,13 +161,17 @@ class NavigationService:
                 log.info("goal %s canceled", goal.goal_id)
                 return messages.result(request, plan, state, started)
             if newer is None:
-                raise Aborted(f"no base state for {config.base_state_timeout_s:.1f} s")
+                raise Aborted(f"no base state for {config.base_state_timeout_s:.1f} s",
+                              FailureCode.NO_BASE_STATE)
             count, state = newer
-            _check_same_simulator(previous, state.sim_time, sim_starts != self._sim_starts)
+            restarted = restart_reason(previous, state.sim_time,
+                                       sim_starts != self._sim_starts.count)
+            if restarted is not None:
+                raise Aborted(restarted, FailureCode.SIM_RESTARTED)
             if state.sim_time - started > config.goal_timeout_s:
                 left = math.hypot(request.target.x - state.pose.x, request.target.y - state.pose.y)
                 raise Aborted(f"timed out after {config.goal_timeout_s:.0f} sim s, "
-                              f"{left:.2f} m from the goal")
+                              f"{left:.2f} m from the goal", FailureCode.TIMEOUT)
             dt = state.sim_time - previous
             previous = state.sim_time
             command = follower.update(state.pose, state.velocity,
@@ -184,21 +189,3 @@ class NavigationService:
 
     def _command(self, twist: Twist2D) -> None:
         self._node.publish(self._node.keys.cmd_vel, BaseCommand, twist=twist)
-
-
-def _check_same_simulator(previous_time: float, sim_time: float, new_token: bool) -> None:
-    """Abort a goal whose simulator restarted under it: its robot is not where the plan began."""
-    if new_token:
-        raise Aborted(f"{SIM_RESTARTED}: a new simulator announced itself during the goal")
-    if sim_time < previous_time - 1e-6:
-        raise Aborted(f"{SIM_RESTARTED}: its clock went back from {previous_time:.2f} s to "
-                      f"{sim_time:.2f} s")
-
-
-def _timed_grid(world: World, resolution_m: float) -> Grid:
-    """The grid of the world file, with how long it took: the slow part of a start."""
-    began = time.perf_counter()
-    grid = grid_from_world(world, resolution_m)
-    log.info("grid %dx%d at %.2f m built in %.1f ms", grid.width, grid.height,
-             grid.resolution, (time.perf_counter() - began) * 1e3)
-    return grid

@@ -16,22 +16,23 @@ import numpy as np
 
 from fabric.node import Node, Rejected, RequestError
 from schemas.base import Time
+from schemas.failure import FailureCode
 from schemas.images import ImageDecodeError, decode_depth_png, decode_jpeg
 from schemas.perception import FruitList, FruitQuery, ImageAnnotations, SceneUpdate
 from schemas.sim import BaseState, CameraFrame, CameraRequest, JointState
 from services.perception import markers
 from services.perception.camera_info import read_camera_info
+from services.perception.camera_rays import CameraRays, LensMismatch
 from services.perception.config import PerceptionConfig
 from services.perception.detector.inference import Detection, Detector
 from services.perception.fruit_map import FruitMap, Observation, TrackedFruit
 from services.perception.kinematics import base_in_map, nominal_camera_in_tcp, tcp_in_base
-from services.perception.localise import Rays, localise
+from services.perception.localise import localise
 from services.perception.mount_file import read_mount
 from services.perception.states import StateBuffer
 
 log = logging.getLogger(__name__)
 MAP = "map"
-RATE_LIMITED = "rate limited"  # the simulator camera's reply to a capture asked too soon
 RETRY_S = 0.05
 
 
@@ -40,11 +41,10 @@ class PerceptionService:
         self._node, self._config = node, config
         self._detector = Detector(config.model, config.score_threshold, config.iou_threshold,
                                   config.threads)
-        self._lens = (None if config.camera_info is None
-                      else read_camera_info(Path(config.camera_info)))
+        self._rays = CameraRays(None if config.camera_info is None
+                                else read_camera_info(Path(config.camera_info)))
         self._camera_in_tcp = (nominal_camera_in_tcp() if config.hand_eye is None
                                else read_mount(config.hand_eye, config.hand_eye_method))
-        self._rays: Rays | None = None
         self._fruits = FruitMap(config.gate_m, merge_share=config.merge_share)
         self._joints: StateBuffer[JointState] = StateBuffer()
         self._bases: StateBuffer[BaseState] = StateBuffer()
@@ -91,7 +91,7 @@ class PerceptionService:
 
     def _capture(self) -> CameraFrame:
         """A new frame; the simulator's camera renders at most so often (services/sim/capture.py)
-        and says so ("rate limited"): then ask again a little later, until capture_timeout_s."""
+        and says so (rate_limited): then ask again a little later, until capture_timeout_s."""
         deadline = time.monotonic() + self._config.capture_timeout_s
         while True:
             try:
@@ -99,8 +99,8 @@ class PerceptionService:
                                           CameraRequest(include_depth=True), CameraFrame,
                                           timeout=self._config.capture_timeout_s)
             except RequestError as exc:
-                if RATE_LIMITED not in str(exc) or time.monotonic() > deadline:
-                    raise Rejected(f"no image: {exc}") from exc
+                if exc.code is not FailureCode.RATE_LIMITED or time.monotonic() > deadline:
+                    raise Rejected(f"no image: {exc}", exc.code) from exc
             time.sleep(RETRY_S)
 
     def _camera_in_map(self, frame: CameraFrame) -> tuple[np.ndarray, np.ndarray]:
@@ -118,7 +118,10 @@ class PerceptionService:
 
     def _observations(self, frame: CameraFrame, detections: list[Detection], depth: np.ndarray,
                       camera_in_map: np.ndarray) -> list[Observation]:
-        rays = self._rays_for(frame)
+        try:
+            rays = self._rays.of(frame.intrinsics)
+        except LensMismatch as exc:
+            raise Rejected(str(exc)) from exc
         found = []
         for d in detections:
             fruit = localise(d.box, depth, rays, self._config.depth_noise_per_m2)
@@ -127,21 +130,6 @@ class PerceptionService:
             position = camera_in_map[:3, :3] @ fruit.centre + camera_in_map[:3, 3]
             found.append(Observation(position, fruit.radius_m, fruit.sigma_m, d.score, d.box))
         return found
-
-    def _rays_for(self, frame: CameraFrame) -> Rays:
-        size = (frame.intrinsics.width, frame.intrinsics.height)
-        if self._rays is None or (self._rays.width, self._rays.height) != size:
-            if self._lens is not None:
-                if (self._lens.width, self._lens.height) != size:
-                    raise Rejected(f"the camera sends {size[0]}x{size[1]} images; the "
-                                   f"calibration is for {self._lens.width}x{self._lens.height}")
-                matrix, distortion = self._lens.camera_matrix, self._lens.distortion
-            else:
-                i = frame.intrinsics
-                matrix = np.array([[i.fx, 0, i.cx], [0, i.fy, i.cy], [0, 0, 1]], float)
-                distortion = np.zeros(5)
-            self._rays = Rays(matrix, distortion, *size)
-        return self._rays
 
     def _publish(self, stamp: Time, detections: list[Detection]) -> None:
         keys = self._node.keys

@@ -15,12 +15,13 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from schemas.failure import FailureCode
 from services.sim.camera import Capture
 from services.sim.frames import Transform
 
 
 class RateLimited(Exception):
-    pass
+    code = FailureCode.RATE_LIMITED  # what the capture's error reply says, for the asker to retry
 
 
 @dataclass

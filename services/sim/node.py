@@ -13,6 +13,7 @@ import description
 from fabric.action import Aborted, ActionServer, ServerGoal
 from fabric.node import Node, Rejected
 from schemas.base import Time
+from schemas.failure import FailureCode
 from schemas.geometry import Pose, Quaternion, Vector3
 from schemas.images import encode_depth_png, encode_jpeg
 from schemas.sim import (
@@ -221,7 +222,7 @@ class SimService:
             raise Rejected(str(exc)) from exc
         except TimeoutError as exc:
             raise Rejected(f"the simulator did not answer within "
-                           f"{self._config.request_timeout_s:.1f} s") from exc
+                           f"{self._config.request_timeout_s:.1f} s", FailureCode.TIMEOUT) from exc
 
     # --- base
     def _on_cmd_vel(self, message: BaseCommand) -> None:
@@ -235,7 +236,7 @@ class SimService:
                 last = self._limiter.admit(self._sim.scene_version)
             except RateLimited as exc:
                 self._stats.captures_limited += 1
-                raise Rejected(str(exc)) from exc
+                raise Rejected(str(exc), exc.code) from exc
             if last is not None:
                 self._stats.captures_reused += 1
                 if request.include_depth and last.depth_png is None:

@@ -28,6 +28,7 @@ from fabric.credentials import Credentials
 from fabric.transport import ZenohTransport
 from schemas.action import GoalRequest
 from schemas.base import Header, Time
+from schemas.failure import FailureCode
 from schemas.geometry import Twist2D
 from schemas.keys import Keys, replayed
 from schemas.mission import MissionGoal
@@ -184,7 +185,7 @@ def test_a_services_credentials_publish_only_its_own_keys(fleet: RunningFleet,
     try:
         _drive(recorder.publish)
         assert [r for r in recorder.query(KEYS.fleet_shutdown, b"{}", 2.0)
-                if r.payload != b"Timeout"] == []
+                if r.code is not FailureCode.TIMEOUT] == []
     finally:
         recorder.close()
     watch.assert_still(mark)
@@ -208,7 +209,7 @@ def test_only_the_mission_executor_may_send_navigation_goals(fleet: RunningFleet
         try:
             for key in (KEYS.navigate.send_goal, KEYS.arm.send_goal, KEYS.gripper):
                 replies = transport.query(key, _goal_body(key), 2.0)
-                assert [r for r in replies if r.payload != b"Timeout"] == [], (user, key)
+                assert [r for r in replies if r.code is not FailureCode.TIMEOUT] == [], (user, key)
         finally:
             transport.close()
     wait_for(lambda: len(watch.since(mark)) > 5, 10.0, "base states after the attempts")

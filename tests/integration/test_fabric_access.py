@@ -4,6 +4,7 @@ credentials is refused, and each user gets through only what its access control 
 from __future__ import annotations
 
 import json
+import re
 import threading
 import time
 from collections.abc import Callable, Iterator
@@ -12,9 +13,11 @@ import pytest
 import zenoh
 
 from deploy.access import CLI_USER, REPLAY_USER, FleetAuth, service_user
-from fabric.config import free_endpoint, zenoh_config
+from fabric.config import free_endpoint
 from fabric.credentials import Credentials
+from fabric.session import ConnectError, open_client
 from fabric.transport import Reply, ZenohTransport
+from schemas.failure import FailureCode
 from schemas.keys import Keys, replayed
 from tests.waiting import wait_for
 
@@ -34,7 +37,7 @@ class Fleet:
         credentials = None
         if user is not None:
             credentials = Credentials(user, password or self.auth.credentials(user).password)
-        transport = ZenohTransport(zenoh_config(connect=[self.endpoint], credentials=credentials))
+        transport = open_client([self.endpoint], credentials)
         self._opened.append(transport)
         return transport
 
@@ -83,7 +86,8 @@ def delivered(send: Callable[[], None], inbox: Inbox, payload: bytes) -> None:
 
 
 def answered(transport: ZenohTransport, key: str) -> list[Reply]:
-    return [r for r in transport.query(key, b"{}", timeout=1.0) if r.payload != b"Timeout"]
+    replies = transport.query(key, b"{}", timeout=1.0)
+    return [r for r in replies if r.code is not FailureCode.TIMEOUT]
 
 
 def _serve(transport: ZenohTransport, key: str, payload: bytes):
@@ -91,9 +95,11 @@ def _serve(transport: ZenohTransport, key: str, payload: bytes):
 
 
 def test_a_connection_without_the_fleets_credentials_is_refused(fleet: Fleet) -> None:
-    for user, password in ((None, None), (CLI_USER, "not-the-password"),
-                           ("intruder", "whatever")):
-        with pytest.raises(zenoh.ZError):
+    for user, password, who in ((None, None, "no credentials"),
+                                (CLI_USER, "not-the-password", f"user '{CLI_USER}'"),
+                                ("intruder", "whatever", "user 'intruder'")):
+        with pytest.raises(ConnectError, match=re.escape(
+                f"cannot connect to the router on {fleet.endpoint} with {who}: is the fleet up")):
             fleet.client(user, password)
     # A default Zenoh peer pointed at the router opens, but no link to the router is ever made:
     # what it publishes or asks reaches nobody.

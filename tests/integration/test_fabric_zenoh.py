@@ -9,6 +9,7 @@ import pytest
 from fabric.action import ActionClient, ActionServer, GoalRejected
 from fabric.node import RequestError
 from schemas.action import GoalStatus
+from schemas.failure import FailureCode
 from schemas.geometry import Pose2D, Twist2D
 from schemas.navigation import NavigateFeedback, NavigateGoal, NavigateResult
 from schemas.sim import BaseCommand, CameraRequest, GripperResponse
@@ -41,6 +42,32 @@ def test_query_garbage_gets_error_reply_and_server_survives(make_node) -> None:
         client.request(key, RawRequest('{"include_depth": "maybe"}'), GripperResponse)
     ok = client.request(key, CameraRequest(), GripperResponse)
     assert ok.ok
+
+
+def test_zenohs_timeout_reply_reaches_the_caller_as_a_code(make_node) -> None:
+    """Zenoh ends a query that a queryable has not answered in time with an error of its own;
+    the transport marks it, so a caller matches the code timeout, never Zenoh's bytes."""
+    server, client = make_node("server"), make_node("client")
+    key = server.keys.gripper
+    slow, release = threading.Event(), threading.Event()
+
+    def answer(_: CameraRequest) -> GripperResponse:
+        if slow.is_set():
+            release.wait(5)
+        return GripperResponse(header=server.header(key), ok=True)
+
+    server.serve(key, CameraRequest, answer)
+    wait_for_queryable(client, key)
+    slow.set()
+    try:
+        with pytest.raises(RequestError) as failed:
+            client.request(key, CameraRequest(), GripperResponse, timeout=0.3)
+    finally:
+        release.set()
+    assert failed.value.code is FailureCode.TIMEOUT
+    with pytest.raises(RequestError) as refused:
+        client.request(key, RawRequest('{"include_depth": "maybe"}'), GripperResponse)
+    assert refused.value.code is FailureCode.BAD_REQUEST  # the ErrorReply's own code
 
 
 def test_action_round_trip_with_feedback_and_cancel(make_node) -> None:

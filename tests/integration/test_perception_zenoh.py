@@ -23,6 +23,7 @@ from schemas.sim import (
     ArmTrajectoryFeedback,
     ArmTrajectoryGoal,
     ArmTrajectoryResult,
+    JointState,
     TrajectoryPoint,
 )
 from schemas.world import Fruit
@@ -91,8 +92,9 @@ def test_the_fruit_service_finds_the_fruits_in_view_within_a_second(fleet) -> No
     client = fleet
     annotations = Latest(client, client.keys.detections, ImageAnnotations)
     scene = Latest(client, client.keys.fruit_markers, SceneUpdate)
-    _look(client)
-    time.sleep(0.5)  # let the joint states of the new pose arrive
+    joints = Latest(client, client.keys.joint_states, JointState)
+    _look(client)  # then the joint states of the new pose, which perception places the image by
+    joints.wait_for(lambda state: np.allclose(state.position, LOOK_AHEAD, atol=1e-3))
     started = time.monotonic()
     reply = client.request(client.keys.fruits, FruitQuery(forget=True), FruitList, timeout=10)
     single_view_s = time.monotonic() - started

@@ -84,8 +84,9 @@ def test_replay_without_a_router_or_with_a_bad_file_fails_clearly(tmp_path) -> N
     path = tmp_path / "r.mcap"
     RecordingWriter.create(path).close()
     run = orchard("replay", str(path), "--endpoint", f"tcp/127.0.0.1:{free_port()}")
-    assert run.returncode == 1 and "no Zenoh router" in run.stderr
+    assert run.returncode == 1 and "cannot connect to the router" in run.stderr
     (tmp_path / "junk.mcap").write_bytes(b"not an mcap file at all")
     run = orchard("replay", str(tmp_path / "junk.mcap"), "--summary")
-    assert run.returncode == 2 and "junk.mcap" in run.stderr
+    # the error wraps at the terminal width, even inside a long path (xdist's tmp dirs)
+    assert run.returncode == 2 and "junk.mcap" in run.stderr.replace("\n", "")
     assert orchard("replay", str(path), "--speed", "-1").returncode == 2

@@ -1,13 +1,35 @@
-"""One tiny training run, shared: the smoke test, the export and the runtime tests read it."""
+"""The unit tier: no simulator and no network (what starts PyBullet or opens a Zenoh session
+belongs in tests/integration), and one tiny training run, shared: the smoke test, the export
+and the runtime tests read it."""
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from pathlib import Path
 
+import pybullet
 import pytest
+import zenoh
 
 from evaluation.detector.train import TrainConfig, TrainReport, train
 from tests.unit.evaluation.detector.synthetic import write_dataset
+
+
+def _refused(what: str):
+    def refuse(*args, **kwargs):
+        raise AssertionError(f"a unit test {what}: such a test belongs in tests/integration")
+    return refuse
+
+
+@pytest.fixture(scope="package", autouse=True)
+def no_simulator_nor_network() -> Iterator[None]:
+    """Every unit test runs with PyBullet's connect and zenoh.open refused. Package scope: set
+    before any module or function fixture of a unit test, undone after the last one, so the
+    other tiers of the same run are left alone."""
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(pybullet, "connect", _refused("started PyBullet"))
+        patch.setattr(zenoh, "open", _refused("opened a Zenoh session"))
+        yield
 
 
 @pytest.fixture(scope="session")

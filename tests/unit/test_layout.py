@@ -6,7 +6,8 @@ benchmarks) import services' libraries, and nothing the robot runs imports eithe
 two. The simulator's truth stays with the judge: outside `evaluation/` and the simulator that
 publishes it, no runtime module names the evaluation keys, uses the truth's messages or imports
 the simulator's internals. No two modules import each other, directly or round a longer loop, at
-module level or inside a function.
+module level or inside a function. No runtime module matches a failure's text: failures carry a
+code (schemas.failure) for programs to match.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
+import pytest
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 
@@ -160,3 +162,75 @@ def test_no_import_cycles() -> None:
     loops = [[n for n in names if labels[index[n]] == label] for label in range(count)]
     loops = [loop for loop in loops if len(loop) > 1]
     assert not loops, f"modules that import each other: {loops}"
+
+
+# The forms a failure's text takes where a program could read it: an exception's str(), a reason
+# or an error (a field or a variable). Failures carry a code (schemas.failure) for programs; the
+# text is for people, and a program that matches it breaks when it is reworded.
+FAILURE_TEXTS = {"reason", "error"}
+# Zenoh's Timeout error reply, marked with its code in the one place that knows its bytes.
+ZENOH_TIMEOUT = b"Timeout"
+TIMEOUT_MARKER = "fabric.transport"
+
+
+def _is_failure_text(node: ast.expr, caught: set[str]) -> bool:
+    if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "str":
+        return any(isinstance(a, ast.Name) and a.id in caught for a in node.args)
+    if isinstance(node, ast.Attribute):
+        return node.attr in FAILURE_TEXTS
+    return isinstance(node, ast.Name) and node.id in FAILURE_TEXTS
+
+
+def _matches_text(node: ast.AST, caught: set[str]) -> bool:
+    """`... in text`, `text == "..."`, `text.startswith(...)`, on a failure's text."""
+    if isinstance(node, ast.Compare):
+        sides = [node.left, *node.comparators]
+        for op, left, right in zip(node.ops, sides[:-1], sides[1:], strict=True):
+            if isinstance(op, ast.In | ast.NotIn) and _is_failure_text(right, caught):
+                return True
+            words = [s for s in (left, right) if isinstance(s, ast.Constant) and s.value]
+            texts = [s for s in (left, right) if _is_failure_text(s, caught)]
+            if isinstance(op, ast.Eq | ast.NotEq) and words and texts:
+                return True
+    return (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)
+            and node.func.attr in ("startswith", "endswith")
+            and _is_failure_text(node.func.value, caught))
+
+
+def text_matches(source: str) -> list[str]:
+    """Where `source` decides on a failure's text, not its code: the lines, as written."""
+    tree = ast.parse(source)
+    caught = {h.name for h in ast.walk(tree) if isinstance(h, ast.ExceptHandler) and h.name}
+    found = [ast.get_source_segment(source, node) or "" for node in ast.walk(tree)
+             if _matches_text(node, caught)]
+    found += [ast.get_source_segment(source, node) or "" for node in ast.walk(tree)
+              if isinstance(node, ast.Constant) and node.value == ZENOH_TIMEOUT]
+    return found
+
+
+def test_no_runtime_module_matches_a_failures_text() -> None:
+    matches = {name: text_matches(path.read_text()) for name, path in MODULES.items()
+               if _top(name) in RUNTIME}
+    assert matches.pop(TIMEOUT_MARKER) == ['b"Timeout"']  # named once, and marked there
+    assert not {name: found for name, found in matches.items() if found}
+
+
+@pytest.mark.parametrize("old", [
+    'def f(reason):\n    return any(r in reason for r in RESTARTED)',
+    'def f(o):\n    return o.reason.startswith("CRS")',
+    'try:\n    pass\nexcept E as exc:\n    if RATE_LIMITED not in str(exc):\n        raise',
+    'try:\n    pass\nexcept E as exc:\n    if "no reply" not in str(exc):\n        raise',
+    'try:\n    pass\nexcept E as exc:\n    ok = "unknown goal" in str(exc)',
+    'TIMEOUT = b"Timeout"',
+    'def f(r):\n    return r.error == "rate limited"',
+])
+def test_the_failure_text_rule_sees_the_old_matches(old: str) -> None:
+    # each was in the tree before failures carried codes
+    assert text_matches(old)
+
+
+def test_the_failure_text_rule_lets_codes_and_texts_for_people_be() -> None:
+    assert not text_matches('try:\n    pass\nexcept E as exc:\n'
+                            '    if exc.code is not FailureCode.NO_REPLY:\n'
+                            '        raise F(f"not accepted: {exc}") from exc\n'
+                            'ok = "x" in str(path) and reason == "" and not error')

@@ -1,3 +1,4 @@
-"""The pick's motions (paper 3.3): grasp and pre-grasp poses and their joints (`grasp_pose`),
-the arm's collision world with the trees' wood (`scene`), RRT-Connect with shortcutting
-(`motion`) and the timing under the joint limits (`timing`)."""
+"""One pick (paper 3.3): its sequence (`sequence`), grasp and pre-grasp poses and their joints
+(`grasp_pose`), the arm's collision world with the trees' wood (`scene`), RRT-Connect with
+shortcutting (`motion`), the timing under the joint limits (`timing`), and the pick's own grasp
+test at a candidate station (`station_check`)."""

@@ -44,10 +44,10 @@ from services.harvest.placement.cover import (
     drive_order,
     solve_cover,
 )
+from services.harvest.placement.fruits_and_stations import BasePlan, FruitTarget, Station
 from services.harvest.placement.grasp import ReachTest, refine
 from services.harvest.placement.grouping import CandidateCloud, Grouping, group
 from services.harvest.placement.irm import InverseReachabilityMap, load_or_build_irm
-from services.harvest.placement.plan import BasePlan, FruitTarget, Station
 from services.harvest.reach.cache import load_or_build_map
 from services.harvest.reach.map_file import DEFAULT_MAP_PATH, MapFileError, ReachabilityMap
 from worldmap.grid import grid_from_world

@@ -21,7 +21,7 @@ from scipy.spatial import ConvexHull, QhullError
 
 from description import FOOTPRINT_LENGTH, FOOTPRINT_WIDTH
 from schemas.world import World
-from services.harvest.placement.plan import BasePlan, FruitTarget
+from services.harvest.placement.fruits_and_stations import BasePlan, FruitTarget
 from services.harvest.reach.plot import save_figure
 
 

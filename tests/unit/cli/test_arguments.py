@@ -34,7 +34,7 @@ def nothing_starts(monkeypatch):
         started.append("started")
         raise AssertionError("the fleet must not start on bad input")
 
-    for name in ("run_fleet", "Supervisor", "ZenohTransport", "query_status",
+    for name in ("run_fleet", "Supervisor", "open_client", "query_status",
                  "request_shutdown", "default_world"):
         monkeypatch.setattr(fleet, name, refuse)
     return started

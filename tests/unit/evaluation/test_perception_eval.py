@@ -1,54 +1,25 @@
-"""The shipped detector and the localisation, scored on a small scene of a world it never
-trained on (its training seeds are 1000 and up): a bound on mAP and on the 3D error, and the COCO
-files a dump writes re-score to the same figures with faster-coco-eval itself."""
+"""The perception scores: COCO files and mAP where ignore regions neither reward nor punish,
+precision and recall (the shipped model scored on an unseen world:
+tests/integration/evaluation/test_perception_eval.py)."""
 
 from __future__ import annotations
 
-import json
-from pathlib import Path
-
 import numpy as np
-from faster_coco_eval import COCO, COCOeval_faster
 
-from evaluation.perception_eval import (
-    Scores,
-    coco_files,
-    coco_map,
-    dump,
-    evaluate,
-    precision_recall,
-)
-from services.perception.camera_info import read_camera_info
-from services.perception.config import PerceptionConfig
-from services.perception.detector.inference import Detection, Detector
-from services.perception.mount_file import read_mount
-from services.sim.worldgen import generate_world
-
-
-def test_the_shipped_model_finds_and_places_the_fruits_of_an_unseen_world(tmp_path) -> None:
-    config = PerceptionConfig()
-    summary = evaluate(generate_world(7), 10, Detector(Path(config.model), 0.001),
-                       read_camera_info(Path(str(config.camera_info))),
-                       read_mount(str(config.hand_eye), "tsai"), config.score_threshold)
-    assert summary["fruit_boxes"] >= 15
-    assert summary["map50"] >= 0.9 and summary["recall"] >= 0.85, summary
-    assert summary["loc_error_median_m"] <= 0.015, summary
-    dump(tmp_path, summary)
-    truth = COCO(json.loads((tmp_path / "ground_truth.json").read_text()))
-    results = truth.loadRes(json.loads((tmp_path / "detections.json").read_text()))
-    rescored = COCOeval_faster(truth, results, "bbox")
-    rescored.run()
-    assert abs(rescored.stats[1] - summary["map50"]) < 1e-4
+from evaluation.coco import coco_map
+from evaluation.perception_eval import MAP_SCORE_FLOOR, Scores, precision_recall
+from services.perception.detector.inference import Detection
 
 
 def test_ignore_regions_neither_reward_nor_punish() -> None:
     box = (10.0, 10.0, 30.0, 30.0)
     scores = Scores(truth=[[box]], ignored=[[(100.0, 100.0, 104.0, 104.0)]],
                     detections=[[Detection(box, 0.9), Detection((100.0, 100.0, 104.0, 104.0),
-                                                                0.8)]])
-    truth, results = coco_files(scores, 640, 480)
+                                                                0.8),
+                                 Detection((300.0, 300.0, 330.0, 330.0), MAP_SCORE_FLOOR / 2)]])
+    truth, results = scores.coco_files(640, 480)
     assert [a["iscrowd"] for a in truth["annotations"]] == [0, 1]
-    assert len(results) == 2
+    assert [r["score"] for r in results] == [0.9, 0.8]  # mAP ranks none below its floor
     assert coco_map(truth, results)[0] == 1.0  # the detection on the ignore region costs nothing
     precision, recall, tp, fp, total = precision_recall(scores, 0.5)
     assert (precision, recall, tp, fp, total) == (1.0, 1.0, 1, 0, 1)

@@ -10,8 +10,9 @@ import pytest
 from fabric.action import Aborted, ActionClient, ActionServer, GoalRejected
 from fabric.codec import encode
 from fabric.memory import MemoryBus, MemoryTransport, key_matches
-from fabric.node import Node, error_text
+from fabric.node import Node, Rejected, error_text
 from schemas.action import ActionStatus, GoalStatus
+from schemas.failure import FailureCode
 from schemas.geometry import Pose2D
 from schemas.mission import MissionFeedback, MissionGoal, MissionResult, StopReport
 
@@ -54,8 +55,27 @@ def test_goal_succeeds_with_feedback_in_order(nodes) -> None:
 
 def test_validator_rejects_with_reason(nodes) -> None:
     _, client = _pair(nodes, lambda g: _result(), validate=lambda g: "no such tree")
-    with pytest.raises(GoalRejected, match="no such tree"):
+    with pytest.raises(GoalRejected, match="no such tree") as rejected:
         client.send_goal(MissionGoal(tree_ids=["x"]))
+    assert rejected.value.code is FailureCode.INVALID_GOAL
+
+
+def test_a_validator_that_raises_rejects_with_its_code(nodes) -> None:
+    def validate(goal):
+        raise Rejected("no base state received yet", FailureCode.NO_BASE_STATE)
+
+    _, client = _pair(nodes, lambda g: _result(), validate=validate)
+    with pytest.raises(GoalRejected, match="no base state received yet") as rejected:
+        client.send_goal(MissionGoal())
+    assert rejected.value.code is FailureCode.NO_BASE_STATE
+
+
+def test_a_goal_nobody_serves_is_rejected_as_no_reply(nodes) -> None:
+    client = ActionClient(nodes[1], nodes[1].keys.mission, MissionGoal, MissionFeedback,
+                          MissionResult)
+    with pytest.raises(GoalRejected, match="no reply") as rejected:
+        client.send_goal(MissionGoal(), timeout=0.2)
+    assert rejected.value.code is FailureCode.NO_REPLY
 
 
 def test_second_goal_while_busy_is_rejected_and_cancel_is_honoured(nodes) -> None:
@@ -69,8 +89,9 @@ def test_second_goal_while_busy_is_rejected_and_cancel_is_honoured(nodes) -> Non
     _, client = _pair(nodes, execute)
     handle = client.send_goal(MissionGoal())
     assert started.wait(5)
-    with pytest.raises(GoalRejected, match="busy"):
+    with pytest.raises(GoalRejected, match="busy") as rejected:
         client.send_goal(MissionGoal())
+    assert rejected.value.code is FailureCode.BUSY
     assert handle.cancel().accepted
     assert not client._cancel("unknown-goal", 1).accepted
     release.set()
@@ -81,13 +102,15 @@ def test_aborted_and_crashing_executors_report_the_reason(nodes) -> None:
     def execute(goal):
         if goal.goal.tree_ids == ["boom"]:
             raise ZeroDivisionError("division by zero")
-        raise Aborted("navigation failed at tree2")
+        raise Aborted("navigation failed at tree2", FailureCode.NOT_REACHABLE)
 
     _, client = _pair(nodes, execute)
     result = client.send_goal(MissionGoal()).result(timeout=5)
     assert result.status is GoalStatus.ABORTED and "tree2" in result.reason
+    assert result.code is FailureCode.NOT_REACHABLE
     result = client.send_goal(MissionGoal(tree_ids=["boom"])).result(timeout=5)
     assert result.status is GoalStatus.ABORTED and "internal error" in result.reason
+    assert result.code is FailureCode.INTERNAL
 
 
 def test_status_is_published_on_every_transition(nodes) -> None:
@@ -151,6 +174,25 @@ def test_a_goal_whose_server_dies_ends_aborted_instead_of_hanging(nodes, monkeyp
     result = handle.result(timeout=5, poll=0.02)
     release.set()
     assert result.status is GoalStatus.ABORTED and "lost the action server" in result.reason
+    assert result.code is FailureCode.SERVER_LOST
+
+
+def test_a_goal_whose_server_restarted_and_forgot_it_ends_aborted_at_once(monkeypatch) -> None:
+    import fabric.action
+
+    monkeypatch.setattr(fabric.action, "_FETCH_PERIOD_S", 0.01)
+    bus, release = MemoryBus(), threading.Event()
+    old = Node("server", "r1", MemoryTransport(bus))
+    _, client = _pair((old, Node("client", "r1", MemoryTransport(bus))),
+                      lambda g: (release.wait(5), _result())[1])
+    handle = client.send_goal(MissionGoal())
+    old.close()
+    _pair((Node("server", "r1", MemoryTransport(bus)), Node("other", "r1", MemoryTransport(bus))),
+          lambda g: _result())  # the restarted server, which never heard of the goal
+    result = handle.result(timeout=5, poll=0.02)
+    release.set()
+    assert result.code is FailureCode.SERVER_LOST and "unknown goal" in result.reason
+    assert handle._unanswered == 1  # the first answer said so: no waiting for two more
 
 
 def test_the_servers_liveliness_token_going_ends_its_goals_at_once() -> None:
@@ -168,3 +210,4 @@ def test_the_servers_liveliness_token_going_ends_its_goals_at_once() -> None:
     assert time.monotonic() - started < 1.0  # not after the unanswered result fetches (~6 s)
     assert result.status is GoalStatus.ABORTED
     assert result.reason == f"lost the action server: {server_node.name} stopped"
+    assert result.code is FailureCode.SERVER_LOST

@@ -2,7 +2,8 @@
 
 What each test expects was seen with ZenohTransport on loopback (eclipse-zenoh 1.10.2): handlers
 run on a worker per queryable, a querier waits at most its timeout, and a query that timed out
-ends with an error reply whose payload is b"Timeout", after the replies that came in time.
+ends with an error reply whose payload is b"Timeout", after the replies that came in time; the
+transport marks that reply with the code timeout, so that callers never compare its bytes.
 """
 
 from __future__ import annotations
@@ -15,9 +16,11 @@ import pytest
 
 from fabric.memory import MemoryBus, MemoryTransport
 from fabric.transport import Reply
+from schemas.failure import FailureCode
+from tests.waiting import wait_for
 
 KEY = "orchard/r1/test/query"
-TIMED_OUT = Reply(KEY, b"Timeout", ok=False)
+TIMED_OUT = Reply(KEY, b"Timeout", ok=False, code=FailureCode.TIMEOUT)
 
 
 @pytest.fixture
@@ -69,7 +72,8 @@ def test_queryables_answer_in_parallel_and_the_querier_keeps_what_came_in_time(t
     replies, elapsed = timed_query(transport, "orchard/r1/test/*", 0.2)
     release.set()
     assert replies == [Reply("orchard/r1/test/*", b"", ok=True),
-                       Reply("orchard/r1/test/*", b"Timeout", ok=False)]
+                       Reply("orchard/r1/test/*", b"Timeout", ok=False,
+                             code=FailureCode.TIMEOUT)]
     assert elapsed < 1.0
 
 
@@ -121,7 +125,8 @@ def test_handlers_that_wait_on_each_other_deadlock_until_the_timeout(transport) 
     replies, elapsed = timed_query(transport, "orchard/r1/test/a", 2.0)
     assert replies == [Reply("orchard/r1/test/a", b"done", ok=True)]
     assert elapsed < 1.0
-    assert first["orchard/r1/test/a"] == [Reply("orchard/r1/test/b", b"Timeout", ok=False)]
+    assert first["orchard/r1/test/a"] == [Reply("orchard/r1/test/b", b"Timeout", ok=False,
+                                                code=FailureCode.TIMEOUT)]
 
 
 def test_a_raising_handler_gives_an_error_reply_and_keeps_serving(transport) -> None:
@@ -149,15 +154,22 @@ def test_closing_a_handle_stops_its_worker_thread(transport) -> None:
 
 def test_closing_a_handle_drops_the_queries_still_queued(transport) -> None:
     """As an undeclared Zenoh queryable drops its queued queries: their queriers end at once."""
-    release = threading.Event()
-    handle = transport.serve(KEY, blocked_until(release))
+    release, inside = threading.Event(), threading.Event()
+
+    def handler(_: str, payload: bytes) -> Reply:
+        inside.set()
+        release.wait(2)
+        return Reply(KEY, b"late", ok=True)
+
+    handle = transport.serve(KEY, handler)
+    (queryable,) = transport.bus.queryables
     busy = threading.Thread(target=transport.query, args=(KEY, b"", 2.0))
     busy.start()
-    time.sleep(0.05)  # the worker is now inside the handler
+    assert inside.wait(2)  # the worker is now inside the handler
     queued: list[tuple[list[Reply], float]] = []
     waiting = threading.Thread(target=lambda: queued.append(timed_query(transport, KEY, 5.0)))
     waiting.start()
-    time.sleep(0.05)
+    wait_for(lambda: queryable._inbox.qsize() == 1, timeout=2, what="the second query queued")
     handle.close()
     release.set()
     waiting.join(5)

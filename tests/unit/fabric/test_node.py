@@ -2,17 +2,22 @@
 
 from __future__ import annotations
 
+import pytest
+
 from fabric.memory import MemoryTransport
-from fabric.node import Node
-from fabric.transport import Reply
-from schemas.mission import FleetRequest, FleetStatus
+from fabric.node import Node, Rejected, RequestError, error_code
+from fabric.transport import Reply, timeout_reply
+from schemas.base import Header, Time
+from schemas.failure import FailureCode
+from schemas.keys import Keys
+from schemas.mission import FleetRequest, FleetStatus, MissionResult
 
 
 class TimeoutFirst(MemoryTransport):
     """Zenoh may list a slow queryable's Timeout error before another queryable's good reply."""
 
     def query(self, key: str, payload: bytes, timeout: float) -> list[Reply]:
-        return [Reply(key, b"Timeout", ok=False), *super().query(key, payload, timeout)]
+        return [timeout_reply(key), *super().query(key, payload, timeout)]
 
 
 def test_a_good_reply_wins_over_a_timeout_listed_before_it() -> None:
@@ -54,4 +59,48 @@ def test_an_undecodable_request_lists_a_bounded_number_of_problems() -> None:
     text = error_text(transport.query("orchard/r/control/probe", body, 2.0)[0].payload)
     assert "tree_ids.0: Input should be a valid string" in text
     assert "tree_ids.19:" in text and "tree_ids.20:" not in text and "and 880 more" in text
+    transport.close()
+
+
+class Silent(MemoryTransport):
+    """Every query times out, as Zenoh's do when a queryable does not answer in time."""
+
+    def query(self, key: str, payload: bytes, timeout: float) -> list[Reply]:
+        return [timeout_reply(key)]
+
+
+def _failure(transport: MemoryTransport, model: type = FleetStatus) -> RequestError:
+    client = Node("cli", "r", transport)
+    with pytest.raises(RequestError) as failed:
+        client.request(client.keys.fleet_status, FleetRequest(), model, timeout=0.5)
+    transport.close()
+    return failed.value
+
+
+def _serving(handler) -> MemoryTransport:
+    transport = MemoryTransport()
+    server = Node("supervisor", "r", transport)
+    server.serve(server.keys.fleet_status, FleetRequest, handler)
+    return transport
+
+
+def test_a_failed_request_says_why_in_its_code() -> None:
+    def refuse(_: FleetRequest) -> FleetStatus:
+        raise Rejected("the fleet is stopping", FailureCode.BUSY)
+
+    def status(_: FleetRequest) -> FleetStatus:
+        return FleetStatus(header=Header(stamp=Time.now(), source="supervisor", sequence=0),
+                           robot="r", services=[])
+
+    assert _failure(MemoryTransport()).code is FailureCode.NO_REPLY  # nobody serves the key
+    assert _failure(Silent()).code is FailureCode.TIMEOUT
+    refused = _failure(_serving(refuse))
+    assert refused.code is FailureCode.BUSY and "the fleet is stopping" in str(refused)
+    assert _failure(_serving(status), model=MissionResult).code is FailureCode.BAD_REPLY
+
+
+def test_a_request_that_does_not_decode_is_answered_bad_request() -> None:
+    transport = _serving(lambda _: None)
+    reply = transport.query(Keys("r").fleet_status, b'{"unknown": 1}', 2.0)[0]
+    assert not reply.ok and error_code(reply) is FailureCode.BAD_REQUEST
     transport.close()

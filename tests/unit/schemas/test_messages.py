@@ -103,3 +103,22 @@ def test_a_mission_of_no_trees_is_refused() -> None:
     with pytest.raises(ValidationError, match="tree_ids\n  List should have at least 1 item"):
         MissionGoal(tree_ids=[])
     assert MissionGoal().tree_ids is None  # no list: every tree
+
+
+def test_messages_recorded_before_failure_codes_still_decode() -> None:
+    """`code` was added beside every failure's text: what was written without it reads as None."""
+    from schemas.action import ActionResult, GoalResponse
+    from schemas.base import ErrorReply
+    from schemas.failure import FailureCode
+    from schemas.mission import MissionResult
+
+    header = _header().model_dump_json()
+    result = ActionResult[MissionResult].model_validate_json(
+        f'{{"header": {header}, "goal_id": "g", "status": "aborted", '
+        '"reason": "lost the action server: navigation stopped"}')
+    refused = GoalResponse.model_validate_json(
+        f'{{"header": {header}, "goal_id": "g", "accepted": false, "reason": "busy"}}')
+    error = ErrorReply.model_validate_json('{"error": "rate limited", "key": "k"}')
+    assert result.code is refused.code is error.code is None
+    coded = ErrorReply(error="rate limited", key="k", code=FailureCode.RATE_LIMITED)
+    assert json.loads(coded.model_dump_json())["code"] == "rate_limited"

@@ -1,4 +1,5 @@
-"""Which fruits each system attempts, against the map's own figures recomputed here."""
+"""Which fruits each system attempts: on a small map made by hand, whose boundary, threshold
+and choices are worked out here, and on the shipped map."""
 
 from __future__ import annotations
 
@@ -7,8 +8,10 @@ import pinocchio as pin
 import pytest
 
 import description
+from schemas.failure import FailureCode
 from services.harvest.config import LOOK_JOINTS
 from services.harvest.reach.cache import load_or_build_map
+from services.harvest.reach.map_file import ReachabilityMap
 from services.harvest.selection import select, views_towards, workspace_radius
 
 SHOULDER = np.array([0.0, 0.0, 0.0775 + 0.222])  # joint0 and joint1 origins in the URDF
@@ -19,27 +22,69 @@ def rmap():
     return load_or_build_map()
 
 
-def test_basic_takes_the_sphere_and_rm_the_percentile(rmap) -> None:
-    rng = np.random.default_rng(0)
-    points = SHOULDER + rng.uniform(-1.3, 1.3, (200, 3))
+# A map made by hand: six voxels 0.1 m apart in a row along x, from 0.3 m to 0.8 m ahead of
+# ROW_SHOULDER; the last has no reachable pose (ri 0) though its CRS is the highest.
+ROW_SHOULDER = np.array([0.0, 0.0, 0.3])
+ROW_IDS = ["v0", "v1", "v2", "v3", "v4", "v5"]
+ROW_POINTS = ROW_SHOULDER + np.array([[0.3 + 0.1 * i, 0.0, 0.0] for i in range(6)])
+ROW_RI = np.array([1.0, 1.0, 1.0, 1.0, 1.0, 0.0])
+ROW_CRS = np.array([0.1, 0.5, 0.3, 0.2, 0.4, 0.9])
+# Worked out by hand: the farthest voxel with ri > 0 is v4, 0.7 m from the shoulder. The
+# reachable CRS values sorted are 0.1 0.2 0.3 0.4 0.5; the 40th percentile (linear, as numpy's
+# default) sits at rank 0.4 * (5 - 1) = 1.6, i.e. 0.2 + 0.6 * (0.3 - 0.2) = 0.26.
+ROW_RADIUS_M = 0.7
+ROW_THRESHOLD = 0.26
+
+
+def _row_map() -> ReachabilityMap:
+    zeros = np.zeros(6)
+    return ReachabilityMap(
+        {"voxel_centers": ROW_POINTS, "ri": ROW_RI, "crs": ROW_CRS, "hi": ROW_CRS / 2,
+         "mi": zeros, "manipulability": zeros},
+        {"resolution": 0.1, "grid_shape": [6, 1, 1], "grid_origin": ROW_POINTS[0].tolist()})
+
+
+def _attempted(candidates) -> list[str]:
+    return sorted(c.fruit_id for c in candidates if c.attempt)
+
+
+def test_the_workspace_boundary_is_the_farthest_reachable_voxel_from_the_shoulder() -> None:
+    assert workspace_radius(_row_map(), ROW_SHOULDER) == pytest.approx(ROW_RADIUS_M)
+    # seen from elsewhere the same voxels lie otherwise: 0.3 m behind, v4 is 1.0 m off
+    assert workspace_radius(_row_map(), ROW_SHOULDER - [0.3, 0.0, 0.0]) == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("system", ["rm", "irm"])
+def test_rm_and_irm_attempt_the_reachable_fruits_at_the_40th_percentile_or_above(system) -> None:
+    rmap = _row_map()
+    assert rmap.threshold(40.0) == pytest.approx(ROW_THRESHOLD)
+    chosen = {c.fruit_id: c for c in select(system, ROW_IDS, ROW_POINTS, ROW_SHOULDER, rmap,
+                                            ROW_SHOULDER, ROW_RADIUS_M, 40.0)}
+    # CRS 0.5, 0.3 and 0.4 clear 0.26; 0.1 and 0.2 do not; v5 (0.9) has no reachable pose
+    assert _attempted(chosen.values()) == ["v1", "v2", "v4"]
+    assert chosen["v0"].reason == "CRS 0.100 below the 40th percentile (0.260)"
+    assert chosen["v5"].crs == pytest.approx(0.9) and not chosen["v5"].attempt
+
+
+def test_basic_measures_the_workspace_from_the_shoulder_not_the_camera() -> None:
+    """The camera 0.9 m past v5, nowhere near the shoulder: from the camera v5 would be 0.4 m
+    away (inside 0.7 m) and v0 0.9 m (outside); from the shoulder they are 0.8 m and 0.3 m."""
+    camera = ROW_SHOULDER + np.array([1.2, 0.0, 0.0])
+    chosen = select("basic", ROW_IDS, ROW_POINTS, camera, _row_map(), ROW_SHOULDER,
+                    ROW_RADIUS_M, 40.0)
+    assert [c.fruit_id for c in chosen] == ["v5", "v4", "v3", "v2", "v1", "v0"]  # camera first
+    assert _attempted(chosen) == ["v0", "v1", "v2", "v3", "v4"]  # CRS plays no part in basic
+    assert chosen[0].reason == "outside the workspace (0.80 m from the shoulder, boundary 0.70 m)"
+
+
+def test_on_the_shipped_map_rm_attempts_some_but_fewer_than_basic(rmap) -> None:
+    points = SHOULDER + np.random.default_rng(0).uniform(-1.3, 1.3, (200, 3))
     ids = [f"f{i}" for i in range(len(points))]
+    camera = SHOULDER + np.array([0.35, -0.19, 0.2])  # the camera stands off the shoulder
     radius = workspace_radius(rmap, SHOULDER)
-    centres = rmap.voxel_centers[rmap.ri > 0]
-    assert radius == pytest.approx(np.max(np.linalg.norm(centres - SHOULDER, axis=1)))
-    basic = {c.fruit_id: c for c in select("basic", ids, points, SHOULDER, rmap, SHOULDER,
-                                           radius, 40.0)}
-    rm = {c.fruit_id: c for c in select("rm", ids, points, SHOULDER, rmap, SHOULDER, radius,
-                                        40.0)}
-    crs_values = np.sort(rmap.crs[rmap.ri > 0])
-    threshold = crs_values[int(np.ceil(0.4 * (len(crs_values) - 1)))]  # numpy's linear rule
-    scores = rmap.query(points)
-    for i, fruit_id in enumerate(ids):
-        inside = np.linalg.norm(points[i] - SHOULDER) <= radius
-        assert basic[fruit_id].attempt == inside
-        clears = scores["ri"][i] > 0 and scores["crs"][i] >= np.percentile(crs_values, 40)
-        assert rm[fruit_id].attempt == clears
-    assert 0 < sum(c.attempt for c in rm.values()) < sum(c.attempt for c in basic.values())
-    assert threshold == pytest.approx(np.percentile(crs_values, 40), abs=0.05)
+    basic, rm = (select(system, ids, points, camera, rmap, SHOULDER, radius, 40.0)
+                 for system in ("basic", "rm"))
+    assert 0 < sum(c.attempt for c in rm) < sum(c.attempt for c in basic) < len(ids)
 
 
 def test_fruits_come_nearest_the_camera_first(rmap) -> None:
@@ -48,6 +93,18 @@ def test_fruits_come_nearest_the_camera_first(rmap) -> None:
     order = [c.fruit_id for c in select("basic", ["far", "near", "mid"], points, camera, rmap,
                                         SHOULDER, 1.2, 40.0)]
     assert order == ["near", "mid", "far"]
+
+
+@pytest.mark.parametrize(("system", "why"), [("basic", FailureCode.OUTSIDE_WORKSPACE),
+                                            ("rm", FailureCode.BELOW_THRESHOLD),
+                                            ("irm", FailureCode.BELOW_THRESHOLD)])
+def test_a_fruit_left_out_carries_the_code_of_the_rule_that_left_it(rmap, system, why) -> None:
+    """irm plans stations for the fruits below the threshold alone: the code says which they are."""
+    points = SHOULDER + np.random.default_rng(1).uniform(-1.3, 1.3, (100, 3))
+    chosen = select(system, [f"f{i}" for i in range(len(points))], points, SHOULDER, rmap,
+                    SHOULDER, workspace_radius(rmap, SHOULDER), 40.0)
+    assert {c.code for c in chosen if c.attempt} == {None}
+    assert {c.code for c in chosen if not c.attempt} == {why}
 
 
 def _camera_axis_in_link0(q) -> tuple[np.ndarray, np.ndarray]:

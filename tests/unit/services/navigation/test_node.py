@@ -6,10 +6,12 @@ import base64
 import math
 
 import numpy as np
+import pytest
 
 from fabric.memory import MemoryTransport
-from fabric.node import Node
+from fabric.node import Node, Rejected
 from schemas.base import Time
+from schemas.failure import FailureCode
 from schemas.geometry import FrameTransform, Pose2D, Quaternion, Twist2D, Vector3, compose
 from schemas.navigation import NavigateGoal, OccupancyGrid
 from schemas.sim import BaseState, FrameTransforms, LaserScan
@@ -35,18 +37,26 @@ def publish_base(sim: Node, sim_time: float = 1.0) -> None:
                 velocity=Twist2D(linear=0.0, angular=0.0))
 
 
+def refusal(nav: NavigationService, x: float, y: float, yaw: float = 0.0) -> Rejected:
+    with pytest.raises(Rejected) as refused:
+        nav._validate(NavigateGoal(target=Pose2D(x=x, y=y, yaw=yaw)))
+    return refused.value
+
+
 def test_validate_names_each_problem(tmp_path) -> None:
     nav, _, sim = navigation(tmp_path)
-    stop = NavigateGoal(target=Pose2D(x=3.5, y=-1.3, yaw=math.pi / 2))
-    assert nav._validate(stop) == "no base state received yet on orchard/r/sim/base_state"
+    no_state = refusal(nav, 3.5, -1.3, math.pi / 2)
+    assert str(no_state) == "no base state received yet on orchard/r/sim/base_state"
+    assert no_state.code is FailureCode.NO_BASE_STATE  # the mission executor retries on it
     publish_base(sim)
-    assert nav._validate(stop) is None
-    off_map = nav._validate(NavigateGoal(target=Pose2D(x=11.0, y=-1.3, yaw=0.0)))
-    assert off_map is not None and off_map.startswith("goal (11.00, -1.30) is off the map")
-    at_trunk = nav._validate(NavigateGoal(target=Pose2D(x=3.5, y=-0.5, yaw=math.pi / 2)))
-    assert at_trunk is not None and "overlaps t2's trunk at (3.5" in at_trunk
-    at_edge = nav._validate(NavigateGoal(target=Pose2D(x=9.8, y=-1.3, yaw=0.0)))
-    assert at_edge is not None and "overlaps the map edge" in at_edge
+    nav._validate(NavigateGoal(target=Pose2D(x=3.5, y=-1.3, yaw=math.pi / 2)))
+    off_map = refusal(nav, 11.0, -1.3)
+    assert str(off_map).startswith("goal (11.00, -1.30) is off the map")
+    at_trunk = refusal(nav, 3.5, -0.5, math.pi / 2)
+    assert "overlaps t2's trunk at (3.5" in str(at_trunk)
+    at_edge = refusal(nav, 9.8, -1.3)
+    assert "overlaps the map edge" in str(at_edge)
+    assert {off_map.code, at_trunk.code, at_edge.code} == {FailureCode.NOT_REACHABLE}
 
 
 def test_lidar_returns_join_the_published_grid(tmp_path) -> None:
@@ -66,6 +76,6 @@ def test_lidar_returns_join_the_published_grid(tmp_path) -> None:
     col = math.floor((2.5 - grid.origin_x) / grid.resolution)
     row = math.floor((-1.5 - grid.origin_y) / grid.resolution)
     assert cells[row, col] == 100
-    blocked = nav._validate(NavigateGoal(target=Pose2D(x=2.5, y=-1.5, yaw=0.0)))
-    assert blocked is not None and "a lidar return" in blocked
+    blocked = refusal(nav, 2.5, -1.5)
+    assert "a lidar return" in str(blocked) and blocked.code is FailureCode.NOT_REACHABLE
     assert service.bad_messages == 0

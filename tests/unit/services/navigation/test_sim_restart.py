@@ -11,6 +11,7 @@ import pytest
 from fabric.action import ActionClient
 from fabric.node import Node
 from schemas.action import GoalStatus
+from schemas.failure import FailureCode
 from schemas.geometry import Pose2D, Twist2D
 from schemas.navigation import SIM_RESTARTED, NavigateFeedback, NavigateGoal, NavigateResult
 from schemas.sim import BaseState
@@ -64,6 +65,7 @@ def test_a_new_simulator_token_ends_the_goal(driving) -> None:
     outcome = handle.result(timeout=2.0)
     assert outcome.status is GoalStatus.ABORTED
     assert outcome.reason.startswith(f"{SIM_RESTARTED}: a new simulator announced itself")
+    assert outcome.code is FailureCode.SIM_RESTARTED
 
 
 def test_a_clock_going_back_ends_the_goal(driving) -> None:
@@ -73,3 +75,4 @@ def test_a_clock_going_back_ends_the_goal(driving) -> None:
     outcome = handle.result(timeout=2.0)
     assert outcome.status is GoalStatus.ABORTED
     assert outcome.reason.startswith(f"{SIM_RESTARTED}: its clock went back")
+    assert outcome.code is FailureCode.SIM_RESTARTED

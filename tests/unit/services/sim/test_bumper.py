@@ -1,4 +1,6 @@
-"""The base obeys the world: it stops at a trunk, a post or the map edge, and says what it hit."""
+"""The bumper: which trunk, post or map edge the base's footprint meets, a blocked step that
+stops the drive, at microseconds a step (the simulator's base against the world:
+tests/integration/services/sim/test_bumper.py)."""
 
 from __future__ import annotations
 
@@ -12,35 +14,13 @@ import description
 from schemas.geometry import Pose2D
 from schemas.world import Obstacle
 from services.sim.bumper import Bumper
-from services.sim.config import SimConfig
 from services.sim.drive import DiffDrive
-from services.sim.simulator import Simulator
 from tests.sim_worlds import one_tree_world
 from worldmap.grid import MAP_EDGE
 
 HALF_LENGTH = description.FOOTPRINT_LENGTH / 2
 HALF_WIDTH = description.FOOTPRINT_WIDTH / 2
 POST = Obstacle(id="post1", center=(-2.0, 0.0, 0.5), size=(0.2, 0.2, 1.0), yaw=0.3)
-
-
-@pytest.fixture
-def make_sim():
-    made: list[Simulator] = []
-
-    def make(world) -> Simulator:
-        sim = Simulator(world, SimConfig(world="unused", state_file=None))
-        made.append(sim)
-        return sim
-
-    yield make
-    for sim in made:
-        sim.close()
-
-
-def _drive(sim: Simulator, linear: float, angular: float, seconds: float) -> None:
-    for _ in range(round(seconds / sim.config.physics_step_s)):
-        sim.command_base(linear, angular)
-        sim.step()
 
 
 def test_bumper_names_trunks_obstacles_and_the_edge_exactly() -> None:
@@ -76,56 +56,11 @@ def test_a_blocked_step_stops_the_drive_where_it_was() -> None:
     assert 2.0 - 0.1 - 0.011 < drive.pose.x + HALF_LENGTH <= 2.0 - 0.1
 
 
-def test_the_simulator_stops_the_base_at_a_trunk_and_reports_it(make_sim) -> None:
-    sim = make_sim(one_tree_world(start=Pose2D(x=0.0, y=0.0, yaw=0.0)))
-    assert sim.contacts() == []
-    _drive(sim, 0.8, 0.0, 5.0)  # unchecked, this drove 3.9 m: through the trunk at x = 2
-    front = sim.drive.pose.x + HALF_LENGTH
-    assert 2.0 - 0.1 - 0.02 < front <= 2.0 - 0.1
-    assert sim.drive.pose.y == pytest.approx(0.0, abs=1e-9)
-    blocked = [c for c in sim.contacts() if c.blocked]
-    assert [(c.body_a, c.body_b) for c in blocked] == [("base_link", "tree1's trunk")]
-    assert blocked[0].position.x == pytest.approx(2.0 - 0.1, abs=0.02)
-    # it backs away freely, and once clear the contact is gone
-    _drive(sim, -0.5, 0.0, 1.0)
-    assert sim.drive.pose.x + HALF_LENGTH < 1.6
-    assert not any(c.blocked for c in sim.contacts())
-
-
-def test_the_simulator_stops_the_base_at_the_map_edge_and_a_post(make_sim) -> None:
-    sim = make_sim(one_tree_world(obstacles=[POST], start=Pose2D(x=0.0, y=-3.0, yaw=-math.pi / 2)))
-    _drive(sim, 0.5, 0.0, 4.0)  # toward y_min = -4, 0.51 m behind the footprint's front
-    assert -4.0 < sim.drive.pose.y - HALF_LENGTH < -4.0 + 0.02
-    assert [c.body_b for c in sim.contacts() if c.blocked] == [MAP_EDGE]
-
-    sim = make_sim(one_tree_world(obstacles=[POST], start=Pose2D(x=0.0, y=0.0, yaw=math.pi)))
-    _drive(sim, 0.8, 0.0, 5.0)  # toward the post at x = -2
-    assert [c.body_b for c in sim.contacts() if c.blocked] == ["obstacle post1"]
-    assert sim.drive.pose.x - HALF_LENGTH > -2.0 + 0.1  # the post's half extent, and its turn
-    assert sim.bumper.hits(sim.drive.pose) == []
-
-
-def test_turning_in_place_into_a_post_is_stopped_too(make_sim) -> None:
-    # beside the post, turning would sweep the footprint's corner into it
-    sim = make_sim(one_tree_world(obstacles=[POST], start=Pose2D(x=-2.0, y=-0.5, yaw=0.0)))
-    assert sim.bumper.hits(sim.drive.pose) == []
-    _drive(sim, 0.0, 1.0, 3.0)
-    assert sim.bumper.hits(sim.drive.pose) == []
-    assert [c.body_b for c in sim.contacts() if c.blocked] == ["obstacle post1"]
-
-
-def test_a_base_put_in_contact_may_drive_out(make_sim) -> None:
-    sim = make_sim(one_tree_world(start=Pose2D(x=0.0, y=0.0, yaw=0.0)))
-    sim.drive.pose = Pose2D(x=1.5, y=0.0, yaw=0.0)  # already overlapping the trunk
-    _drive(sim, -0.5, 0.0, 1.0)
-    assert sim.drive.pose.x < 1.1 and sim.bumper.hits(sim.drive.pose) == []
-
-
-def test_the_check_costs_microseconds_per_step(make_sim) -> None:
-    sim = make_sim(one_tree_world(obstacles=[POST], start=Pose2D(x=0.0, y=-1.5, yaw=0.0)))
+def test_the_check_costs_microseconds_per_step() -> None:
+    bumper = Bumper(one_tree_world(obstacles=[POST]))
     poses = [Pose2D(x=-3.0 + 0.01 * i, y=-1.5, yaw=0.001 * i) for i in range(600)]
     started = time.perf_counter()
     for before, after in itertools.pairwise(poses):
-        sim.bumper.blocked(before, after)
+        bumper.blocked(before, after)
     per_step = (time.perf_counter() - started) / (len(poses) - 1)
     assert per_step < 100e-6  # ~5-10 us here; a sim step is ~30 us, and 500 run per second

@@ -1,4 +1,5 @@
-"""Timed arm goals: followed at their times without stopping, refused when too fast."""
+"""Timed arm goals: followed at their times without stopping, refused when too fast (the
+simulator playing one: tests/integration/services/sim/test_timed_trajectory.py)."""
 
 from __future__ import annotations
 
@@ -8,15 +9,12 @@ import pytest
 
 import description
 from schemas.sim import ArmTrajectoryGoal, TrajectoryPoint
-from services.sim.config import SimConfig
-from services.sim.simulator import Simulator
 from services.sim.trajectory import (
     TimedTrajectory,
     Trajectory,
     build_trajectory,
     timing_violation,
 )
-from tests.sim_worlds import one_tree_world
 
 VMAX = np.array(description.arm_max_velocities())
 AMAX = 4.0
@@ -115,29 +113,3 @@ def test_the_schema_takes_timed_or_untimed_goals_never_a_mix() -> None:
                   {"positions": q, "time_from_start_s": 1.0, "velocities": [0.0] * 5}):
         with pytest.raises(pydantic.ValidationError):
             TrajectoryPoint.model_validate(point)
-
-
-def test_the_simulator_plays_a_timed_goal_at_its_times() -> None:
-    sim = Simulator(one_tree_world(fruits=[]), SimConfig(world="unused", state_file=None))
-    try:
-        start = sim.robot.arm_positions()
-        q, v = _wave(TIMES)
-        offsets = q - START  # the same motion from wherever the arm stands
-        points = [TrajectoryPoint(positions=(start + dq).tolist(), velocities=dv.tolist(),
-                                  time_from_start_s=float(t))
-                  for t, dq, dv in zip(TIMES, offsets, v, strict=True)]
-        motion = sim.start_arm(points)
-        step = sim.config.physics_step_s
-        steps = round(TIMES[20] / step)
-        for _ in range(steps):
-            sim.step()
-        expected = motion.trajectory.sample(steps * step)[0]
-        np.testing.assert_allclose(sim.robot.arm_positions(), expected, atol=1e-4)
-        while not motion.done:
-            sim.step()
-        np.testing.assert_allclose(sim.robot.arm_positions(), start + offsets[-1], atol=1e-4)
-        with pytest.raises(ValueError, match="rad/s"):
-            sim.start_arm([TrajectoryPoint(positions=start.tolist(), velocities=[9.0] * 6,
-                                           time_from_start_s=1.0)])
-    finally:
-        sim.close()

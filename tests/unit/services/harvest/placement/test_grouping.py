@@ -10,8 +10,8 @@ import pytest
 
 from services.harvest.placement.config import BasePlanConfig
 from services.harvest.placement.cover import Proposal
+from services.harvest.placement.fruits_and_stations import FruitTarget
 from services.harvest.placement.grouping import CandidateCloud, group, principal_yaw
-from services.harvest.placement.plan import FruitTarget
 from services.harvest.placement.planner import PlanningMaps, plan_bases
 from services.sim.worldgen import generate_world
 

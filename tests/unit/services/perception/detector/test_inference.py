@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from evaluation.coco import coco_map
+from evaluation.coco import coco_files, coco_map
 from evaluation.detector.train import TrainReport
 from services.perception.detector.inference import Detector, postprocess
 from tests.unit.evaluation.detector.synthetic import disc_image
@@ -50,7 +50,8 @@ def test_the_runtime_imports_without_torch() -> None:
 
 
 def test_perfect_detections_score_map_one_and_misplaced_ones_zero() -> None:
-    truth = [np.array([[10, 10, 50, 50], [100, 100, 140, 160]], float)]
-    assert coco_map(truth, truth, [np.array([0.9, 0.8])], (512, 384)) == (1.0, 1.0)
+    truth, none = [np.array([[10, 10, 50, 50], [100, 100, 140, 160]], float)], [np.zeros((0, 4))]
+    scores = [np.array([0.9, 0.8])]
+    assert coco_map(*coco_files(truth, none, truth, scores, (512, 384))) == (1.0, 1.0)
     away = [truth[0] + 200]
-    assert coco_map(truth, away, [np.array([0.9, 0.8])], (512, 384)) == (0.0, 0.0)
+    assert coco_map(*coco_files(truth, none, away, scores, (512, 384))) == (0.0, 0.0)

@@ -31,6 +31,9 @@ from services.harvest.node import HarvestService
 from services.sim.config import SimConfig
 from services.sim.node import SimService
 from tests.sim_worlds import one_tree_world
+from tests.waiting import wait_for
+
+pytestmark = pytest.mark.integration
 
 FRUITS = [Fruit(id=f"f{i}", tree_id="tree1", position=p, radius=0.04) for i, p in enumerate([
     (2.2, -0.6, 1.3), (1.8, -0.55, 1.1), (2.3, -0.45, 0.95)])]
@@ -65,8 +68,9 @@ def fleet(tmp_path, request):
              for name in ("sim", "harvest", "perception", "client")]
     sim = SimService(nodes[0], SimConfig(world=str(tmp_path / "world.json"), state_file=None,
                                          real_time_factor=real_time_factor))
-    threading.Thread(target=sim.run, daemon=True).start()
+    # built before the simulator runs: its loop at 20x starves a constructor of the GIL (~20 s)
     harvest = HarvestService(nodes[1], HarvestConfig(world=str(surveyed)))
+    threading.Thread(target=sim.run, daemon=True).start()
     threading.Thread(target=harvest.run, daemon=True).start()
     _fruit_service(nodes[2])
     yield nodes[3], sim
@@ -113,7 +117,6 @@ def test_basic_harvests_the_fruits_in_reach_as_the_simulator_judges(fleet) -> No
                for o in again.result.outcomes)  # no fruit is attempted twice
 
 
-@pytest.mark.parametrize("fleet", [1.0], indirect=True)  # real time: as a robot runs
 def _shows_each_motion_and_outcome(shown: list[SceneUpdate], outcomes: dict) -> None:
     """The recording's markers: some planned tcp path ends on each harvested fruit (the straight
     move in puts the tcp on its centre), and each attempt is a sphere of its outcome's colour."""
@@ -138,13 +141,12 @@ def test_a_cancel_stops_the_arm_within_half_a_simulated_second(fleet) -> None:
     handle = _send(_client(client), HarvestGoal(system="basic", forget=True),
                    lambda f: f.phase == "approach" and moving.set())
     assert moving.wait(60)
-    time.sleep(0.05)
-    motion = sim._sim.arm_motion
-    assert motion is not None and not motion.done  # the approach is under way
+    # the approach under way (the arm's last motion stays there once done: wait for a new one)
+    motion = wait_for(lambda: (m := sim._sim.arm_motion) is not None and not m.done and m,
+                      timeout=10, what="the approach's arm motion to start")
     handle.cancel()
     canceled_at = sim._sim.time
-    while not motion.done:
-        time.sleep(0.001)
+    wait_for(lambda: motion.done, timeout=10, what="the canceled motion to end")
     assert motion.stopped and sim._sim.time - canceled_at <= 0.5
     result = handle.result(timeout=30)
     assert result.status is GoalStatus.CANCELED

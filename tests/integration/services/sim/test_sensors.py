@@ -11,25 +11,13 @@ import pytest
 import description
 from schemas.geometry import Pose2D
 from schemas.world import Fruit, Obstacle
-from services.sim.config import CameraConfig, SimConfig
+from services.sim.config import CameraConfig
 from services.sim.frames import Transform
 from services.sim.fruits import BIN_DROP_HEIGHT_M
 from services.sim.simulator import Simulator
 from tests.sim_worlds import one_tree_world
 
-
-@pytest.fixture
-def make_sim():
-    made: list[Simulator] = []
-
-    def make(world, **config) -> Simulator:
-        sim = Simulator(world, SimConfig(world="unused", **config))
-        made.append(sim)
-        return sim
-
-    yield make
-    for sim in made:
-        sim.close()
+pytestmark = pytest.mark.integration
 
 
 def _optical(sim: Simulator) -> Transform:

@@ -1,13 +1,12 @@
 """The perception service on an in-memory fabric beside the real simulator service: it finds
-the fruits in view, and reads nothing a robot would not have."""
+the fruits in view, and reads nothing a robot would not have (nor imports it:
+tests/unit/services/perception/test_imports.py)."""
 
 from __future__ import annotations
 
-import ast
 import math
 import threading
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -22,6 +21,7 @@ from schemas.sim import (
     ArmTrajectoryFeedback,
     ArmTrajectoryGoal,
     ArmTrajectoryResult,
+    JointState,
     TrajectoryPoint,
 )
 from services.perception.config import PerceptionConfig
@@ -30,9 +30,9 @@ from services.sim.config import SimConfig
 from services.sim.node import SimService
 from tests.integration.test_perception_zenoh import FRUITS, LOOK_AHEAD
 from tests.sim_worlds import one_tree_world
+from tests.waiting import wait_for
 
-PERCEPTION = Path(__file__).resolve().parents[4] / "services" / "perception"
-
+pytestmark = pytest.mark.integration
 
 class Recording(MemoryTransport):
     """A memory transport that notes every key it subscribes to, watches or queries."""
@@ -88,11 +88,14 @@ def _fruits(client: Node, **query) -> FruitList:
 def test_fruits_in_view_are_found_from_images_and_joint_states_alone(fleet) -> None:
     client, recording = fleet
     _fruits(client)
+    joints: list[JointState] = []
+    client.subscribe(client.keys.joint_states, JointState, joints.append)
     arm = ActionClient(client, client.keys.arm, ArmTrajectoryGoal, ArmTrajectoryFeedback,
                        ArmTrajectoryResult)
     goal = ArmTrajectoryGoal(points=[TrajectoryPoint(positions=list(LOOK_AHEAD))])
     assert arm.send_goal(goal).result(timeout=30).status is GoalStatus.SUCCEEDED
-    time.sleep(0.3)
+    wait_for(lambda: joints and np.allclose(joints[-1].position, LOOK_AHEAD, atol=1e-3),
+             timeout=10, what="the joint states of the new pose")
     reply = _fruits(client, forget=True)
     found = np.array([[f.position_map.x, f.position_map.y, f.position_map.z]
                       for f in reply.fruits])
@@ -104,14 +107,3 @@ def test_fruits_in_view_are_found_from_images_and_joint_states_alone(fleet) -> N
         assert fruit.position_base.y == pytest.approx(2.0 - fruit.position_map.x, abs=0.02)
     assert recording.read, "the recording transport saw nothing"
     assert not [k for k in recording.read if "evaluation" in k or "calibration" in k]
-
-
-def test_no_perception_module_reads_a_world_file() -> None:
-    """Fruit positions live only in the world file: perception imports nothing that loads it."""
-    for path in PERCEPTION.rglob("*.py"):
-        tree = ast.parse(path.read_text())
-        imported = {alias.name for node in ast.walk(tree) if isinstance(node, ast.Import)
-                    for alias in node.names}
-        imported |= {node.module or "" for node in ast.walk(tree)
-                     if isinstance(node, ast.ImportFrom)}
-        assert not {"schemas.world", "services.sim"} & imported, path

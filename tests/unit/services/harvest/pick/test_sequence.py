@@ -10,7 +10,7 @@ import pytest
 import description
 from services.harvest.config import DROP_JOINTS
 from services.harvest.pick.scene import PlanningScene
-from services.harvest.picking import ArmFailed, Picker
+from services.harvest.pick.sequence import ArmFailed, Picker
 
 MODEL = pin.buildModelFromUrdf(str(description.URDF_PATH))
 TCP = MODEL.getFrameId(description.TOOL_FRAME)

@@ -14,6 +14,8 @@ from services.sim.frames import Transform
 from services.sim.worldgen import generate_world
 from tests.sim_worlds import one_tree_world
 
+pytestmark = pytest.mark.integration
+
 IDEAL = CameraConfig(ideal=True)
 FRUIT = Fruit(id="f1", tree_id="tree1", position=(2.0, -0.9, 1.3), radius=0.04)
 # optical frame (z forward, y down) 0.6 m before the fruit, looking along +y
@@ -93,3 +95,9 @@ def test_views_look_at_the_canopies_from_the_lane(tmp_path) -> None:
     assert {line[0] for line in lines} == {"0"}
     assert ((values > 0) & (values <= 1)).all()
     assert len(list((tmp_path / "images").glob("*.jpg"))) == 4
+    # the ignore regions beside the labels, one file per image even when it has none
+    stems = sorted(f.stem for f in (tmp_path / "images").glob("*.jpg"))
+    assert sorted(f.stem for f in (tmp_path / "ignore").glob("*.txt")) == stems
+    hidden = [line.split() for f in (tmp_path / "ignore").glob("*.txt")
+              for line in f.read_text().splitlines()]
+    assert len(hidden) == summary["ignored"] and all(len(line) == 5 for line in hidden)

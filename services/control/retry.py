@@ -1,0 +1,34 @@
+"""When the mission executor sends a stop's navigation goal again: the goal met a restart (of
+navigation, or of the simulator under it), and the same goal can succeed once the restarted
+service is back and has heard from the simulator. Decided on the failure's code, never its text.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+from schemas.action import GoalStatus
+from schemas.failure import FailureCode
+
+RESTARTS = frozenset({
+    FailureCode.SERVER_LOST,  # navigation stopped, or answers but forgot the goal: it restarted
+    FailureCode.SIM_RESTARTED,  # the simulator restarted under the goal
+    FailureCode.NO_REPLY,  # nobody took the goal: navigation not back on the fabric yet
+    # no base state yet (a restarted navigation), or for longer than navigation waits (a
+    # restarting simulator, while it builds the world)
+    FailureCode.NO_BASE_STATE,
+})
+SETTLE_S = 0.5  # after a restarted service's token is back, before the goal goes again
+
+
+class Drive(NamedTuple):
+    """How a stop's navigation goal ended, or why it was not taken."""
+
+    status: GoalStatus
+    reason: str = ""
+    code: FailureCode | None = None
+
+
+def met_a_restart(drive: Drive) -> bool:
+    """Whether the stop's goal may be sent again, once the restarted service is back."""
+    return drive.status is GoalStatus.ABORTED and drive.code in RESTARTS

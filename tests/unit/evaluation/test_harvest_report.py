@@ -1,0 +1,123 @@
+"""The harvest report of a made-up mission, every figure worked out by hand here.
+
+Two trees: t1 holds a, b, c, d and t2 holds e, f, g. The robot stops at t1's nominal stop,
+then at a station planned for t1, then at t2's nominal stop. What it did there, and what the
+simulator's truth says became of each fruit:
+
+    stop                   outcome (robot's belief)  hi    truth after  counts as
+    t1 nominal (lane)      a harvested               0.8   harvested    attempt, success
+                           b harvested               0.5   dropped      attempt, failure
+                           c skipped                 -     -            detected only
+                           ghost failed              0.2   (no fruit)   attempt, failure
+    t1 station             c harvested               0.6   harvested    attempt, success
+    t2 nominal (lane)      e harvested               0.9   harvested    attempt, success
+                           f failed                  0.1   on the tree  attempt, failure
+
+d is never seen; g is missing from the truth after the mission, so it keeps its state before
+(on the tree). The ghost is a perceived fruit with no true fruit within 5 cm.
+"""
+
+from __future__ import annotations
+
+import math
+
+from evaluation.harvest_report import harvest_report
+from schemas.geometry import Pose2D, Vector3
+from schemas.harvest import FruitOutcome
+from schemas.mission import MissionResult, StopReport
+from schemas.sim import FruitTruth
+
+WHERE = {"a": (1.0, -0.5, 1.0), "b": (1.2, -0.5, 1.2), "c": (1.4, -0.5, 1.0),
+         "d": (0.8, -0.5, 1.4), "e": (4.0, -0.5, 1.0), "f": (4.2, -0.5, 1.2),
+         "g": (4.4, -0.5, 1.4)}
+GHOST = (2.5, -0.5, 1.0)  # 1.1 m from the nearest fruit
+TREE = {"a": "t1", "b": "t1", "c": "t1", "d": "t1", "e": "t2", "f": "t2", "g": "t2"}
+AFTER = {"a": "harvested", "b": "dropped", "c": "harvested", "d": "on_tree", "e": "harvested",
+         "f": "on_tree"}  # no word of g
+FEASIBLE = {"t1": {"a", "b", "d"}, "t2": {"e", "f"}}  # graspable from the nominal stop
+
+
+def _truth(fruit_id: str, state: str) -> FruitTruth:
+    x, y, z = WHERE[fruit_id]
+    return FruitTruth(id=fruit_id, tree_id=TREE[fruit_id], position=Vector3(x=x, y=y, z=z),
+                      radius=0.04, state=state)
+
+
+def _outcome(fruit_id: str, outcome: str, hi: float | None = None) -> FruitOutcome:
+    """As perception placed it: 1 cm off the truth in x, 2 cm in z (inside the 5 cm match)."""
+    x, y, z = GHOST if fruit_id == "ghost" else WHERE[fruit_id]
+    return FruitOutcome(fruit_id=fruit_id, outcome=outcome, hi=hi,
+                        position_map=Vector3(x=x + 0.01, y=y, z=z - 0.02))
+
+
+def _stop(tree_id: str, outcomes: list[FruitOutcome], sim_seconds: float,
+          harvest_seconds: float, station: bool = False) -> StopReport:
+    return StopReport(tree_id=tree_id, target=Pose2D(x=0.0, y=-1.2, yaw=math.pi / 2),
+                      reached=True, position_error_m=0.01, yaw_error_deg=0.5,
+                      sim_seconds=sim_seconds, harvest_seconds=harvest_seconds,
+                      station=station, side="lane", outcomes=outcomes)
+
+
+MISSION = MissionResult(kind="harvest", system="irm", sim_seconds=105.0, wall_seconds=60.0, stops=[
+    _stop("t1", [_outcome("a", "harvested", 0.8), _outcome("b", "harvested", 0.5),
+                 _outcome("c", "skipped"), _outcome("ghost", "failed", 0.2)], 30.0, 20.0),
+    _stop("t1", [_outcome("c", "harvested", 0.6)], 10.0, 5.0, station=True),
+    _stop("t2", [_outcome("e", "harvested", 0.9), _outcome("f", "failed", 0.1)], 25.0, 15.0),
+])
+BEFORE = [_truth(i, "on_tree") for i in WHERE]
+AFTER_TRUTH = [_truth(i, state) for i, state in AFTER.items()]
+
+
+def test_a_made_up_missions_figures_are_the_ones_worked_out_by_hand() -> None:
+    report = harvest_report(MISSION, BEFORE, AFTER_TRUTH, lambda tree: FEASIBLE[tree])
+    per_tree = report.pop("per_tree")
+    assert report.pop("paper") == {"success_rate": 0.90, "sim_seconds": None}  # Table 3, irm
+    assert report == {
+        "fruits": 7,
+        "detected": 5,  # a, b, c, e, f: d was never seen, the ghost matches no fruit
+        "attempts": 6,  # a, b, ghost, c (at the station), e, f: c's skip is no attempt
+        "harvested": 3,  # a, c, e in the bin; b, which the robot believes harvested, dropped
+        "failed_attempts": 3,  # b, the ghost, f
+        "success_rate": 0.4286,  # 3 harvested / 7 fruits
+        "error_rate": 0.4286,  # 3 failed attempts / 7 fruits
+        "precision": 0.5,  # 3 attempts whose fruit is in the bin / 6 attempts
+        # positives: the feasible fruits of the trees whose nominal stop was reached, {a, b, d}
+        # and {e, f}; harvested from a nominal stop: a and e (c came from the station): 2 / 5
+        "recall": 0.4,
+        # his 0.8 0.5 0.2 0.6 0.9 0.1 rank 5 3 2 4 6 1; outcomes 1 0 0 1 1 0 rank (ties
+        # averaged) 5 2 2 5 5 2; about the mean 3.5 the products sum to 13.5, the squares to
+        # 17.5 and 13.5: rho = 13.5 / sqrt(17.5 * 13.5) = 0.87831
+        "hi_outcome_spearman": 0.8783,
+        "sim_seconds": 105.0,  # (30 + 20) + (10 + 5) + (25 + 15)
+    }
+    assert per_tree == {
+        "t1": {
+            "fruits": 4, "detected": 3, "attempts": 4, "harvested": 2, "failed_attempts": 2,
+            "success_rate": 0.5, "error_rate": 0.5,  # 2 / 4 each
+            "precision": 0.5,  # a and c of a, b, the ghost, c
+            "recall": 0.3333,  # of {a, b, d}, a alone from the nominal stop
+            # his 0.8 0.5 0.2 0.6 rank 4 2 1 3; outcomes 1 0 0 1 rank 3.5 1.5 1.5 3.5; about
+            # 2.5 the products sum to 4, the squares to 5 and 4: rho = 4 / sqrt(20) = 0.89443
+            "hi_outcome_spearman": 0.8944,
+            "sim_seconds": 65.0,  # (30 + 20) + (10 + 5)
+        },
+        "t2": {
+            "fruits": 3, "detected": 2, "attempts": 2, "harvested": 1, "failed_attempts": 1,
+            "success_rate": 0.3333, "error_rate": 0.3333,  # 1 / 3 each: g counts, unseen
+            "precision": 0.5,  # e of e and f
+            "recall": 0.5,  # of {e, f}, e
+            "hi_outcome_spearman": None,  # two attempts are too few to rank
+            "sim_seconds": 40.0,  # 25 + 15
+        },
+    }
+
+
+def test_without_an_oracle_or_an_attempt_there_is_no_recall_or_precision() -> None:
+    report = harvest_report(MISSION, BEFORE, AFTER_TRUTH)
+    assert report["recall"] is None and report["per_tree"]["t1"]["recall"] is None
+    idle = MissionResult(kind="harvest", system="basic", sim_seconds=30.0, wall_seconds=20.0,
+                         stops=[_stop("t1", [_outcome("a", "skipped")], 30.0, 0.0)])
+    report = harvest_report(idle, BEFORE, BEFORE, lambda tree: FEASIBLE[tree])
+    assert (report["attempts"], report["precision"], report["detected"]) == (0, None, 1)
+    assert report["recall"] == 0.0  # {a, b, d} were feasible, none was harvested
+    assert report["paper"] == {"success_rate": 0.66, "sim_seconds": 596.06}  # Table 3, basic
