@@ -9,7 +9,7 @@ import threading
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from pydantic import ValidationError
@@ -57,6 +57,7 @@ class Launch:
     default_seed: int
     gui: bool = False
     run_dir: Path = RUN_DIR
+    sim_config: dict = field(default_factory=dict)  # SimConfig overrides (benchmarks/mission.py)
 
 
 def fleet_options() -> argparse.ArgumentParser:
@@ -244,6 +245,7 @@ def supervisor_for(launch: Launch, endpoint: str | None = None) -> tuple[Supervi
     overrides["sim"]["state_file"] = str(launch.run_dir.resolve() / f"sim-state-{fleet.robot}.json")
     if launch.gui:
         overrides["sim"]["gui"] = True
+    overrides["sim"].update(launch.sim_config)
     supervisor = Supervisor(fleet, overrides=overrides, endpoint=endpoint or launch.endpoint,
                             run_dir=launch.run_dir)
     return supervisor, record

@@ -89,6 +89,10 @@ class SimConfig(Strict):
     grasp_radius_m: float = Field(default=0.03, gt=0)
     arm_accel_limit: float = Field(default=ARM_MAX_ACCEL, gt=0,
                                    description="rad/s^2, every joint")
+    reuse_still_sensing: bool = Field(
+        default=True, description="While nothing has moved, answer the lidar, the contact "
+                                  "query and the carried fruits' placement with what they gave "
+                                  "last (false: sense every time, as before; for benchmarks)")
     request_timeout_s: float = Field(default=10.0, gt=0,
                                      description="Wall seconds a query waits for the sim loop")
     state_file: str | None = Field(

@@ -89,6 +89,8 @@ class Simulator:
         # counts every change the camera could see (base, arm, fruits): equal counts, same image
         self.scene_version = 0
         self.board: list[int] = []  # the calibration checkerboard's bodies, when one is placed
+        # what each sensor read last, and at which scene_version
+        self._still: dict[str, tuple[int, object]] = {}
 
     def close(self) -> None:
         self.client.disconnect()
@@ -131,7 +133,23 @@ class Simulator:
             motion.finished.set()
         return True
 
+    def _unless_still(self, sensor: str, sense):
+        """`sense()`, or what it gave last while nothing has moved since: a still robot's scan,
+        contacts and carried fruits are what they were (PyBullet answers alike for one state);
+        `scene_version` counts every move of the base, the arm and the fruits."""
+        if not self.config.reuse_still_sensing:
+            return sense()
+        last = self._still.get(sensor)
+        if last is not None and last[0] == self.scene_version:
+            return last[1]
+        reading = sense()
+        self._still[sensor] = (self.scene_version, reading)
+        return reading
+
     def _carry_fruits(self) -> None:
+        self._unless_still("carried", self._place_carried_fruits)
+
+    def _place_carried_fruits(self) -> None:
         carriers = self.fruits.carriers()
         if not carriers:
             return
@@ -177,7 +195,8 @@ class Simulator:
 
     # --- sensors
     def scan(self) -> Scan:
-        return cast(self.client, self.config.lidar, *self.robot.link_pose(description.LIDAR_FRAME))
+        return self._unless_still("scan", lambda: cast(
+            self.client, self.config.lidar, *self.robot.link_pose(description.LIDAR_FRAME)))
 
     def capture(self, segmentation: bool = False) -> tuple[Capture, Transform]:
         """What the true camera sees, and its true optical frame's pose in `map` (the URDF's
@@ -207,7 +226,6 @@ class Simulator:
     def contacts(self) -> list[Contact]:
         """Robot links touching trunks, branches or obstacles, and what the base was stopped at
         (`blocked`: a trunk, an obstacle or the map edge) while it is still there."""
-        self.client.performCollisionDetection()
         found = []
         if self.base_contact is not None:
             hit = self.base_contact
@@ -215,6 +233,11 @@ class Simulator:
                                  position=Vector3(x=hit.x, y=hit.y,
                                                   z=description.BASE_LINK_HEIGHT),
                                  normal_force=0.0, penetration_m=0.0, blocked=True))
+        return found + self._unless_still("contacts", self._link_contacts)
+
+    def _link_contacts(self) -> list[Contact]:
+        self.client.performCollisionDetection()
+        found = []
         for point in self.client.getContactPoints(bodyA=self.robot.body):
             other = point[2]
             if other not in self.scene.solids:
@@ -240,7 +263,7 @@ class Simulator:
             if fruit.state == "dropped":
                 self.client.resetBasePositionAndOrientation(fruit.body, fruit.position.tolist(),
                                                             [0, 0, 0, 1])
-        self._carry_fruits()
+        self._place_carried_fruits()  # now: the fruits changed carriers, nothing moved
         self.scene_version += 1
         return outcome
 
@@ -286,7 +309,7 @@ class Simulator:
                 self.fruits.holding = fruit_id
             self.client.resetBasePositionAndOrientation(fruit.body, list(s.position),
                                                         [0, 0, 0, 1])
-        self._carry_fruits()
+        self._place_carried_fruits()
         for name, rng in (("odometry", self._odometry_rng),
                           ("localization", self._localization_rng)):
             if name in state.rng:
