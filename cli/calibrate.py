@@ -24,7 +24,7 @@ from rich.console import Console
 import description
 from cli.display import emit
 from cli.errors import FleetError, InputError
-from evaluation.calibration import CameraReport, CameraTruthWatch, HandEyeReport
+from evaluation.calibration import CameraReport, CameraTruthWatch, HandEyeReport, Truth
 from fabric.action import ActionClient
 from fabric.config import ROUTER_CONFIG, free_endpoint, zenoh_config
 from fabric.node import Node
@@ -104,7 +104,7 @@ def _camera(args: argparse.Namespace, console: Console) -> int:
         ready = time.monotonic() - started
         console.print(f"simulator up in {ready:.1f} s; {args.views} board poses")
         calibration = calibrate_camera_session(session, args.views, seed=args.seed)
-        report = CameraReport(calibration, truth.latest(), args.views)
+        report = CameraReport(calibration, _truth(truth), args.views)
     write_camera_info(args.out, CameraInfo.from_calibration(report.calibration, CAMERA_NAME))
     summary = {**report.summary(), "out": str(args.out), "sim_startup_seconds": round(ready, 2),
                "wall_seconds": round(time.monotonic() - started, 2)}
@@ -136,13 +136,13 @@ def _hand_eye(args: argparse.Namespace, console: Console) -> int:
             # (seeds 0-3): the intrinsics come first, from the same camera
             console.print(f"intrinsics first: {args.camera_views} board poses")
             calibration = calibrate_camera_session(session, args.camera_views, seed=args.seed)
-            camera = CameraReport(calibration, truth.latest(),
+            camera = CameraReport(calibration, _truth(truth),
                                   args.camera_views)
             matrix, distortion = calibration.camera_matrix, calibration.distortion
         console.print(f"{args.views} arm poses")
         run = calibrate_hand_eye_session(session, args.views, matrix, distortion,
                                          seed=args.seed)
-        report = HandEyeReport.of(run, truth.latest())
+        report = HandEyeReport.of(run, _truth(truth))
     summary = report.summary()
     if args.method is not None:
         summary["methods"] = {args.method: summary["methods"][args.method]}
@@ -162,6 +162,14 @@ def _hand_eye(args: argparse.Namespace, console: Console) -> int:
          + f" ({report.used}/{report.views} views); wrote {args.out} in "
            f"{summary['wall_seconds']:.1f} s")
     return 0
+
+
+def _truth(watch: CameraTruthWatch, timeout_s: float = 20.0) -> Truth:
+    try:
+        return watch.latest(timeout_s)
+    except TimeoutError as exc:
+        raise FleetError(f"no camera truth within {timeout_s:.0f} s: the result cannot be "
+                         "scored") from exc
 
 
 # --- the simulator session

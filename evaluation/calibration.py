@@ -16,10 +16,9 @@ from scipy.spatial.transform import Rotation
 
 from fabric.node import Node
 from schemas.sim import CameraTruth
-from services.perception.calibration_procedure import HandEyeRun, Pinhole
+from services.perception.calibration_procedure import HandEyeRun, Pinhole, nominal_camera_in_tcp
 from services.perception.camera_calibration import CameraCalibration
 from services.perception.hand_eye import HandEyeResult, pose_error
-from services.perception.kinematics import nominal_camera_in_tcp
 
 
 @dataclass(frozen=True)

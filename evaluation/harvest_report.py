@@ -116,20 +116,15 @@ def _spearman(attempts, in_bin: set[str]) -> float | None:
 
 def grasp_oracle(world) -> Callable[[str], set[str]]:
     """`feasible` for `harvest_report`: the fruits of a tree whose true centre has a
-    collision-free grasp from the tree's nominal stop (the arm stowed before it)."""
-    import description
-    from services.harvest.pick.grasp_pose import solve_grasp
-    from services.harvest.pick.scene import PlanningScene, map_to_arm_base, tree_obstacles
+    collision-free grasp from the tree's nominal stop (the arm stowed before it): the pick's own
+    test, as base placement asks it."""
+    from services.harvest.pick.station_check import station_grasp_check
+
+    check = station_grasp_check(world.trees)
 
     def feasible(tree_id: str) -> set[str]:
-        tree = next(t for t in world.trees if t.id == tree_id)
-        fruits = [f for f in world.fruits if f.tree_id == tree_id]
-        if not fruits:
-            return set()
-        scene = PlanningScene(tree_obstacles(world.trees, tree.nominal_stop))
-        local = map_to_arm_base(np.array([f.position for f in fruits]), tree.nominal_stop)
-        stow = np.array(description.STOW_JOINTS)
-        return {f.id for f, p in zip(fruits, local, strict=True)
-                if solve_grasp(scene, p, stow) is not None}
+        stop = next(t for t in world.trees if t.id == tree_id).nominal_stop
+        return {f.id for f in world.fruits if f.tree_id == tree_id
+                and check((stop.x, stop.y, stop.yaw), np.array(f.position))}
 
     return feasible

@@ -50,9 +50,8 @@ class HarvestConfig(Strict):
         # rounded: 0.1 + 0.05 is 0.15000000000000002 in binary, and the resolved configuration
         # is printed at start-up
         default=round(FOOTPRINT_MARGIN_M + STATION_TURN_ROOM_M, 6), ge=0, le=1.0,
-        description="Clearance of a station's footprint: 5 cm more than navigation's margin, "
-                    "so the base can turn out of it again (measured: with navigation's own "
-                    "0.10 m, a station near a trunk left no path out, world 1)")
+        description="Clearance of a station's footprint: navigation's margin and room to "
+                    "turn out of it again (STATION_TURN_ROOM_M)")
     drop_joints: Joints = DROP_JOINTS
     look_joints: tuple[Joints, ...] = Field(default=LOOK_JOINTS, min_length=1,
                                             description="The views perceived from, in order")

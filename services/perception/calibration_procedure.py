@@ -25,7 +25,15 @@ from services.perception.camera_calibration import (
     calibrate_camera,
 )
 from services.perception.hand_eye import HandEyeResult, calibrate_hand_eye, pose_error
-from services.perception.kinematics import nominal_camera_in_tcp
+
+
+def nominal_camera_in_tcp() -> np.ndarray:
+    """The URDF's optical frame in the tcp frame (services.perception.kinematics): imported
+    here, so Pinocchio loads when a calibration runs, not with every `orchard` command."""
+    from services.perception import kinematics
+
+    return kinematics.nominal_camera_in_tcp()
+
 
 BOARD = Checkerboard(cols=9, rows=6, square_m=0.025)
 CAMERA_VIEWS = 30  # seeds 0-3: 20 left an intrinsic up to 0.33 % off (0.5 % asked), 30 0.24 %

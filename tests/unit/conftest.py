@@ -6,13 +6,16 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import pybullet
 import pytest
 import zenoh
 
-from evaluation.detector.train import TrainConfig, TrainReport, train
 from tests.unit.evaluation.detector.synthetic import write_dataset
+
+if TYPE_CHECKING:
+    from evaluation.detector.train import TrainReport
 
 
 def _refused(what: str):
@@ -41,5 +44,7 @@ def disc_dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
 @pytest.fixture(scope="session")
 def trained(disc_dataset: Path, tmp_path_factory: pytest.TempPathFactory) -> TrainReport:
     """`train` for one epoch of one step, exported: the cost is the export (about 6 s)."""
+    from evaluation.detector.train import TrainConfig, train  # torch: only where a test asks
+
     config = TrainConfig(epochs=1, batch=4, close_mosaic=0, seed=1)
     return train(disc_dataset, tmp_path_factory.mktemp("run"), config)
