@@ -1,43 +1,49 @@
-"""One whole mission, as `orchard demo` runs it, with the old settings and the new in one run.
+"""One whole mission, as `orchard demo` runs it, on this checkout and on a baseline commit.
 
-Starts the fleet in this process (as `orchard demo` does), runs one system on one world, and
-prints per setting: wall time (fleet start included), mission time, the fruits harvested, the
-simulator's achieved real-time factor (the mean over its periodic log lines) and the CPU seconds
-of every fleet process, sampled from /proc. The settings differ only in what `SETTINGS` names,
-so the columns compare like with like on the same machine in the same run.
+Each side runs `python -m cli demo --json` in its own checkout (the baseline in a git worktree
+made for the run, sharing this checkout's reachability maps), and prints side by side: wall
+time (fleet start included), mission time, the fruits harvested, the failed attempts, the
+simulator's speed (per mode where its log gives it), the CPU seconds of every fleet process
+(sampled from /proc) and the wall time of each phase of the mission (from the recording: the
+harvest's and the mission's feedback phases).
 
-    python benchmarks/mission.py [--system basic] [--world FILE] [--trees tree1,tree2]
+    python benchmarks/mission.py [--system irm] [--world FILE] [--trees tree1,tree2]
+                                 [--sides lane|both] [--baseline REV | --no-baseline]
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
+import json
 import os
 import re
+import shutil
+import subprocess
+import sys
 import tempfile
 import threading
 import time
+from collections import Counter
 from pathlib import Path
 
-from rich.console import Console
+from mcap.reader import make_reader
 
-from cli.argtypes import tree_ids
-from cli.fleet import Launch, demo
-from cli.world import DEFAULT_WORLD_SEED
-from schemas.mission import MissionGoal
-
-# "before": the simulator senses every step; "after": it reuses a still scene's readings
-SETTINGS = {"before": {"reuse_still_sensing": False}, "after": {}}
+ROOT = Path(__file__).resolve().parents[1]
+# the last commit before the mission-speed work: paced at 5x, the camera limited in wall time
+BASELINE = "d4f254c"
 TICKS = os.sysconf("SC_CLK_TCK")
-FACTOR = re.compile(r"factor ([0-9.]+) achieved")
+OLD_FACTOR = re.compile(r"factor ([0-9.]+) achieved")
+MODE_TOTAL = re.compile(r"(driving|arm|idle) ([0-9.]+)x \(([0-9.]+) sim s in ([0-9.]+) s\)")
+PHASE_KEYS = ("harvest/_action/feedback", "mission/_action/feedback")
 
 
 class CpuSampler:
-    """CPU seconds of this process's children, by the service each runs, sampled until stopped
-    (a restarted service's processes add up)."""
+    """CPU seconds of a process and its children, by the service each child runs, sampled
+    until stopped (a restarted service's processes add up)."""
 
-    def __init__(self, period_s: float = 1.0) -> None:
-        self._period, self._stop = period_s, threading.Event()
+    def __init__(self, pid: int, period_s: float = 1.0) -> None:
+        self._pid, self._period, self._stop = pid, period_s, threading.Event()
         self.seconds: dict[tuple[str, int], float] = {}
         self._thread = threading.Thread(target=self._run, daemon=True)
 
@@ -48,74 +54,146 @@ class CpuSampler:
     def __exit__(self, *_) -> None:
         self._stop.set()
         self._thread.join()
-        self._sample()
 
     def _run(self) -> None:
         while not self._stop.wait(self._period):
             self._sample()
 
     def _sample(self) -> None:
-        me = str(os.getpid())
         for stat in Path("/proc").glob("[0-9]*/stat"):
             try:
                 fields = stat.read_text().rsplit(")", 1)[1].split()
                 cmdline = (stat.parent / "cmdline").read_bytes().split(b"\0")
             except OSError:
                 continue  # it ended between the listing and the read
-            if fields[1] != me or b"-m" not in cmdline:
+            pid = int(stat.parent.name)
+            if pid == self._pid:
+                name = "cli+supervisor"
+            elif int(fields[1]) == self._pid and b"-m" in cmdline:
+                name = cmdline[cmdline.index(b"-m") + 1].decode().removeprefix("services.")
+            else:
                 continue
-            name = cmdline[cmdline.index(b"-m") + 1].decode().removeprefix("services.")
-            self.seconds[name, int(stat.parent.name)] = (int(fields[11]) + int(fields[12])) / TICKS
+            self.seconds[name, pid] = (int(fields[11]) + int(fields[12])) / TICKS
 
     def by_service(self) -> dict[str, float]:
-        total: dict[str, float] = {}
+        total: Counter[str] = Counter()
         for (name, _), seconds in self.seconds.items():
-            total[name] = total.get(name, 0.0) + seconds
-        return total
+            total[name] += seconds
+        return dict(total)
 
 
-def run_setting(name: str, overrides: dict, args: argparse.Namespace, console: Console) -> dict:
-    with tempfile.TemporaryDirectory(prefix=f"orchard-bench-{name}-") as tmp:
+def run_demo(checkout: Path, args: argparse.Namespace) -> dict:
+    """One `orchard demo` in `checkout`; its figures."""
+    with tempfile.TemporaryDirectory(prefix="orchard-bench-") as tmp:
         run_dir = Path(tmp)
-        launch = Launch(fleet_file=None, endpoint=None, robot=None, world=args.world,
-                        record=run_dir / "mission.mcap", default_seed=DEFAULT_WORLD_SEED,
-                        run_dir=run_dir, sim_config=overrides)
-        goal = MissionGoal(kind="harvest", system=args.system, tree_ids=args.trees,
-                           sides=args.sides)
-        own = os.times()
+        command = [sys.executable, "-m", "cli", "demo", "--system", args.system, "--json",
+                   "--run-dir", str(run_dir), "--record", str(run_dir / "mission.mcap"),
+                   "--sides", args.sides]
+        if args.world is not None:
+            command += ["--world", str(args.world.resolve())]
+        if args.trees:
+            command += ["--trees", args.trees]
         started = time.monotonic()
-        with CpuSampler() as cpu:
-            report = demo(launch, goal, console)
+        process = subprocess.Popen(command, cwd=checkout, stdout=subprocess.PIPE,
+                                   stderr=subprocess.DEVNULL, text=True)
+        with CpuSampler(process.pid) as cpu:
+            stdout, _ = process.communicate()
         wall = time.monotonic() - started
-        cli = sum(os.times()[:2]) - sum(own[:2])
-        factors = [float(f) for f in FACTOR.findall((run_dir / "logs" / "sim.log").read_text())]
-    return {"wall_s": wall, "mission_s": report.get("mission_seconds", report["sim_seconds"]),
+        report = _last_json(stdout)
+        log = (run_dir / "logs" / "sim.log").read_text()
+        phases = phase_seconds(run_dir / "mission.mcap")
+    return {"wall_s": wall, "exit": process.returncode,
+            "fleet_start_s": report.get("fleet_startup_seconds"),
+            "mission_s": report.get("mission_seconds", report.get("sim_seconds")),
             "harvested": f"{report.get('harvested')}/{report.get('fruits')}",
-            "failed": report.get("failed_attempts"),
-            "sim_factor": sum(factors) / len(factors) if factors else float("nan"),
-            "cpu": {**cpu.by_service(), "cli+supervisor": cli}}
+            "failed": report.get("failed_attempts"), **sim_speed(log),
+            "cpu": cpu.by_service(), "phases": phases}
+
+
+def _last_json(stdout: str) -> dict:
+    for line in reversed(stdout.splitlines()):
+        if line.startswith("{"):
+            return json.loads(line)
+    raise SystemExit(f"the demo printed no JSON report:\n{stdout[-2000:]}")
+
+
+def sim_speed(log: str) -> dict:
+    """The simulator's factor while driving and while the arm moves (its loop totals), or the
+    mean of its periodic 'factor achieved' lines (older code: one pace for everything)."""
+    totals = [line for line in log.splitlines() if "loop totals" in line]
+    if totals:
+        modes = {m: (float(sim), float(wall)) for m, _, sim, wall in
+                 MODE_TOTAL.findall(totals[-1])}
+        return {f"sim_x_{m}": sim / wall if wall else float("nan")
+                for m, (sim, wall) in modes.items()}
+    factors = [float(f) for f in OLD_FACTOR.findall(log)]
+    return {"sim_x_all": sum(factors) / len(factors) if factors else float("nan")}
+
+
+def phase_seconds(recording: Path) -> dict[str, float]:
+    """Wall seconds in each phase: from one feedback message to the next, by the phase the
+    harvest (or, between harvests, the mission) reported."""
+    marks: list[tuple[float, str]] = []
+    with recording.open("rb") as stream:
+        for _, channel, message in make_reader(stream).iter_messages():
+            if channel.topic.endswith(PHASE_KEYS):
+                source = "harvest" if "harvest/" in channel.topic else "mission"
+                phase = json.loads(message.data)["feedback"]["phase"]
+                marks.append((message.log_time / 1e9, f"{source}:{phase}"))
+    marks.sort()
+    seconds: Counter[str] = Counter()
+    for (t, phase), (t_next, _) in itertools.pairwise(marks):
+        seconds[phase] += t_next - t
+    return dict(seconds)
+
+
+def baseline_checkout(rev: str, into: Path) -> Path:
+    """A worktree of `rev` with this checkout's maps (the map cache checks that they fit)."""
+    subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(into), rev],
+                   check=True, capture_output=True)
+    (into / "maps").mkdir(exist_ok=True)
+    for built in (ROOT / "maps").glob("*.npz"):
+        shutil.copy2(built, into / "maps" / built.name)
+    return into
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--system", choices=("basic", "rm", "irm"), default="basic")
+    parser.add_argument("--system", choices=("basic", "rm", "irm"), default="irm")
     parser.add_argument("--world", type=Path, default=None,
-                        help=f"world file (default: generated with seed {DEFAULT_WORLD_SEED})")
-    parser.add_argument("--trees", type=tree_ids, default=None)
-    parser.add_argument("--sides", choices=("lane", "both"), default="lane")
+                        help="world file (default: the demo's generated one)")
+    parser.add_argument("--trees", default=None, help="comma-separated tree ids (default: all)")
+    parser.add_argument("--sides", choices=("lane", "both"), default="both")
+    parser.add_argument("--baseline", default=BASELINE, help=f"commit (default {BASELINE})")
+    parser.add_argument("--no-baseline", action="store_true", help="this checkout only")
     args = parser.parse_args()
-    console = Console(stderr=True)
-    results = {name: run_setting(name, overrides, args, console)
-               for name, overrides in SETTINGS.items()}
-    print(f"{args.system} on {args.world or f'world {DEFAULT_WORLD_SEED}'}, "
-          f"trees {args.trees or 'all'}, sides {args.sides}")
-    print(f"{'':22}" + "".join(f"{name:>12}" for name in results))
-    for row in ("wall_s", "mission_s", "harvested", "failed", "sim_factor"):
-        print(f"{row:22}" + "".join(f"{_cell(r[row]):>12}" for r in results.values()))
-    services = sorted({s for r in results.values() for s in r["cpu"]})
-    for service in services:
-        print(f"{'cpu_s ' + service:22}"
-              + "".join(f"{_cell(r['cpu'].get(service, 0.0)):>12}" for r in results.values()))
+    results = {}
+    if not args.no_baseline:
+        with tempfile.TemporaryDirectory(prefix="orchard-baseline-") as tmp:
+            checkout = baseline_checkout(args.baseline, Path(tmp) / "checkout")
+            try:
+                results[f"baseline {args.baseline}"] = run_demo(checkout, args)
+            finally:
+                subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force",
+                                str(checkout)], check=False, capture_output=True)
+    results["this checkout"] = run_demo(ROOT, args)
+    print_table(args, results)
+
+
+def print_table(args: argparse.Namespace, results: dict[str, dict]) -> None:
+    print(f"orchard demo --system {args.system} --sides {args.sides} on "
+          f"{args.world or 'the default world'}, trees {args.trees or 'all'}")
+    print(f"{'':28}" + "".join(f"{name:>22}" for name in results))
+    scalars = sorted({k for r in results.values() for k in r if k not in ("cpu", "phases")},
+                     key=lambda k: (not k.startswith(("wall", "exit", "fleet", "mission",
+                                                      "harvested", "failed")), k))
+    for row in scalars:
+        print(f"{row:28}" + "".join(f"{_cell(r.get(row, '-')):>22}" for r in results.values()))
+    for group in ("cpu", "phases"):
+        names = sorted({k for r in results.values() for k in r[group]})
+        for name in names:
+            print(f"{group + ' ' + name:28}"
+                  + "".join(f"{_cell(r[group].get(name, 0.0)):>22}" for r in results.values()))
 
 
 def _cell(value) -> str:

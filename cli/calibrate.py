@@ -290,7 +290,8 @@ def offline_sim(seed: int = 0, real_time_factor: float = 10.0) -> Iterator[SimSe
         world = Path(tmp) / "world.json"
         world.write_text(calibration_world().model_dump_json())
         config = SimConfig(world=str(world), real_time_factor=real_time_factor, seed=seed,
-                           state_file=None, camera=CameraConfig(min_interval_s=0.0))
+                           state_file=None,  # captures unlimited: this session is the only asker
+                           camera=CameraConfig(frame_interval_s=0.0, max_render_share=1.0))
         router = ZenohTransport(zenoh_config(ROUTER_CONFIG, listen=[endpoint]))
         thread = None
         try:

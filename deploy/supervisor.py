@@ -112,7 +112,8 @@ class Supervisor:
     # lifecycle
 
     def start(self) -> float:
-        """Open the router, start every service in order; returns the seconds it took."""
+        """Open the router, start the first service, then the others together, and wait for each
+        to be alive; returns the seconds it took."""
         if self._monitor is not None or self._stopping:
             raise RuntimeError("a supervisor starts only once")
         began = time.monotonic()
@@ -121,8 +122,15 @@ class Supervisor:
                                          daemon=True)
         self._monitor.start()
         try:
-            for child in self._children:
-                self._start_first(child)
+            # the first (the recorder) is up before anything else speaks; the others start
+            # together, which their imports and map loads on two cores make faster than in turn
+            first, *rest = self._children
+            self._spawn(first)
+            self._await_alive(first)
+            for child in rest:
+                self._spawn(child)
+            for child in rest:
+                self._await_alive(child)
         except BaseException:
             self.stop()
             raise
@@ -237,8 +245,8 @@ class Supervisor:
 
     # starting and restarting
 
-    def _start_first(self, child: _Child) -> None:
-        self._spawn(child)
+    def _await_alive(self, child: _Child) -> None:
+        """Wait for a child spawned for the first time to announce itself."""
         assert child.process is not None
         deadline = time.monotonic() + child.spec.start_timeout_s
         while not child.announced.wait(POLL_S):

@@ -81,7 +81,8 @@ class ZenohTransport:
 
     def publish(self, key: str, payload: bytes) -> None:
         # BLOCK, not DROP: large payloads (images) were lost under DROP on loopback.
-        self._session.put(key, payload, congestion_control=zenoh.CongestionControl.BLOCK)
+        self._session.put(key, payload, congestion_control=zenoh.CongestionControl.BLOCK,
+                          express=True)
 
     def subscribe(self, key: str, callback: SampleCallback) -> Closeable:
         def on_sample(sample: zenoh.Sample) -> None:

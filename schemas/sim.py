@@ -65,6 +65,11 @@ class BaseCommand(Message):
     """A velocity command for the differential-drive base (the ROS cmd_vel)."""
 
     twist: Twist2D
+    state_time: float | None = Field(
+        default=None, ge=0, allow_inf_nan=False,
+        description="The sim time of the base state this command answers, set by a closed-loop "
+                    "follower: the simulator applies it command_latency_s after that state and "
+                    "waits for it there (lockstep); None (a stop, a joystick): at once")
 
 
 class CameraRequest(Strict):

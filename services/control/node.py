@@ -33,6 +33,7 @@ log = logging.getLogger(__name__)
 
 REQUIRED_SERVICES = ("sim", "navigation")  # a tour cannot start without them
 HARVESTERS = ("perception", "harvest")  # nor a harvest without these
+POSE_WAIT_S = 5.0  # wall seconds control waits for a first base state before it is ready
 
 
 class ControlService:
@@ -43,6 +44,7 @@ class ControlService:
         self._world = load_world(config.world)
         self._lock = threading.Lock()
         self._pose: Pose2D | None = None
+        self._posed = threading.Event()
         self._sim_time = 0.0
         self._base_states = node.subscribe(node.keys.base_state, BaseState, self._on_base_state)
         self._clock = node.subscribe(node.keys.clock, Clock, self._on_clock)
@@ -57,6 +59,11 @@ class ControlService:
                                      MissionResult, self._execute, validate=self._validate)
 
     def run(self) -> None:
+        # ready once the base's pose is known (the simulator, started first, sends it at 25 Hz
+        # of sim time: at 1x while idle that is 40 ms of wall time), so a mission sent the
+        # moment control is up is not refused for want of it
+        if not self._posed.wait(POSE_WAIT_S):
+            log.warning("no base state within %.0f s: ready without one", POSE_WAIT_S)
         self._node.announce()
         self._node.shutdown.wait()
 
@@ -73,6 +80,7 @@ class ControlService:
     def _on_base_state(self, message: BaseState) -> None:
         with self._lock:
             self._pose = message.pose
+        self._posed.set()
 
     def _on_clock(self, message: Clock) -> None:
         with self._lock:

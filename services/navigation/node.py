@@ -176,7 +176,7 @@ class NavigationService:
             previous = state.sim_time
             command = follower.update(state.pose, state.velocity,
                                       dt if 0 < dt <= 0.5 else _NOMINAL_DT)
-            self._command(command.twist)
+            self._command(command.twist, answers=state.sim_time)
             if time.monotonic() >= next_feedback or command.phase is Phase.DONE:
                 next_feedback = time.monotonic() + 1 / config.feedback_rate_hz
                 goal.publish_feedback(messages.feedback(state, command))
@@ -187,5 +187,7 @@ class NavigationService:
                                 result.position_error_m, result.yaw_error_deg)
                 return result
 
-    def _command(self, twist: Twist2D) -> None:
-        self._node.publish(self._node.keys.cmd_vel, BaseCommand, twist=twist)
+    def _command(self, twist: Twist2D, answers: float | None = None) -> None:
+        """`answers`: the sim time of the base state this command was computed from (the
+        simulator then keeps the follower in step at any pace); None for a stop."""
+        self._node.publish(self._node.keys.cmd_vel, BaseCommand, twist=twist, state_time=answers)

@@ -43,12 +43,20 @@ class CameraConfig(Strict):
                                              "URDF's, along each axis")
     mount_error_rad: float = Field(default=0.0175, ge=0, le=0.1,
                                    description="and turned from it by up to this much")
-    min_interval_s: float = Field(
-        default=0.5, ge=0,
-        description="Wall seconds from the end of one render to the start of the next (0: no "
-                    "limit): a render holds the sim loop (~0.06-0.1 s), so this bounds what "
-                    "captures can cost it. A capture asked for sooner gets the last frame again "
-                    "if nothing it shows has moved since, else a 'rate limited' error")
+    # What captures may cost the sim loop (a render holds it, ~0.09-0.13 s):
+    # services/sim/capture.py.
+    # A capture asked for sooner than both limits allow gets the last frame again if nothing it
+    # shows has moved since, else a 'rate limited' error.
+    frame_interval_s: float = Field(
+        default=1 / 30, ge=0,
+        description="Simulated seconds from one render to the next (0: no limit): 1/30, the "
+                    "D435i's 30 frames a second of its time")
+    max_render_share: float = Field(
+        default=0.8, gt=0, le=1,
+        description="The share of the wall time renders may hold the sim loop, against a flood "
+                    "of captures (1: no limit): after a render of d wall seconds the next starts "
+                    "d * (1 - share) / share later at the soonest; 0.8 (d / 4) is never met by "
+                    "a client that looks at its frames")
 
     @model_validator(mode="after")
     def _range(self) -> CameraConfig:
@@ -71,9 +79,30 @@ class LidarConfig(Strict):
 
 class SimConfig(Strict):
     world: str = Field(description="Path of the world file (schemas.world)")
-    real_time_factor: float = Field(default=5.0, description="<= 0: as fast as possible")
+    real_time_factor: float = Field(
+        default=0.0, description="Sim seconds per wall second. <= 0: unpaced, as fast as the "
+                                 "loop goes while the base or the arm moves, and "
+                                 "idle_real_time_factor while nothing does (for missions and "
+                                 "experiments); a person watching (Foxglove, the GUI) wants 1")
+    idle_real_time_factor: float = Field(
+        default=1.0, gt=0, description="Unpaced, while nothing moves: the fleet's thinking then "
+                                       "takes as much sim time as it would on a robot, and the "
+                                       "loop does not spin")
+    command_latency_s: float = Field(
+        default=0.01, ge=0, description="Sim seconds from a base state to the follower's command "
+                                        "that answers it (a BaseCommand with state_time): the "
+                                        "loop waits for that command there, at any pace "
+                                        "(services/sim/lockstep.py)")
+    lockstep_timeout_s: float = Field(
+        default=0.25, gt=0, description="Wall seconds the loop waits for a follower's answer "
+                                        "before it steps on without (the watchdog then applies)")
     physics_step_s: float = Field(default=0.01, gt=0, le=0.1)
     state_rate_hz: float = Field(default=25.0, gt=0)
+    still_state_period_s: float = Field(
+        default=0.5, gt=0, description="Unpaced, while the base or the arm moves: a state "
+                                       "message that says what the last one said (a still "
+                                       "arm's joints, a still base's pose) goes out this often "
+                                       "in sim seconds instead (services/sim/still_states.py)")
     scan_rate_hz: float = Field(default=10.0, gt=0)
     truth_rate_hz: float = Field(default=1.0, gt=0)
     tf_static_period_s: float = Field(default=1.0, gt=0)

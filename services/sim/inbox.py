@@ -41,14 +41,18 @@ class Inbox:
             self._queue.put((work, future))
         return future.result(timeout)
 
-    def run_pending(self) -> None:
-        """Called by the loop: run everything handed in so far."""
+    def run_pending(self, wait_s: float = 0.0) -> bool:
+        """Called by the loop: run everything handed in so far, first waiting up to `wait_s`
+        for something to come; whether anything ran."""
+        ran = False
         while True:
             try:
-                work, future = self._queue.get_nowait()
+                work, future = (self._queue.get(timeout=wait_s) if wait_s > 0 and not ran
+                                else self._queue.get_nowait())
             except queue.Empty:
-                return
+                return ran
             self._run(work, future)
+            ran = True
 
     def close(self) -> None:
         """Refuse new work and fail what is still waiting, so no caller waits for a timeout."""

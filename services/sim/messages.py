@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from functools import lru_cache
 from typing import Any
 
 import description
@@ -33,14 +34,19 @@ def dynamic_transforms(sim: Simulator, localized: Pose2D, stamp: Time) -> list[F
     height = description.BASE_LINK_HEIGHT
     odom_to_base = Transform.planar(sim.odometry.pose, height)
     map_to_odom = Transform.planar(localized, height) * odom_to_base.inverse()
-    out = [frame_transform(MAP, ODOM, map_to_odom, stamp),
-           frame_transform(ODOM, description.BASE_FRAME, odom_to_base, stamp)]
+    return [frame_transform(MAP, ODOM, map_to_odom, stamp),
+            frame_transform(ODOM, description.BASE_FRAME, odom_to_base, stamp),
+            *(t.model_copy(update={"timestamp": stamp})
+              for t in _arm_transforms(tuple(sim.robot.arm_positions().tolist())))]
+
+
+@lru_cache(maxsize=1)
+def _arm_transforms(positions: tuple[float, ...]) -> list[FrameTransform]:
+    """Each arm joint's transform: the same while the arm is still (most of the time)."""
     joints = description.urdf_joints()
-    for name, position in zip(ARM_JOINTS, sim.robot.arm_positions(), strict=True):
-        joint = joints[name]
-        out.append(frame_transform(joint.parent, joint.child, joint_transform(joint, position),
-                                   stamp))
-    return out
+    return [frame_transform(joints[name].parent, joints[name].child,
+                            joint_transform(joints[name], position), Time(sec=0, nsec=0))
+            for name, position in zip(ARM_JOINTS, positions, strict=True)]
 
 
 def base_state(sim: Simulator, localized: Pose2D) -> dict[str, Any]:
@@ -66,6 +72,7 @@ def laser_scan(sim: Simulator, scan: Scan) -> dict[str, Any]:
 
 
 def ground_truth(sim: Simulator) -> dict[str, Any]:
+    sim.place_bodies()  # the carried fruits' positions are brought up to date
     fruits = [FruitTruth(id=f.fruit.id, tree_id=f.fruit.tree_id,
                          position=Vector3(x=f.position[0], y=f.position[1], z=f.position[2]),
                          radius=f.fruit.radius, state=f.state)  # type: ignore[arg-type]

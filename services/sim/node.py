@@ -47,9 +47,11 @@ from services.sim.capture import CaptureLimiter, Frame, RateLimited
 from services.sim.config import SimConfig
 from services.sim.frames import Transform
 from services.sim.inbox import Inbox, InboxClosed
-from services.sim.pacing import Every, LoopStats, Pacer
+from services.sim.lockstep import Lockstep
+from services.sim.pacing import Every, LoopStats, Mode, ModeTimes, Pacer
 from services.sim.persist import StateFile, mismatch, parent_id, world_id
 from services.sim.simulator import Simulator
+from services.sim.still_states import StillStates
 from services.sim.trajectory import limit_violation, timing_violation
 
 log = logging.getLogger(__name__)
@@ -59,6 +61,7 @@ FEEDBACK_PERIOD_S = 0.1  # wall seconds between arm feedback messages
 # how often a playing motion looks for a cancel: at 5x real time 0.01 s is 0.05 s simulated
 CANCEL_POLL_S = 0.01
 STATS_PERIOD_S = 10.0  # sim seconds between log lines about the loop's speed
+HOLD_SLICE_S = 0.002  # how long a loop held for a follower's command waits on the inbox at once
 
 
 class SimService:
@@ -69,8 +72,12 @@ class SimService:
         self._node, self._config, self._keys = node, config, node.keys
         self._inbox = Inbox()
         self._stats = LoopStats()
+        self._still = StillStates(config.still_state_period_s)
+        self._lockstep = Lockstep(config.command_latency_s, config.lockstep_timeout_s,
+                                  config.cmd_timeout_s)
         self._capture_lock = threading.Lock()  # one capture at a time: a queue of one
-        self._limiter = CaptureLimiter(config.camera.min_interval_s)
+        self._limiter = CaptureLimiter(config.camera.frame_interval_s,
+                                       config.camera.max_render_share)
         world = load_world(config.world)
         self._sim = Simulator(world, config)
         log.info("world %r: %d trees, %d fruits, %d obstacles", world.name, len(world.trees),
@@ -161,31 +168,51 @@ class SimService:
                                                 time.time()))
 
     def _loop(self) -> None:
-        pacer = Pacer(self._config.real_time_factor, sim_start=self._sim.time)
+        config, sim, stats = self._config, self._sim, self._stats
+        pacer = Pacer(config.real_time_factor, sim_start=sim.time,
+                      idle_factor=config.idle_real_time_factor)
         announced = False
         while not self._node.shutdown.is_set():
-            delay = pacer.delay(self._sim.time)
-            if delay > 0 and self._node.shutdown.wait(delay):
-                break
-            self._inbox.run_pending()
+            began, mode = time.perf_counter(), self._mode()
+            delay = pacer.delay(sim.time, busy=mode is not Mode.IDLE)
+            # waiting on the inbox, a command or a query that comes ends the wait at once
+            self._inbox.run_pending(wait_s=delay)
+            if self._lockstep.holds(sim.time):
+                stats.lockstep_waits += 1
+                self._inbox.run_pending(wait_s=HOLD_SLICE_S)
+                continue
+            self._lockstep.apply_due(sim.time)
             started = time.perf_counter()
-            self._sim.step()
-            self._stats.steps += 1
-            self._stats.step_seconds += time.perf_counter() - started
-            self._stats.achieved_factor = pacer.achieved_factor(self._sim.time)
-            self._publish_due()
+            sim.step()
+            stats.steps += 1
+            stats.step_seconds += time.perf_counter() - started
+            stats.achieved_factor = pacer.achieved_factor(sim.time)
+            after = self._mode()  # what moves after this step: a change sends every state
+            self._publish_due(after, changed=after is not mode)
+            stats.add(mode, config.physics_step_s, time.perf_counter() - began)
             if not announced:  # only once the first state is out is the simulator serving
                 self._node.announce()
                 announced = True
+        log.info("loop totals: %s; %d steps held for a follower, %d timed out",
+                 stats.total.describe(), stats.lockstep_waits, self._lockstep.timeouts)
 
-    def _publish_due(self) -> None:
+    def _mode(self) -> Mode:
+        sim = self._sim
+        if self._lockstep.driving(sim.time) or sim.drive.moving:
+            return Mode.DRIVING
+        motion = sim.arm_motion
+        return Mode.ARM if motion is not None and not motion.done else Mode.IDLE
+
+    def _publish_due(self, mode: Mode, changed: bool) -> None:
+        """`changed`: what moves changed at this step (everything goes out at once then)."""
         t = self._sim.time
         due = {name: s.due(t) for name, s in self._schedules.items()}
         if due["tf_static"]:
             self._node.publish(self._keys.tf_static, FrameTransforms,
                                transforms=messages.static_transforms(Time.now()))
-        if due["state"]:
-            self._publish_state()
+        if due["state"] or changed:
+            fast = self._config.real_time_factor <= 0 and mode is not Mode.IDLE
+            self._publish_state(thin=fast and not changed)
         if due["scan"]:
             self._node.publish(self._keys.scan, LaserScan,
                                **messages.laser_scan(self._sim, self._sim.scan()))
@@ -196,18 +223,27 @@ class SimService:
             self._save_state()
         if due["stats"]:
             s = self._stats
-            log.info("sim %.1f s: step %.3f ms mean, factor %.2f achieved, %d renders %.1f ms "
-                     "mean, %d captures answered with the last frame, %d rate limited", t,
-                     s.mean_step_ms, s.achieved_factor, s.renders, s.mean_render_ms,
+            log.info("sim %.1f s: step %.3f ms mean; factor %s; %d renders %.1f ms mean, %d "
+                     "captures answered with the last frame, %d rate limited", t,
+                     s.mean_step_ms, s.period.describe(), s.renders, s.mean_render_ms,
                      s.captures_reused, s.captures_limited)
+            s.period = ModeTimes()
 
-    def _publish_state(self) -> None:
-        sim, keys, publish = self._sim, self._keys, self._node.publish
+    def _publish_state(self, thin: bool) -> None:
+        """`thin`: the loop runs fast; repeats of a still state go out less often."""
+        sim, keys, publish, still = self._sim, self._keys, self._node.publish, self._still
         localized = sim.localized_pose()
+        base, odometry = messages.base_state(sim, localized), messages.odometry(sim)
+        joints = messages.joint_state(sim)
+        # the base state first: a follower's answer to it is under way while the rest goes out
+        if still.send("base", (base["pose"], base["velocity"]), sim.time, thin):
+            publish(keys.base_state, BaseState, **base)
+            self._lockstep.state_published(sim.time)
         publish(keys.clock, Clock, sim_time=sim.time, real_time_factor=self._stats.achieved_factor)
-        publish(keys.base_state, BaseState, **messages.base_state(sim, localized))
-        publish(keys.odom, Odometry, **messages.odometry(sim))
-        publish(keys.joint_states, JointState, **messages.joint_state(sim))
+        if still.send("odom", (odometry["pose"], odometry["twist"]), sim.time, thin):
+            publish(keys.odom, Odometry, **odometry)
+        if still.send("joints", (joints["position"], joints["velocity"]), sim.time, thin):
+            publish(keys.joint_states, JointState, **joints)
         publish(keys.tf, FrameTransforms,
                 transforms=messages.dynamic_transforms(sim, localized, Time.now()))
         contacts = sim.contacts()
@@ -226,14 +262,20 @@ class SimService:
 
     # --- base
     def _on_cmd_vel(self, message: BaseCommand) -> None:
-        twist = message.twist
-        self._inbox.post(lambda: self._sim.command_base(twist.linear, twist.angular))
+        twist, sim = message.twist, self._sim
+
+        def command() -> None:
+            self._lockstep.command(message.state_time,
+                                   lambda: sim.command_base(twist.linear, twist.angular),
+                                   sim.time)
+
+        self._inbox.post(command)
 
     # --- camera
     def _on_capture(self, request: CameraRequest) -> CameraFrame:
         with self._capture_lock:  # whatever the transport: one capture at a time
             try:
-                last = self._limiter.admit(self._sim.scene_version)
+                last = self._limiter.admit(self._sim.scene_version, self._sim.time)
             except RateLimited as exc:
                 self._stats.captures_limited += 1
                 raise Rejected(str(exc), exc.code) from exc
@@ -245,7 +287,6 @@ class SimService:
                 self._publish_truth(last, message)
                 return message
             frame = self._render(request.include_depth)
-            self._limiter.rendered(frame)
         message = self._camera_frame(frame, request.include_depth)
         self._publish_truth(frame, message)
         self._publish_image(self._keys.camera_image, message, frame.color_jpeg, "jpeg")
@@ -254,15 +295,21 @@ class SimService:
         return message
 
     def _render(self, include_depth: bool) -> Frame:
+        """Under the capture lock: render on the loop, tell the limiter, encode off the loop."""
+        took = 0.0
+
         def render() -> Frame:
+            nonlocal took
             started = time.perf_counter()
             version = self._sim.scene_version
             capture, pose = self._sim.capture()
+            took = time.perf_counter() - started
             self._stats.renders += 1
-            self._stats.render_seconds += time.perf_counter() - started
+            self._stats.render_seconds += took
             return Frame(capture, pose, self._sim.time, version, "", None)
 
         frame = self._on_loop(render)
+        self._limiter.rendered(frame, took)  # the loop is free again: the flood gap starts now
         frame.color_jpeg = encode_jpeg(frame.capture.rgb, self._config.camera.jpeg_quality)
         if include_depth:
             frame.depth_png = encode_depth_png(frame.capture.depth_m)

@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
 from pybullet_utils.bullet_client import BulletClient
-from scipy.spatial.transform import Rotation
 
 import description
 from schemas.geometry import Pose2D
@@ -31,27 +31,47 @@ class Robot:
         self.link_names = {index: name for name, index in self.links.items()}
         for index in self.links.values():
             set_group(client, self.body, ROBOT, index)
-        self.set_base(start)
-        self.set_arm(arm)
+        self._base = start
+        self._arm = np.array(arm, float)
+        self._arm_velocities = np.zeros(len(self.arm_indices))
+        self._stale = True
+        self.sync()
 
+    # The loop moves the robot a hundred times a simulated second, but PyBullet is read far less
+    # often (a contact query, a render, a link's pose): the poses are kept here and put into
+    # PyBullet only when it is read (`sync`), which gives the same readings for less.
     def set_base(self, pose: Pose2D) -> None:
         """base_link at (x, y) on the ground plane's wheel height, turned by yaw."""
-        self.client.resetBasePositionAndOrientation(
-            self.body, [pose.x, pose.y, description.BASE_LINK_HEIGHT],
-            Rotation.from_euler("z", pose.yaw).as_quat().tolist())
+        self._base = pose
+        self._stale = True
 
     def set_arm(self, positions: Sequence[float], velocities: Sequence[float] | None = None
                 ) -> None:
-        velocities = velocities if velocities is not None else [0.0] * len(positions)
-        for index, q, dq in zip(self.arm_indices, positions, velocities, strict=True):
-            self.client.resetJointState(self.body, index, float(q), float(dq))
+        self._arm = np.array(positions, float)
+        self._arm_velocities = (np.zeros(len(self._arm)) if velocities is None
+                                else np.array(velocities, float))
+        self._stale = True
+
+    def sync(self) -> None:
+        """Put PyBullet's robot where the simulation has it (before anything reads PyBullet)."""
+        if not self._stale:
+            return
+        pose = self._base
+        half = pose.yaw / 2
+        self.client.resetBasePositionAndOrientation(
+            self.body, [pose.x, pose.y, description.BASE_LINK_HEIGHT],
+            [0.0, 0.0, math.sin(half), math.cos(half)])
+        for index, q, dq in zip(self.arm_indices, self._arm.tolist(),
+                                self._arm_velocities.tolist(), strict=True):
+            self.client.resetJointState(self.body, index, q, dq)
+        self._stale = False
 
     def arm_positions(self) -> np.ndarray:
-        states = self.client.getJointStates(self.body, self.arm_indices)
-        return np.array([s[0] for s in states])
+        return self._arm.copy()
 
     def link_pose(self, name: str) -> tuple[np.ndarray, np.ndarray]:
         """World (position, quaternion xyzw) of a URDF link frame."""
+        self.sync()
         index = self.links[name]
         if index == BASE_LINK:
             position, orientation = self.client.getBasePositionAndOrientation(self.body)

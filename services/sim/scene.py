@@ -6,7 +6,8 @@ trunks, branches and obstacles stop the robot; foliage and fruits are seen by th
 lidar but let the arm pass; the ground touches nothing (the wheels would always touch it).
 
 Colours and fruit skins come from the world's `Appearance` (drawn from its seed); a backdrop
-beyond the row gives the camera a varied background.
+beyond the row gives the camera a varied background. The exact shapes the lidar sees are kept
+too, for its own ray caster (services/sim/lidar.py).
 """
 
 from __future__ import annotations
@@ -37,14 +38,44 @@ BACKDROP_DISTANCE_M = 4.0  # beyond each lane's outer bound
 BACKDROP_HEIGHT_M = 6.0
 
 
+@dataclass(frozen=True)
+class Sphere:
+    centre: tuple[float, float, float]
+    radius: float
+
+
+@dataclass(frozen=True)
+class Cylinder:
+    """A solid cylinder with flat ends: `start` and `end` are the centres of its end caps."""
+
+    start: tuple[float, float, float]
+    end: tuple[float, float, float]
+    radius: float
+
+
+@dataclass(frozen=True)
+class Box:
+    """A box turned by `yaw` about the vertical through its centre."""
+
+    centre: tuple[float, float, float]
+    half_extents: tuple[float, float, float]
+    yaw: float
+
+
 @dataclass
 class Scene:
-    """What was built: PyBullet body ids by what they are, and a name for each."""
+    """What was built: PyBullet body ids by what they are, and a name for each; and the exact
+    shapes of what the lidar sees (groups SOLID and SOFT): leaves, trunks and branches,
+    obstacles, and each fruit's radius (fruits move: their centres are the simulation's)."""
 
     names: dict[int, str] = field(default_factory=dict)
     solids: set[int] = field(default_factory=set)
     fruits: dict[str, int] = field(default_factory=dict)
     appearance: Appearance | None = None
+    spheres: list[Sphere] = field(default_factory=list)
+    cylinders: list[Cylinder] = field(default_factory=list)
+    boxes: list[Box] = field(default_factory=list)
+    fruit_radii: dict[str, float] = field(default_factory=dict)
 
 
 def set_group(client: BulletClient, body: int, group: int, link: int = -1) -> None:
@@ -137,11 +168,13 @@ class SceneBuilder:
         trunk = _cylinder(self.client, (*t.position, t.height / 2), t.radius, t.height,
                           (0, 0, 0, 1), self.look.bark)
         self._add(trunk, f"{tree.id}/trunk", SOLID)
+        self.scene.cylinders.append(Cylinder((*t.position, 0.0), (*t.position, t.height), t.radius))
         for i, branch in enumerate(tree.branches):
             self._branch(branch, f"{tree.id}/branch_{i}")
         for i, leaf in enumerate(tree.foliage):
             self._add(_sphere(self.client, leaf.center, leaf.radius, next(self._leaves)),
                       f"{tree.id}/leaf_{i}", SOFT)
+            self.scene.spheres.append(Sphere(leaf.center, leaf.radius))
 
     def _branch(self, branch: Branch, name: str) -> None:
         start, end = np.asarray(branch.start), np.asarray(branch.end)
@@ -152,6 +185,7 @@ class SceneBuilder:
         body = _cylinder(self.client, (start + end) / 2, branch.radius, length, z_to(axis),
                          self.look.bark)
         self._add(body, name, SOLID)
+        self.scene.cylinders.append(Cylinder(branch.start, branch.end, branch.radius))
 
     def _fruit(self, fruit: Fruit, folder: Path) -> None:
         body = self._add(_sphere(self.client, fruit.position, fruit.radius, WHITE), fruit.id, SOFT)
@@ -160,10 +194,13 @@ class SceneBuilder:
         cv2.imwrite(str(path), cv2.cvtColor(self.look.fruit_skins[fruit.id], cv2.COLOR_RGB2BGR))
         self.client.changeVisualShape(body, -1, textureUniqueId=self.client.loadTexture(str(path)))
         self.scene.fruits[fruit.id] = body
+        self.scene.fruit_radii[fruit.id] = fruit.radius
 
     def _obstacle(self, obstacle: Obstacle) -> None:
         body = _box(self.client, obstacle.center, obstacle.size, obstacle.yaw, OBSTACLE)
         self._add(body, obstacle.id, SOLID)
+        half = (obstacle.size[0] / 2, obstacle.size[1] / 2, obstacle.size[2] / 2)
+        self.scene.boxes.append(Box(obstacle.center, half, obstacle.yaw))
 
 
 BOARD_WHITE = (0.95, 0.95, 0.95, 1.0)

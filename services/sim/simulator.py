@@ -27,7 +27,7 @@ from services.sim.drive import DiffDrive, WheelOdometry
 from services.sim.frames import Transform
 from services.sim.fruits import Fruits, Outcome
 from services.sim.lens import Lens, draw_truth
-from services.sim.lidar import Scan, cast
+from services.sim.lidar import LidarCaster, Scan
 from services.sim.persist import FruitState, ParentId, SimState, WorldId
 from services.sim.robot import Robot
 from services.sim.scene import SceneBuilder, checkerboard
@@ -35,6 +35,8 @@ from services.sim.trajectory import Trajectory, build_trajectory
 from worldmap.footprint import Contact as FootprintContact
 
 log = logging.getLogger(__name__)
+# beyond Bullet's AABB margins (0.04 m): a solid no nearer cannot touch the robot
+CONTACT_SEARCH_M = 0.1
 
 
 @dataclass
@@ -82,6 +84,7 @@ class Simulator:
         self.camera_truth = draw_truth(config.camera, np.random.default_rng(truth_seed))
         self.lens = Lens(config.camera, self.camera_truth, np.random.default_rng(noise_seed))
         self.fruits = Fruits(world.fruits, self.scene.fruits)
+        self.lidar = LidarCaster(self.scene, config.lidar)
         self.bin_box = description.bin_box()
         self.time = 0.0
         self.arm_motion: ArmMotion | None = None
@@ -91,6 +94,7 @@ class Simulator:
         self.board: list[int] = []  # the calibration checkerboard's bodies, when one is placed
         # what each sensor read last, and at which scene_version
         self._still: dict[str, tuple[int, object]] = {}
+        self._carried_placed = False  # whether the carried fruits' bodies are where they ride
 
     def close(self) -> None:
         self.client.disconnect()
@@ -104,7 +108,7 @@ class Simulator:
         arm_moved = self._advance_arm(dt)
         if self.drive.moving or arm_moved:
             self.scene_version += 1
-        self._carry_fruits()
+            self._carried_placed = False
         self.time += dt
 
     def _bump(self, hit: FootprintContact | None) -> None:
@@ -146,8 +150,15 @@ class Simulator:
         self._still[sensor] = (self.scene_version, reading)
         return reading
 
-    def _carry_fruits(self) -> None:
-        self._unless_still("carried", self._place_carried_fruits)
+    def place_bodies(self) -> None:
+        """Put PyBullet's robot and the fruits it carries where the simulation has them. The
+        steps keep poses in Python and PyBullet is read far less often than they come, so
+        whatever reads a body (a render, a contact query, the fruits' truth) calls this first."""
+        self.robot.sync()
+        if self._carried_placed and self.config.reuse_still_sensing:
+            return
+        self._place_carried_fruits()
+        self._carried_placed = True
 
     def _place_carried_fruits(self) -> None:
         carriers = self.fruits.carriers()
@@ -195,13 +206,18 @@ class Simulator:
 
     # --- sensors
     def scan(self) -> Scan:
-        return self._unless_still("scan", lambda: cast(
-            self.client, self.config.lidar, *self.robot.link_pose(description.LIDAR_FRAME)))
+        return self._unless_still("scan", self._cast_scan)
+
+    def _cast_scan(self) -> Scan:
+        self.place_bodies()  # the carried fruits' positions, which the rays may meet
+        return self.lidar.cast(*self.robot.link_pose(description.LIDAR_FRAME),
+                               {name: f.position for name, f in self.fruits.items.items()})
 
     def capture(self, segmentation: bool = False) -> tuple[Capture, Transform]:
         """What the true camera sees, and its true optical frame's pose in `map` (the URDF's
         optical frame moved by the true mount offset): ground truth, for evaluation only. With
         `segmentation`, the body each pixel shows (labels for datasets and evaluation)."""
+        self.place_bodies()
         nominal = Transform.from_pose(*self.robot.link_pose(description.CAMERA_OPTICAL_FRAME))
         light = self.scene.appearance.light if self.scene.appearance else None
         return self.lens.render(self.client, nominal, light, segmentation)
@@ -236,26 +252,41 @@ class Simulator:
         return found + self._unless_still("contacts", self._link_contacts)
 
     def _link_contacts(self) -> list[Contact]:
-        self.client.performCollisionDetection()
+        """Robot links touching or in a trunk, branch or obstacle. Only the solids whose bounds
+        come near the robot's are asked, pair by pair: the whole world's collision detection
+        cost ~1.3 ms in an orchard, each pair some tens of µs."""
+        self.robot.sync()  # fruits collide with nothing the robot is: they may wait
         found = []
-        for point in self.client.getContactPoints(bodyA=self.robot.body):
-            other = point[2]
-            if other not in self.scene.solids:
-                continue
-            found.append(Contact(body_a=self.robot.link_names[point[3]],
-                                 body_b=self.scene.names[other],
-                                 position=Vector3(x=point[6][0], y=point[6][1], z=point[6][2]),
-                                 normal_force=point[9], penetration_m=max(0.0, -point[8])))
+        for other in self._solids_near_robot():
+            for point in self.client.getClosestPoints(bodyA=self.robot.body, bodyB=other,
+                                                      distance=0.0):
+                found.append(Contact(body_a=self.robot.link_names[point[3]],
+                                     body_b=self.scene.names[other],
+                                     position=Vector3(x=point[6][0], y=point[6][1],
+                                                      z=point[6][2]),
+                                     normal_force=0.0, penetration_m=max(0.0, -point[8])))
         return found
+
+    def _solids_near_robot(self) -> list[int]:
+        """The trunks, branches and obstacles whose bounds are within CONTACT_SEARCH_M of the
+        robot's bounding box (a broadphase query)."""
+        boxes = np.array([self.client.getAABB(self.robot.body, link)
+                          for link in self.robot.links.values()]).reshape(-1, 2, 3)
+        low = boxes[:, 0].min(axis=0) - CONTACT_SEARCH_M
+        high = boxes[:, 1].max(axis=0) + CONTACT_SEARCH_M
+        near = self.client.getOverlappingObjects(low.tolist(), high.tolist()) or ()
+        return sorted({body for body, _ in near if body in self.scene.solids})
 
     # --- gripper
     def grasp(self) -> Outcome:
+        self.place_bodies()
         tcp = Transform.from_pose(*self.robot.link_pose(description.TOOL_FRAME))
         outcome = self.fruits.grasp(tcp, description.TOOL_FRAME, self.config.grasp_radius_m)
         self.scene_version += 1
         return outcome
 
     def release(self) -> Outcome:
+        self.place_bodies()
         tcp = Transform.from_pose(*self.robot.link_pose(description.TOOL_FRAME))
         bin_pose = Transform.from_pose(*self.robot.link_pose(description.BIN_LINK))
         outcome = self.fruits.release(tcp, bin_pose, self.bin_box, description.BIN_LINK)
@@ -270,6 +301,7 @@ class Simulator:
     # --- saved state (services/sim/persist.py)
     def snapshot(self, robot: str, world: WorldId, parent: ParentId | None,
                  saved_at: float) -> SimState:
+        self.place_bodies()
         fruits = [FruitState(id=fruit_id, state=f.state,  # type: ignore[arg-type]
                              position=_triple(f.position), carrier=f.carrier,
                              offset=None if f.offset is None else _triple(f.offset))
@@ -310,6 +342,7 @@ class Simulator:
             self.client.resetBasePositionAndOrientation(fruit.body, list(s.position),
                                                         [0, 0, 0, 1])
         self._place_carried_fruits()
+        self._carried_placed = True
         for name, rng in (("odometry", self._odometry_rng),
                           ("localization", self._localization_rng)):
             if name in state.rng:

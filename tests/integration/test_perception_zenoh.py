@@ -53,7 +53,7 @@ def fleet(make_node, zenoh_endpoint, tmp_path):
     (tmp_path / "world.json").write_text(world.model_dump_json())
     sim = _start("services.sim", zenoh_endpoint, {
         "world": str(tmp_path / "world.json"), "state_file": None,
-        "camera": {"min_interval_s": 0.0}})
+        "camera": {"frame_interval_s": 0.0, "max_render_share": 1.0}})
     perception = _start("services.perception", zenoh_endpoint, {})
     client = make_node("client")
     try:

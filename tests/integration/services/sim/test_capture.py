@@ -1,6 +1,7 @@
-"""The simulator service under captures, on the in-memory fabric: a flood keeps the simulation
-near its factor, the last frame answers again while nothing moved, every reply's truth goes
-to the evaluation key, and a calibration board comes and goes by query (the limiter alone:
+"""The simulator service under captures, on the in-memory fabric: a flood holds the loop for at
+most the renders' share of the wall time and keeps the simulation near its factor, the last frame
+answers again while nothing moved, every reply's truth goes to the evaluation key, and a
+calibration board comes and goes by query (the limiter alone:
 tests/unit/services/sim/test_capture.py)."""
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from schemas.sim import (
     CameraRequest,
     CameraTruth,
 )
-from services.sim.config import SimConfig
+from services.sim.config import CameraConfig, SimConfig
 from services.sim.node import SimService
 from tests.sim_worlds import one_tree_world
 
@@ -30,14 +31,16 @@ pytestmark = pytest.mark.integration
 
 
 @pytest.fixture
-def sim_service(tmp_path):
-    """The simulator service on the in-memory fabric (factor 5), with a client node."""
+def sim_service(tmp_path, request):
+    """The simulator service on the in-memory fabric (factor 5), with a client node; a test may
+    set camera fields (indirect parametrization)."""
+    camera = CameraConfig(**getattr(request, "param", {}))
     world_file = tmp_path / "world.json"
     world_file.write_text(one_tree_world().model_dump_json())
     transport = MemoryTransport()
     sim_node, client = Node("sim", "r", transport), Node("client", "r", transport)
     service = SimService(sim_node, SimConfig(world=str(world_file), real_time_factor=5.0,
-                                             state_file=None))
+                                             state_file=None, camera=camera))
     thread = threading.Thread(target=service.run, name="sim-run")
     thread.start()
     yield service, client
@@ -46,18 +49,25 @@ def sim_service(tmp_path):
     assert not thread.is_alive()
 
 
+# The default share, and one the flood's own pace cannot reach: each capture here also encodes
+# its JPEG and replies under the capture lock (~30 ms), so even unlimited this flood leaves gaps
+# near the default's d / 4 (measured unlimited: renders held the loop 0.67-0.89 of the wall
+# time); at 0.5 the share bound is the limiter's doing whatever the machine.
+@pytest.mark.parametrize("sim_service", [{}, {"max_render_share": 0.5}], indirect=True,
+                         ids=["default-share", "share-0.5"])
 def test_a_capture_flood_keeps_the_simulation_near_its_factor(sim_service) -> None:
     service, client = sim_service
+    share = service._config.camera.max_render_share
     frame = client.request(client.keys.camera_capture, CameraRequest(), CameraFrame, timeout=10)
     assert frame.depth_png is not None
     stop = threading.Event()
     outcomes = {"frames": 0, "limited": 0, "other": []}
 
-    def flood() -> None:
+    def flood() -> None:  # no depth: less to encode between two asks, the harder flood
         while not stop.is_set():
             try:
-                client.request(client.keys.camera_capture, CameraRequest(), CameraFrame,
-                               timeout=10)
+                client.request(client.keys.camera_capture, CameraRequest(include_depth=False),
+                               CameraFrame, timeout=10)
                 outcomes["frames"] += 1
             except RequestError as exc:
                 if exc.code is FailureCode.RATE_LIMITED:
@@ -72,18 +82,38 @@ def test_a_capture_flood_keeps_the_simulation_near_its_factor(sim_service) -> No
             stop.wait(0.02)
 
     threads = [threading.Thread(target=flood) for _ in range(2)] + [threading.Thread(target=turn)]
-    sim0, renders0, wall0 = service._sim.time, service._stats.renders, time.monotonic()
+    # Measured on this 2-core machine, the client flooding from this process (its threads share
+    # the simulator's interpreter lock and cores, as a peer elsewhere would not), 2 s windows:
+    # at the default share, renders held the loop 0.64-0.80 of the wall time and the simulation
+    # kept 4.8-5.0x while the machine was otherwise idle, but 1.6-5.3x with its other core busy
+    # (as under a second pytest worker; 3.4x the least best of three windows); at 0.5, 0.38-0.51
+    # and 4.3-5.5x busy or not. So the target 0.8 * 5 is asserted at 0.5 and, at the default
+    # share, what a busy machine gives: the best of up to three windows (load comes and goes;
+    # the share must hold in every window).
+    least = 0.8 * 5 if share <= 0.5 else 0.6 * 5
+    stats, factors = service._stats, []
     for thread in threads:
         thread.start()
-    time.sleep(3.0)
-    sim1, renders1, wall1 = service._sim.time, service._stats.renders, time.monotonic()
-    stop.set()
-    for thread in threads:
-        thread.join(15)
-    factor, renders = (sim1 - sim0) / (wall1 - wall0), renders1 - renders0
-    # unlimited, the flood rendered back to back: ~25 renders in 3 s and 1.5x of the 5x
-    assert renders <= (wall1 - wall0) / 0.5 + 1
-    assert factor > 2.5, f"{factor:.2f}x under the flood"
+    try:
+        for _ in range(3):
+            sim0, renders0, held0 = service._sim.time, stats.renders, stats.render_seconds
+            wall0 = time.monotonic()
+            time.sleep(2.0)
+            sim1, renders1, held1 = service._sim.time, stats.renders, stats.render_seconds
+            wall = time.monotonic() - wall0
+            renders, held = renders1 - renders0, (held1 - held0) / wall
+            factors.append((sim1 - sim0) / wall)
+            print(f"share {share}: factor {factors[-1]:.2f}, {renders} renders holding the loop "
+                  f"{held:.3f} of the wall time")
+            # renders held the loop for at most their share (and one render, the window's edge)
+            assert renders and held <= share + (held1 - held0) / renders / wall + 0.01, held
+            if factors[-1] > least:
+                break
+    finally:
+        stop.set()
+        for thread in threads:
+            thread.join(15)
+    assert max(factors) > least, f"{factors} x under the flood"
     assert outcomes["limited"] > outcomes["frames"] and not outcomes["other"]
 
 

@@ -105,6 +105,7 @@ def test_grasped_fruit_follows_the_tcp_and_drops_off_the_bin(make_sim) -> None:
     sim.command_base(0.5, 0.0)
     for _ in range(100):
         sim.step()
+    sim.place_bodies()  # PyBullet is read here directly, as a render would read it
     tcp = Transform.from_pose(*sim.robot.link_pose(description.TOOL_FRAME))
     body_position, _ = sim.client.getBasePositionAndOrientation(sim.scene.fruits["apple"])
     np.testing.assert_allclose(body_position, tcp.apply((0.0, 0.01, 0.01)), atol=1e-6)
@@ -144,5 +145,28 @@ def test_release_over_the_bin_harvests_and_the_fruit_rides_along(make_sim) -> No
     sim.command_base(1.0, 0.0)
     for _ in range(100):
         sim.step()
+    sim.place_bodies()  # where a reader of the fruits' truth finds them
     moved = apple.position - before
     assert moved[0] == pytest.approx(sim.drive.pose.x - 0.0, abs=1e-6)
+
+
+def test_contacts_are_the_touching_pairs_whole_world_detection_finds(make_sim) -> None:
+    """The pairwise query near the robot against PyBullet's collision detection of the whole
+    world (an independent computation): the same link-solid pairs touch, for arm poses that
+    swing through the branch, the trunk and the post."""
+    post = Obstacle(id="post1", center=(2.9, -1.2, 0.5), size=(0.1, 0.1, 1.0))
+    sim = make_sim(one_tree_world(obstacles=[post]))
+    sim.robot.set_base(Pose2D(x=2.0, y=-1.0, yaw=1.57))  # under the branch, beside the post
+    rng = np.random.default_rng(3)
+    limits = np.array(description.arm_joint_limits())
+    touching = 0
+    for _ in range(40):
+        sim.robot.set_arm(rng.uniform(limits[:, 0], limits[:, 1]).tolist())
+        got = {(c.body_a, c.body_b) for c in sim._link_contacts()}
+        sim.client.performCollisionDetection()
+        expected = {(sim.robot.link_names[p[3]], sim.scene.names[p[2]])
+                    for p in sim.client.getContactPoints(bodyA=sim.robot.body)
+                    if p[2] in sim.scene.solids and p[8] <= 0.0}
+        assert got == expected
+        touching += bool(got)
+    assert touching >= 5  # the poses did meet the solids

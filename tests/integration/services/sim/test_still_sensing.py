@@ -28,6 +28,7 @@ def _twins(make_sim) -> tuple[Simulator, Simulator]:
 
 
 def _readings(sim: Simulator) -> tuple:
+    sim.place_bodies()  # PyBullet is read here directly, as a render would read it
     apple = sim.client.getBasePositionAndOrientation(sim.scene.fruits["apple"])[0]
     return (sim.scan().ranges.tolist(), [c.model_dump() for c in sim.contacts()],
             sim.fruits.items["apple"].position.tolist(), list(apple))

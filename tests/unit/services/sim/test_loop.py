@@ -28,7 +28,21 @@ def test_pacer_restarts_after_a_long_stall_and_runs_flat_out_at_zero() -> None:
     clock.now += 10.0
     assert pacer.delay(1.0) == 0.0 and pacer.resyncs == 1
     assert pacer.delay(2.0) == pytest.approx(0.5)
-    assert Pacer(0.0, clock=clock).delay(1e6) == 0.0
+    assert Pacer(0.0, clock=clock).delay(1e6, busy=True) == 0.0
+
+
+def test_unpaced_the_pacer_runs_flat_out_while_busy_and_at_the_idle_factor_else() -> None:
+    clock = FakeClock()
+    pacer = Pacer(0.0, clock=clock, idle_factor=1.0)
+    for step in range(1, 1001):  # 10 sim s of motion in no wall time
+        assert pacer.delay(step * 0.01, busy=True) == 0.0
+    # idle from sim 10 s: paced at 1x from there, not from the start
+    assert pacer.delay(10.0) == 0.0
+    assert pacer.delay(10.5) == pytest.approx(0.5)
+    clock.now += 0.5
+    assert pacer.delay(10.5) == pytest.approx(0.0)
+    assert pacer.delay(10.5, busy=True) == 0.0  # moving again: at once
+    assert Pacer(5.0, clock=clock).delay(1.0, busy=True) == pytest.approx(0.2)  # paced: always
 
 
 def test_pacer_goes_on_from_a_restored_sim_time() -> None:
