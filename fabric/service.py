@@ -21,6 +21,9 @@ from schemas.world import WorldFileError, describe_errors
 
 C = TypeVar("C", bound=BaseModel)
 log = logging.getLogger(__name__)
+# A thread woken by a message (a command, a query) waits for the one holding the interpreter lock
+# at most this long: Python's default 5 ms is a lap of the sim loop's lockstep many times over
+SWITCH_INTERVAL_S = 0.0005
 
 
 class Service(Protocol):
@@ -49,6 +52,7 @@ def run_service(name: str, config_model: type[C], service: Callable[[Node, C], S
     signal stops it. Building is inside the session's try: a constructor that refuses the world
     file exits with status 2, and the session still closes."""
     args = service_arguments(name).parse_args(argv)
+    sys.setswitchinterval(SWITCH_INTERVAL_S)
     logging.basicConfig(level=args.log_level.upper(),
                         format=f"%(asctime)s {name} %(levelname)s %(name)s: %(message)s")
     try:

@@ -22,6 +22,14 @@ class FruitQuery(Strict):
                          description="Drop what earlier queries saw first (a new tree or stop)")
     min_confidence: float = Field(default=0.0, ge=0, le=1,
                                   description="Leave out fused fruits less sure than this")
+    defer: bool = Field(default=False,
+                        description="Reply once the image is taken (pending, no fruits), and "
+                                    "detect and fuse it after the reply: the asker moves on to "
+                                    "its next view meanwhile; every later query's reply "
+                                    "includes it")
+    capture: bool = Field(default=True,
+                          description="False: take no image; reply with the fruits fused so "
+                                      "far (the end of a run of deferred queries)")
 
 
 class Box(Strict):
@@ -52,6 +60,9 @@ class FruitList(Message):
     fruits: list[PerceivedFruit] = Field(max_length=MAX_FRUITS_PER_REPLY)
     detect_ms: float = Field(ge=0)
     total_ms: float = Field(ge=0, description="Capture to reply, wall time")
+    pending: bool = Field(default=False,
+                          description="A deferred query's reply: the image was taken and will "
+                                      "be fused before the next query is answered; no fruits")
 
 
 # --- Foxglove's well-known schemas, field for field (JSON encoding), plus our header

@@ -165,12 +165,21 @@ class HarvestService:
             np.array([position.x, position.y, position.z]), kind, result.reason))
         return outcome(kind, result.reason, seconds)
 
+    def _ask_fruits(self, query: FruitQuery) -> FruitList:
+        try:
+            return self._node.request(self._node.keys.fruits, query, FruitList,
+                                      timeout=self._config.request_timeout_s)
+        except RequestError as exc:
+            raise Aborted(f"no fruits from perception: {exc}") from exc
+
     def _perceive(self, forget: bool, views: tuple, spent: MissionClock, picker: Picker,
                   arm: FabricArm) -> FruitList:
-        """Look from each view in turn; perception fuses them (from scratch on a new tree)."""
+        """Look from each view in turn; perception fuses them (from scratch on a new tree). The
+        queries are deferred: perception detects in one view's image while the arm moves to
+        the next, and the fruits of all come with a last query that takes no image."""
         if forget:
             self._tried.clear()
-        fruits = None
+        captured = 0
         for i, view in enumerate(views):
             try:
                 seconds = picker.move_to(arm, np.array(view))
@@ -178,15 +187,12 @@ class HarvestService:
                 log.warning("view %d skipped: %s", i + 1, exc)
                 continue
             spent.add(seconds, 0.0, 0)
-            try:
-                fruits = self._node.request(
-                    self._node.keys.fruits, FruitQuery(forget=forget and fruits is None),
-                    FruitList, timeout=self._config.request_timeout_s)
-            except RequestError as exc:
-                raise Aborted(f"no fruits from perception: {exc}") from exc
+            self._ask_fruits(FruitQuery(forget=forget and not captured, defer=True))
+            captured += 1
             spent.add(0.0, 0.0, 0, captures=1)
-        if fruits is None:
+        if not captured:
             raise Aborted("no view of the tree could be reached")
+        fruits = self._ask_fruits(FruitQuery(capture=False))
         self._known = {f.id: np.array([f.position_map.x, f.position_map.y, f.position_map.z])
                        for f in fruits.fruits}
         return fruits

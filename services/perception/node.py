@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import logging
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -51,7 +52,11 @@ class PerceptionService:
         self._subscriptions = [
             node.subscribe(node.keys.joint_states, JointState, self._joints.put),
             node.subscribe(node.keys.base_state, BaseState, self._bases.put)]
-        self._service = node.serve(node.keys.fruits, FruitQuery, self._on_query)
+        self._deferred: _Image | None = None  # a deferred query's image, fused after its reply
+        self._failed: list[str] = []  # why deferred images could not be fused, for the next
+        self._last: _Fused | None = None  # the image fused last
+        self._service = node.serve(node.keys.fruits, FruitQuery, self._on_query,
+                                   after_reply=self._fuse_deferred)
 
     def run(self) -> None:
         self._node.announce()
@@ -60,34 +65,78 @@ class PerceptionService:
         self._node.shutdown.wait()
 
     def _on_query(self, query: FruitQuery) -> FruitList:
+        """Queries are answered one at a time, and a deferred one's image is fused (in
+        `_fuse_deferred`, right after its reply left) before the next is answered."""
+        failed, self._failed = self._failed, []
+        if failed:
+            raise Rejected(f"a deferred image could not be fused: {'; '.join(failed)}")
+        if not query.capture:
+            if self._last is None:
+                raise Rejected("no image has been fused yet")
+            return self._reply(query, self._last, time.monotonic())
         started = time.monotonic()
+        job = self._take_image(query, started)
+        if query.defer:
+            self._deferred = job
+            return FruitList(header=self._node.header(self._node.keys.fruits),
+                             image_stamp=job.frame.header.stamp, sim_time=job.frame.sim_time,
+                             detections=0, fruits=[], detect_ms=0.0, pending=True,
+                             total_ms=round((time.monotonic() - started) * 1000, 2))
+        return self._reply(query, self._fuse(job), started)
+
+    def _take_image(self, query: FruitQuery, started: float) -> _Image:
         frame = self._capture()
         if frame.depth_png is None:
             raise Rejected("the camera sent no depth")
         camera_in_map, base_from_map = self._camera_in_map(frame)
+        return _Image(frame, camera_in_map, base_from_map, query.forget, started)
+
+    def _fuse_deferred(self) -> None:
+        """After a reply left: fuse the deferred image, if that query was one; a failure is
+        told to the next query."""
+        job, self._deferred = self._deferred, None
+        if job is None:
+            return
         try:
-            rgb, depth = decode_jpeg(frame.color_jpeg), decode_depth_png(frame.depth_png)
+            self._fuse(job)
+        except Rejected as exc:
+            self._failed.append(str(exc))
+        except Exception as exc:  # told to the next asker, as a handler's error would be
+            log.exception("fusing a deferred image failed")
+            self._failed.append(f"internal error: {exc}")
+
+    def _fuse(self, job: _Image) -> _Fused:
+        frame = job.frame
+        try:
+            rgb, depth = decode_jpeg(frame.color_jpeg), decode_depth_png(frame.depth_png or "")
         except ImageDecodeError as exc:
             raise Rejected(f"the camera's frame is unreadable: {exc}") from exc
         detected = time.monotonic()
         detections = self._detector.detect(rgb)
         detect_ms = (time.monotonic() - detected) * 1000
-        if query.forget:
+        if job.forget:
             self._fruits.forget()
         seen = {f.id for f in self._fruits.add(
-            self._observations(frame, detections, depth, camera_in_map))}
+            self._observations(frame, detections, depth, job.camera_in_map))}
         stamp = frame.header.stamp
         self._publish(stamp, detections)
-        fruits = [f for f in self._fruits.fruits if f.confidence >= query.min_confidence]
-        reply = FruitList(
-            header=self._node.header(self._node.keys.fruits), image_stamp=stamp,
-            sim_time=frame.sim_time, detections=len(detections),
-            fruits=[_perceived(f, base_from_map, stamp, f.id in seen) for f in fruits],
-            detect_ms=round(detect_ms, 2),
-            total_ms=round((time.monotonic() - started) * 1000, 2))
+        fused = _Fused(frame, job.base_from_map, seen, len(detections), detect_ms, job.started)
+        self._last = fused
+        report = self._reply(FruitQuery(), fused, job.started)
         self._node.publish(self._node.keys.fruit_reports, FruitList,
-                           **reply.model_dump(exclude={"header"}))
-        return reply
+                           **report.model_dump(exclude={"header"}))
+        return fused
+
+    def _reply(self, query: FruitQuery, fused: _Fused, started: float) -> FruitList:
+        stamp = fused.frame.header.stamp
+        fruits = [f for f in self._fruits.fruits if f.confidence >= query.min_confidence]
+        return FruitList(
+            header=self._node.header(self._node.keys.fruits), image_stamp=stamp,
+            sim_time=fused.frame.sim_time, detections=fused.detections,
+            fruits=[_perceived(f, fused.base_from_map, stamp, f.id in fused.seen)
+                    for f in fruits],
+            detect_ms=round(fused.detect_ms, 2),
+            total_ms=round((time.monotonic() - started) * 1000, 2))
 
     def _capture(self) -> CameraFrame:
         """A new frame; the simulator's camera renders at most so often (services/sim/capture.py)
@@ -137,6 +186,29 @@ class PerceptionService:
                            **markers.image_annotations(stamp, detections))
         self._node.publish(keys.fruit_markers, SceneUpdate,
                            **markers.scene_update(stamp, self._fruits.fruits, MAP))
+
+
+@dataclass(frozen=True)
+class _Image:
+    """A captured image placed in map, waiting to be detected and fused."""
+
+    frame: CameraFrame
+    camera_in_map: np.ndarray
+    base_from_map: np.ndarray
+    forget: bool
+    started: float  # when its query came (monotonic)
+
+
+@dataclass(frozen=True)
+class _Fused:
+    """What fusing an image gave: the replies' image and what it saw."""
+
+    frame: CameraFrame
+    base_from_map: np.ndarray
+    seen: set[str]
+    detections: int
+    detect_ms: float
+    started: float
 
 
 def _perceived(fruit: TrackedFruit, base_from_map: np.ndarray, stamp: Time,

@@ -114,6 +114,10 @@ class WheelOdometry:
         self._track = track
 
     def step(self, wheel_left: float, wheel_right: float, dt: float) -> None:
+        if wheel_left == 0.0 and wheel_right == 0.0:  # still wheels: noise of nothing is nothing
+            if self.twist.linear or self.twist.angular:
+                self.twist = Twist2D(linear=0.0, angular=0.0)
+            return
         scale = 1.0 + self._noise * self._rng.standard_normal(2)
         left, right = wheel_left * scale[0], wheel_right * scale[1]
         linear, angular = (right + left) / 2, (right - left) / self._track

@@ -29,15 +29,18 @@ def static_transforms(stamp: Time) -> list[FrameTransform]:
             for j in description.urdf_joints().values() if j.type == "fixed"]
 
 
-def dynamic_transforms(sim: Simulator, localized: Pose2D, stamp: Time) -> list[FrameTransform]:
-    """map -> odom (from the localised pose), odom -> base_link, and each arm joint."""
+def base_transforms(sim: Simulator, localized: Pose2D, stamp: Time) -> list[FrameTransform]:
+    """map -> odom (from the localised pose) and odom -> base_link."""
     height = description.BASE_LINK_HEIGHT
     odom_to_base = Transform.planar(sim.odometry.pose, height)
     map_to_odom = Transform.planar(localized, height) * odom_to_base.inverse()
     return [frame_transform(MAP, ODOM, map_to_odom, stamp),
-            frame_transform(ODOM, description.BASE_FRAME, odom_to_base, stamp),
-            *(t.model_copy(update={"timestamp": stamp})
-              for t in _arm_transforms(tuple(sim.robot.arm_positions().tolist())))]
+            frame_transform(ODOM, description.BASE_FRAME, odom_to_base, stamp)]
+
+
+def arm_transforms(positions: list[float], stamp: Time) -> list[FrameTransform]:
+    """Each arm joint's, parent link to child link."""
+    return [t.model_copy(update={"timestamp": stamp}) for t in _arm_transforms(tuple(positions))]
 
 
 @lru_cache(maxsize=1)

@@ -244,8 +244,14 @@ class SimService:
             publish(keys.odom, Odometry, **odometry)
         if still.send("joints", (joints["position"], joints["velocity"]), sim.time, thin):
             publish(keys.joint_states, JointState, **joints)
-        publish(keys.tf, FrameTransforms,
-                transforms=messages.dynamic_transforms(sim, localized, Time.now()))
+        # tf carries what changed: a transform is the same until its frame moves
+        stamp, transforms = Time.now(), []
+        if still.send("tf_base", (localized, odometry["pose"]), sim.time, thin):
+            transforms += messages.base_transforms(sim, localized, stamp)
+        if still.send("tf_arm", joints["position"], sim.time, thin):
+            transforms += messages.arm_transforms(joints["position"], stamp)
+        if transforms:
+            publish(keys.tf, FrameTransforms, transforms=transforms)
         contacts = sim.contacts()
         if contacts:
             publish(keys.contacts, Contacts, sim_time=sim.time, contacts=contacts)

@@ -95,6 +95,7 @@ class Simulator:
         # what each sensor read last, and at which scene_version
         self._still: dict[str, tuple[int, object]] = {}
         self._carried_placed = False  # whether the carried fruits' bodies are where they ride
+        self._fruits_version = 0  # counts grasps, releases and restores: fruits that jumped
 
     def close(self) -> None:
         self.client.disconnect()
@@ -137,17 +138,19 @@ class Simulator:
             motion.finished.set()
         return True
 
-    def _unless_still(self, sensor: str, sense):
-        """`sense()`, or what it gave last while nothing has moved since: a still robot's scan,
-        contacts and carried fruits are what they were (PyBullet answers alike for one state);
-        `scene_version` counts every move of the base, the arm and the fruits."""
+    def _unless_still(self, sensor: str, sense, state: object = None):
+        """`sense()`, or what it gave last while what it reads has not changed since: `state`
+        where given, else `scene_version`, which counts every move of the base, the arm and the
+        fruits (a still robot's readings are what they were: PyBullet answers alike for one
+        state)."""
         if not self.config.reuse_still_sensing:
             return sense()
+        key = self.scene_version if state is None else state
         last = self._still.get(sensor)
-        if last is not None and last[0] == self.scene_version:
+        if last is not None and last[0] == key:
             return last[1]
         reading = sense()
-        self._still[sensor] = (self.scene_version, reading)
+        self._still[sensor] = (key, reading)
         return reading
 
     def place_bodies(self) -> None:
@@ -206,7 +209,12 @@ class Simulator:
 
     # --- sensors
     def scan(self) -> Scan:
-        return self._unless_still("scan", self._cast_scan)
+        # the rays see the world and the fruits, not the robot: only the base's pose and the
+        # fruits' (a held one rides the arm) change what they meet
+        held = self.fruits.holding is not None
+        seen_from = (self.drive.pose, self._fruits_version,
+                     tuple(self.robot.arm_positions().tolist()) if held else None)
+        return self._unless_still("scan", self._cast_scan, seen_from)
 
     def _cast_scan(self) -> Scan:
         self.place_bodies()  # the carried fruits' positions, which the rays may meet
@@ -282,6 +290,7 @@ class Simulator:
         self.place_bodies()
         tcp = Transform.from_pose(*self.robot.link_pose(description.TOOL_FRAME))
         outcome = self.fruits.grasp(tcp, description.TOOL_FRAME, self.config.grasp_radius_m)
+        self._fruits_version += 1
         self.scene_version += 1
         return outcome
 
@@ -295,6 +304,7 @@ class Simulator:
                 self.client.resetBasePositionAndOrientation(fruit.body, fruit.position.tolist(),
                                                             [0, 0, 0, 1])
         self._place_carried_fruits()  # now: the fruits changed carriers, nothing moved
+        self._fruits_version += 1
         self.scene_version += 1
         return outcome
 
@@ -350,6 +360,7 @@ class Simulator:
                     rng.bit_generator.state = state.rng[name]
                 except (TypeError, ValueError, KeyError):
                     log.warning("the saved %s noise stream does not fit: reseeded", name)
+        self._fruits_version += 1
         self.scene_version += 1
 
 

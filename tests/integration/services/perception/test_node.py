@@ -13,7 +13,7 @@ import pytest
 
 from fabric.action import ActionClient
 from fabric.memory import MemoryBus, MemoryTransport
-from fabric.node import Node, RequestError
+from fabric.node import Node, Rejected, RequestError
 from schemas.action import GoalStatus
 from schemas.geometry import Pose2D
 from schemas.perception import FruitList, FruitQuery
@@ -107,3 +107,48 @@ def test_fruits_in_view_are_found_from_images_and_joint_states_alone(fleet) -> N
         assert fruit.position_base.y == pytest.approx(2.0 - fruit.position_map.x, abs=0.02)
     assert recording.read, "the recording transport saw nothing"
     assert not [k for k in recording.read if "evaluation" in k or "calibration" in k]
+
+
+def _look_ahead(client: Node) -> None:
+    arm = ActionClient(client, client.keys.arm, ArmTrajectoryGoal, ArmTrajectoryFeedback,
+                       ArmTrajectoryResult)
+    goal = ArmTrajectoryGoal(points=[TrajectoryPoint(positions=list(LOOK_AHEAD))])
+    assert arm.send_goal(goal).result(timeout=30).status is GoalStatus.SUCCEEDED
+    time.sleep(0.3)  # the joint states of the new pose are in
+
+
+def test_deferred_queries_fuse_the_same_fruits_as_waited_ones(fleet) -> None:
+    client, _ = fleet
+    _fruits(client)
+    _look_ahead(client)
+    waited = [_fruits(client, forget=True), _fruits(client)]
+    first = _fruits(client, forget=True, defer=True)
+    assert first.pending and first.fruits == [] and first.detections == 0
+    _fruits(client, defer=True)
+    flushed = _fruits(client, capture=False)
+    assert not flushed.pending and flushed.image_stamp != first.image_stamp
+    # ids go on counting after a forget, and each render draws its own depth noise
+    assert [f.views for f in flushed.fruits] == [f.views for f in waited[-1].fruits]
+    for got, want in zip(flushed.fruits, waited[-1].fruits, strict=True):
+        assert got.position_map.x == pytest.approx(want.position_map.x, abs=0.003)
+        assert got.position_map.z == pytest.approx(want.position_map.z, abs=0.003)
+    assert len(flushed.fruits) == len(FRUITS)
+    again = _fruits(client, capture=False)  # no image taken: the same fruits again
+    assert again.image_stamp == flushed.image_stamp and again.fruits == flushed.fruits
+
+
+def test_a_deferred_image_that_cannot_be_fused_is_told_to_the_next_query(fleet,
+                                                                         monkeypatch) -> None:
+    client, _ = fleet
+    _fruits(client)
+    service_fuse = PerceptionService._fuse
+
+    def broken(self, job):
+        raise Rejected("the frame is unreadable")
+
+    monkeypatch.setattr(PerceptionService, "_fuse", broken)
+    assert _fruits(client, defer=True).pending
+    monkeypatch.setattr(PerceptionService, "_fuse", service_fuse)
+    with pytest.raises(RequestError, match="deferred image could not be fused.*unreadable"):
+        client.request(client.keys.fruits, FruitQuery(capture=False), FruitList, 10)
+    assert _fruits(client).fruits is not None  # and the service goes on
