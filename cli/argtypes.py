@@ -30,6 +30,17 @@ def positive_float(text: str) -> float:
     return value
 
 
+def pace(text: str) -> float:
+    """A real-time factor: sim seconds per wall second, 0 for unpaced."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not 0 <= value <= 1000:
+        raise argparse.ArgumentTypeError(f"must be 0 (unpaced) or up to 1000, got {text}")
+    return value
+
+
 def positive_int(text: str) -> int:
     try:
         value = int(text)

@@ -16,7 +16,7 @@ from pydantic import ValidationError
 from rich.console import Console
 from rich.logging import RichHandler
 
-from cli.argtypes import endpoint, new_file, tree_ids
+from cli.argtypes import endpoint, new_file, pace, tree_ids
 from cli.display import (
     TourDisplay,
     emit,
@@ -43,6 +43,7 @@ from schemas.world import World, describe_errors, load_world
 from services.recorder.config import default_recording_path
 
 RUN_DIR = Path("run")
+GUI_REAL_TIME_FACTOR = 1.0  # a window to watch: the world at its own pace
 # The simulator gets the launch's world file; the planners only its surveyed part (no fruits).
 PLANNERS = ("navigation", "harvest", "control")
 
@@ -57,7 +58,7 @@ class Launch:
     default_seed: int
     gui: bool = False
     run_dir: Path = RUN_DIR
-    sim_config: dict = field(default_factory=dict)  # SimConfig overrides (benchmarks/mission.py)
+    sim_config: dict = field(default_factory=dict)  # SimConfig overrides (the pace, ...)
 
 
 def fleet_options() -> argparse.ArgumentParser:
@@ -84,6 +85,10 @@ def add_parsers(subparsers) -> None:
                         help="MCAP file to record to (default: recordings/<start time>.mcap)")
     launch.add_argument("--gui", action="store_true",
                         help="open the PyBullet window (needs a display); default headless")
+    launch.add_argument("--real-time-factor", type=pace, default=None, metavar="X",
+                        help="sim seconds per wall second, for a person watching (Foxglove, "
+                             "the GUI); default 0: unpaced, as fast as the machine goes while "
+                             "something moves (1 with --gui)")
     tour = argparse.ArgumentParser(add_help=False)
     what = tour.add_mutually_exclusive_group(required=True)
     what.add_argument("--tour", action="store_true",
@@ -179,9 +184,13 @@ def _launch(args: argparse.Namespace) -> Launch:
     world = args.world.resolve() if args.world else None
     if world is not None:
         load_world(world)  # reject a bad world before anything starts
+    factor = args.real_time_factor
+    if factor is None:
+        factor = GUI_REAL_TIME_FACTOR if args.gui else 0.0
     return Launch(fleet_file=args.fleet, endpoint=args.endpoint, robot=args.robot, world=world,
                   record=args.record.resolve() if args.record else None,
-                  default_seed=DEFAULT_WORLD_SEED, gui=args.gui, run_dir=args.run_dir)
+                  default_seed=DEFAULT_WORLD_SEED, gui=args.gui, run_dir=args.run_dir,
+                  sim_config={"real_time_factor": factor})
 
 
 def _goal(args: argparse.Namespace) -> MissionGoal:

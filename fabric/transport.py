@@ -80,7 +80,10 @@ class ZenohTransport:
         return True
 
     def publish(self, key: str, payload: bytes) -> None:
-        # BLOCK, not DROP: large payloads (images) were lost under DROP on loopback.
+        # BLOCK, not DROP: large payloads (images) were lost under DROP on loopback. Express:
+        # sent at once, not held to fill a batch (a follower's command waited for it). A
+        # declared publisher puts in half the time, but in a fleet behind the router's access
+        # control navigation then received no base states (cause not found): session puts.
         self._session.put(key, payload, congestion_control=zenoh.CongestionControl.BLOCK,
                           express=True)
 
