@@ -351,8 +351,10 @@ def mission(endpoint: str, robot: str, goal: MissionGoal, console: Console,
     fruits' truth before and after it (the simulator's evaluation channel, the judge's; None if
     none came)."""
     with cli_node(endpoint, robot, credentials) as node:
+        # the truth before: the first message the watch hears, within a second of sim time
+        # (1 Hz), long before the mission's first grasp (it drives and looks first): the
+        # mission need not wait for it
         truth = FruitTruthWatch(node)
-        before = truth.after(0.0) if goal.kind == "harvest" else None
         client = ActionClient(node, node.keys.mission, MissionGoal, MissionFeedback,
                               MissionResult)
         with TourDisplay(console) as display:
@@ -361,6 +363,7 @@ def mission(endpoint: str, robot: str, goal: MissionGoal, console: Console,
         if outcome.result is None:
             raise FleetError(f"mission {outcome.status.value}: {outcome.reason}")
         console.print(report_table(outcome.result))
+        before = truth.first() if goal.kind == "harvest" else None
         after = truth.after(time.monotonic()) if before else None
         judged = (before, after) if before and after else None
         return outcome.result, outcome.status is GoalStatus.CANCELED, judged

@@ -2,11 +2,11 @@
 
 `orchard up` runs one. It generates the fleet's credentials and access control (deploy/access.py),
 opens the router session (which refuses any connection without them), starts the services in
-fleet order (each must declare its liveliness token before the next starts; each gets its own
-credentials through `ORCHARD_CREDENTIALS`), restarts crashed ones by their policy with backoff,
-answers status and shutdown queries (the CLI's user only), and stops everything in reverse order,
-so the recorder, first to start, is last to stop and finishes its MCAP; the credentials go with
-the router.
+fleet order (the first, the recorder, alone, then the others together, each awaited until it
+declares its liveliness token; each gets its own credentials through `ORCHARD_CREDENTIALS`),
+restarts crashed ones by their policy with backoff, answers status and shutdown queries (the
+CLI's user only), and stops the others together and then the recorder, so it hears them all and
+finishes its MCAP; the credentials go with the router.
 """
 
 from __future__ import annotations
@@ -139,7 +139,7 @@ class Supervisor:
         return elapsed
 
     def stop(self) -> None:
-        """Stop every service in reverse order, then close the router. Safe to call again."""
+        """Stop the services (the first last), then close the router. Safe to call again."""
         self._shutdown.set()
         self._stop_children()
         self._close_router()
@@ -347,17 +347,28 @@ class Supervisor:
         self._monitor_stop.set()
         if self._monitor is not None and self._monitor is not threading.current_thread():
             self._monitor.join()
-        for child in reversed(self._children):
-            self._stop_child(child)
+        # as they started: the others together, then the first (the recorder hears them all)
+        first_child, *rest = self._children
+        for group in (rest, [first_child]):
+            stopping = [(child, self._ask_to_stop(child)) for child in reversed(group)]
+            for child, process in stopping:
+                self._await_stop(child, process)
         self._stopped.set()
         log.info("fleet stopped")
 
-    def _stop_child(self, child: _Child) -> None:
+    def _ask_to_stop(self, child: _Child) -> subprocess.Popen | None:
+        """SIGTERM to a running child; its process, or None if none runs."""
         with self._lock:
             process, child.supervised = child.process, False
-        if process is not None and process.poll() is None:
-            log.info("stopping %s (pid %d)", child.name, process.pid)
-            _signal_group(process, signal.SIGTERM)
+        if process is None or process.poll() is not None:
+            return None
+        log.info("stopping %s (pid %d)", child.name, process.pid)
+        _signal_group(process, signal.SIGTERM)
+        return process
+
+    def _await_stop(self, child: _Child, process: subprocess.Popen | None) -> None:
+        """Wait for a child asked to stop, killing it after its stop timeout."""
+        if process is not None:
             deadline = time.monotonic() + child.spec.stop_timeout_s
             while process.poll() is None and time.monotonic() < deadline:
                 if self._force.wait(0.02):

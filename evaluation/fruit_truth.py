@@ -20,9 +20,10 @@ BeforeAfter = tuple[list[FruitTruth], list[FruitTruth]]
 
 
 class FruitTruthWatch:
-    """The newest fruit truth on a session, and when it came."""
+    """The first and the newest fruit truth on a session, and when the newest came."""
 
     def __init__(self, node: Node) -> None:
+        self._first: GroundTruth | None = None
         self._message: GroundTruth | None = None
         self._at = 0.0
         self._came = threading.Condition()
@@ -31,7 +32,14 @@ class FruitTruthWatch:
     def _on(self, message: GroundTruth) -> None:
         with self._came:
             self._message, self._at = message, time.monotonic()
+            self._first = self._first or message
             self._came.notify_all()
+
+    def first(self, timeout: float = TRUTH_WAIT_S) -> list[FruitTruth] | None:
+        """The fruits of the first message this watch heard, or None."""
+        with self._came:
+            self._came.wait_for(lambda: self._first is not None, timeout)
+            return self._first.fruits if self._first is not None else None
 
     def after(self, moment: float, timeout: float = TRUTH_WAIT_S) -> list[FruitTruth] | None:
         """The fruits of the first message that came after `moment`, or None."""
