@@ -118,14 +118,17 @@ def _last_json(stdout: str) -> dict:
 
 
 def sim_speed(log: str) -> dict:
-    """The simulator's factor while driving and while the arm moves (its loop totals), or the
-    mean of its periodic 'factor achieved' lines (older code: one pace for everything)."""
-    totals = [line for line in log.splitlines() if "loop totals" in line]
-    if totals:
-        modes = {m: (float(sim), float(wall)) for m, _, sim, wall in
-                 MODE_TOTAL.findall(totals[-1])}
-        return {f"sim_x_{m}": sim / wall if wall else float("nan")
-                for m, (sim, wall) in modes.items()}
+    """The simulator's factor in each mode (driving, arm, idle), summed over its periodic log
+    lines (every 10 sim s), or the mean of its 'factor achieved' lines (older code: one pace)."""
+    periods = [line for line in log.splitlines() if "; factor " in line]
+    if periods:
+        sim: Counter[str] = Counter()
+        wall: Counter[str] = Counter()
+        for line in periods:
+            for mode, _, sim_s, wall_s in MODE_TOTAL.findall(line):
+                sim[mode] += float(sim_s)
+                wall[mode] += float(wall_s)
+        return {f"sim_x_{mode}": sim[mode] / wall[mode] for mode in sim if wall[mode] > 0}
     factors = [float(f) for f in OLD_FACTOR.findall(log)]
     return {"sim_x_all": sum(factors) / len(factors) if factors else float("nan")}
 
