@@ -184,13 +184,14 @@ def _launch(args: argparse.Namespace) -> Launch:
     world = args.world.resolve() if args.world else None
     if world is not None:
         load_world(world)  # reject a bad world before anything starts
+    # the fleet file's (or SimConfig's unpaced default) pace, unless one is asked for
     factor = args.real_time_factor
-    if factor is None:
-        factor = GUI_REAL_TIME_FACTOR if args.gui else 0.0
+    if factor is None and args.gui:
+        factor = GUI_REAL_TIME_FACTOR
     return Launch(fleet_file=args.fleet, endpoint=args.endpoint, robot=args.robot, world=world,
                   record=args.record.resolve() if args.record else None,
                   default_seed=DEFAULT_WORLD_SEED, gui=args.gui, run_dir=args.run_dir,
-                  sim_config={"real_time_factor": factor})
+                  sim_config={} if factor is None else {"real_time_factor": factor})
 
 
 def _goal(args: argparse.Namespace) -> MissionGoal:

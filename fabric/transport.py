@@ -42,20 +42,7 @@ LivelinessCallback = Callable[[str, bool], None]
 
 
 class Transport(Protocol):
-    def publish(self, key: str, payload: bytes) -> None:
-        publisher = self._publishers.get(key)
-        if publisher is None:
-            with self._publishers_lock:
-                publisher = self._publishers.get(key)
-                if publisher is None:
-                    # BLOCK, not DROP: large payloads (images) were lost under DROP on
-                    # loopback. Express: sent at once, not held to fill a batch (a follower's
-                    # command waited for it). A declared publisher sends only where the router
-                    # says someone subscribes (deploy/access.py lets it say so).
-                    publisher = self._session.declare_publisher(
-                        key, congestion_control=zenoh.CongestionControl.BLOCK, express=True)
-                    self._publishers[key] = publisher
-        publisher.put(payload)
+    def publish(self, key: str, payload: bytes) -> None: ...
 
     def subscribe(self, key: str, callback: SampleCallback) -> Closeable: ...
 
@@ -97,12 +84,19 @@ class ZenohTransport:
         return True
 
     def publish(self, key: str, payload: bytes) -> None:
-        # BLOCK, not DROP: large payloads (images) were lost under DROP on loopback. Express:
-        # sent at once, not held to fill a batch (a follower's command waited for it). A
-        # declared publisher puts in half the time, but in a fleet behind the router's access
-        # control navigation then received no base states (cause not found): session puts.
-        self._session.put(key, payload, congestion_control=zenoh.CongestionControl.BLOCK,
-                          express=True)
+        publisher = self._publishers.get(key)
+        if publisher is None:
+            with self._publishers_lock:
+                publisher = self._publishers.get(key)
+                if publisher is None:
+                    # BLOCK, not DROP: large payloads (images) were lost under DROP on
+                    # loopback. Express: sent at once, not held to fill a batch (a follower's
+                    # command waited for it). A declared publisher sends only where the router
+                    # says someone subscribes (deploy/access.py lets it say so).
+                    publisher = self._session.declare_publisher(
+                        key, congestion_control=zenoh.CongestionControl.BLOCK, express=True)
+                    self._publishers[key] = publisher
+        publisher.put(payload)
 
     def subscribe(self, key: str, callback: SampleCallback) -> Closeable:
         def on_sample(sample: zenoh.Sample) -> None:

@@ -7,7 +7,9 @@ Positions are perception's estimates, never ground truth: `base_link` at the ima
 
 from __future__ import annotations
 
-from pydantic import Field
+from typing import Self
+
+from pydantic import Field, model_validator
 
 from schemas.base import Message, Strict, Time
 from schemas.geometry import Pose, Vector3
@@ -30,6 +32,12 @@ class FruitQuery(Strict):
     capture: bool = Field(default=True,
                           description="False: take no image; reply with the fruits fused so "
                                       "far (the end of a run of deferred queries)")
+
+    @model_validator(mode="after")
+    def _takes_an_image(self) -> Self:
+        if not self.capture and (self.forget or self.defer):
+            raise ValueError("forget and defer need an image: not with capture false")
+        return self
 
 
 class Box(Strict):

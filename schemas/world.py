@@ -36,9 +36,8 @@ MAX_OBSTACLES = 200
 MAX_BRANCHES_PER_TREE = 20
 MAX_LEAVES_PER_TREE = 50
 # The simulator builds a PyBullet body for every trunk, branch, foliage clump, fruit and obstacle
-# and checks the robot's contacts against them 25 times a simulated second: 1.2 ms a check for a
-# generated world (~250 bodies), 17 ms at 2,000 (a dense row, 2-core machine), more than the
-# simulator can spend at its 5x real time; building them takes 1.4 s.
+# (building 2,000 takes 1.4 s) and renders them all in every camera frame; whole-world contact
+# checks cost 1.2 ms in a generated world (~250 bodies) and 17 ms at 2,000 (2-core machine).
 MAX_SHAPES = 2000
 MAX_ID_LENGTH = 64
 MAX_NAME_LENGTH = 200

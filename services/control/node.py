@@ -59,9 +59,9 @@ class ControlService:
                                      MissionResult, self._execute, validate=self._validate)
 
     def run(self) -> None:
-        # ready once the base's pose is known (the simulator, started first, sends it at 25 Hz
-        # of sim time: at 1x while idle that is 40 ms of wall time), so a mission sent the
-        # moment control is up is not refused for want of it
+        # ready once the base's pose is known (the simulator, starting beside control, sends it
+        # at 25 Hz of sim time: at 1x while idle that is 40 ms of wall time), so a mission sent
+        # the moment control is up is not refused for want of it
         if not self._posed.wait(POSE_WAIT_S):
             log.warning("no base state within %.0f s: ready without one", POSE_WAIT_S)
         self._node.announce()

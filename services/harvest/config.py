@@ -58,7 +58,7 @@ class HarvestConfig(Strict):
     station_views: int = Field(
         default=2, ge=1, description="At a station planned for known fruits, perceive from "
         "only this many of the views, those that look nearest them (the stop's views saw the "
-        "tree already; each costs about a second of wall time and one capture)")
+        "tree already; each costs about a quarter second of wall time and one capture)")
     capture_cost_s: float = Field(default=0.5, ge=0, description="Seconds one image capture "
                                   "and its detection cost a robot (added to mission time)")
     grip_cost_s: float = Field(default=0.5, ge=0, description="Seconds to close or open the "

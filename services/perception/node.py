@@ -2,8 +2,10 @@
 
 A query captures an image and its depth from where the camera is, detects fruits, places each
 in `map` through the calibrated camera, the joint states and base pose at the image's time, and
-fuses it with what earlier queries saw. It reads only what a robot has: camera frames, joint
-states, the base's pose estimate, its own calibration files; never the simulator's truth.
+fuses it with what earlier queries saw; a deferred query does the detecting and fusing after
+its reply, and one that takes no image answers with what is fused. It reads only what a robot
+has: camera frames, joint states, the base's pose estimate, its own calibration files; never
+the simulator's truth.
 """
 
 from __future__ import annotations
@@ -67,6 +69,7 @@ class PerceptionService:
     def _on_query(self, query: FruitQuery) -> FruitList:
         """Queries are answered one at a time, and a deferred one's image is fused (in
         `_fuse_deferred`, right after its reply left) before the next is answered."""
+        self._fuse_deferred()  # one whose reply failed to leave: fused now, still in order
         failed, self._failed = self._failed, []
         if failed:
             raise Rejected(f"a deferred image could not be fused: {'; '.join(failed)}")

@@ -121,7 +121,8 @@ class SimConfig(Strict):
     reuse_still_sensing: bool = Field(
         default=True, description="While nothing has moved, answer the lidar, the contact "
                                   "query and the carried fruits' placement with what they gave "
-                                  "last (false: sense every time, as before; for benchmarks)")
+                                  "last (false: sense every time; the test of the reuse "
+                                  "compares the two)")
     request_timeout_s: float = Field(default=10.0, gt=0,
                                      description="Wall seconds a query waits for the sim loop")
     state_file: str | None = Field(

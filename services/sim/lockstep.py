@@ -13,6 +13,7 @@ Only the loop's thread uses this.
 
 from __future__ import annotations
 
+import bisect
 import time
 from collections.abc import Callable
 
@@ -48,11 +49,12 @@ class Lockstep:
             apply()
             return
         self.engaged, self._heard = True, sim_time
-        at = state_time + self.latency_s
+        # an answer to a state not yet sent (a foreign or broken follower) counts from now
+        at = min(state_time, sim_time) + self.latency_s
         if at <= sim_time + _EPS:  # late (the loop went on without it): at once
             apply()
         else:
-            self._queued.append((at, apply))
+            bisect.insort(self._queued, (at, apply), key=lambda queued: queued[0])
         if self._awaited is not None and state_time >= self._awaited - _EPS:
             self._awaited = None
 

@@ -58,7 +58,7 @@ log = logging.getLogger(__name__)
 T = TypeVar("T")
 
 FEEDBACK_PERIOD_S = 0.1  # wall seconds between arm feedback messages
-# how often a playing motion looks for a cancel: at 5x real time 0.01 s is 0.05 s simulated
+# how often a playing motion looks for a cancel: unpaced at ~20x, 0.01 s is ~0.2 s simulated
 CANCEL_POLL_S = 0.01
 STATS_PERIOD_S = 10.0  # sim seconds between log lines about the loop's speed
 HOLD_SLICE_S = 0.002  # how long a loop held for a follower's command waits on the inbox at once
@@ -171,16 +171,21 @@ class SimService:
         config, sim, stats = self._config, self._sim, self._stats
         pacer = Pacer(config.real_time_factor, sim_start=sim.time,
                       idle_factor=config.idle_real_time_factor)
-        announced = False
+        announced, moved = False, Mode.IDLE  # moved: what moved at the last step
         while not self._node.shutdown.is_set():
             began, mode = time.perf_counter(), self._mode()
-            delay = pacer.delay(sim.time, busy=mode is not Mode.IDLE)
-            # waiting on the inbox, a command or a query that comes ends the wait at once
-            self._inbox.run_pending(wait_s=delay)
+            # wait on the inbox until the step is due: a command or a query is served at once,
+            # and one that sets something moving ends the wait (unpaced, busy is not waited)
+            while (delay := pacer.delay(sim.time, busy=mode is not Mode.IDLE)) > 0:
+                if self._inbox.run_pending(wait_s=delay):
+                    mode = self._mode()
+            self._inbox.run_pending()
             if self._lockstep.holds(sim.time):
                 stats.lockstep_waits += 1
-                self._inbox.run_pending(wait_s=HOLD_SLICE_S)
-                continue
+                while self._lockstep.holds(sim.time) and not self._node.shutdown.is_set():
+                    self._inbox.run_pending(wait_s=HOLD_SLICE_S)
+                stats.add(mode, 0.0, time.perf_counter() - began)  # the wait is the drive's
+                began = time.perf_counter()
             self._lockstep.apply_due(sim.time)
             started = time.perf_counter()
             sim.step()
@@ -188,7 +193,8 @@ class SimService:
             stats.step_seconds += time.perf_counter() - started
             stats.achieved_factor = pacer.achieved_factor(sim.time)
             after = self._mode()  # what moves after this step: a change sends every state
-            self._publish_due(after, changed=after is not mode)
+            self._publish_due(after, changed=after is not moved)
+            moved = after
             stats.add(mode, config.physics_step_s, time.perf_counter() - began)
             if not announced:  # only once the first state is out is the simulator serving
                 self._node.announce()
@@ -236,7 +242,9 @@ class SimService:
         base, odometry = messages.base_state(sim, localized), messages.odometry(sim)
         joints = messages.joint_state(sim)
         # the base state first: a follower's answer to it is under way while the rest goes out
-        if still.send("base", (base["pose"], base["velocity"]), sim.time, thin):
+        # a follower waits for every base state, moving or not: never thinned while it drives
+        if still.send("base", (base["pose"], base["velocity"]), sim.time,
+                      thin and not self._lockstep.engaged):
             publish(keys.base_state, BaseState, **base)
             self._lockstep.state_published(sim.time)
         publish(keys.clock, Clock, sim_time=sim.time, real_time_factor=self._stats.achieved_factor)

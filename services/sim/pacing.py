@@ -110,7 +110,6 @@ class LoopStats:
     captures_reused: int = 0  # answered with the last frame (nothing had moved)
     captures_limited: int = 0  # refused: too soon after the last render
     lockstep_waits: int = 0  # steps held for a follower's command
-    lockstep_timeouts: int = 0  # ... that went on without it
     achieved_factor: float = 0.0
     period: ModeTimes = field(default_factory=ModeTimes)  # since the last stats line
     total: ModeTimes = field(default_factory=ModeTimes)

@@ -53,6 +53,7 @@ class FakeBase:
         self._node, self.sim_time = node, 0.0
         self._drive = DiffDrive(start, timeout_s=STALE_S)
         self.commands: list[Twist2D] = []
+        self.answered: list[float | None] = []  # each command's state_time
         self._lock, self._stop = threading.Lock(), threading.Event()
         node.subscribe(node.keys.cmd_vel, BaseCommand, self._on_command)
         self._thread = threading.Thread(target=self._run, name="fake-base", daemon=True)
@@ -72,6 +73,7 @@ class FakeBase:
         with self._lock:
             self._drive.command(message.twist.linear, message.twist.angular, self.sim_time)
             self.commands.append(message.twist)
+            self.answered.append(message.state_time)
 
     def _run(self) -> None:
         while not self._stop.wait(STEP_S / SPEEDUP):
@@ -141,6 +143,11 @@ def test_goal_around_an_obstacle_is_reached(rig: Rig) -> None:
              what="a zero command")
     assert max(abs(c.linear) for c in rig.base.commands) <= MAX_LINEAR_SPEED
     assert max(abs(c.angular) for c in rig.base.commands) <= MAX_ANGULAR_SPEED
+    # the follower's commands say which state they answer (the simulator's lockstep), and
+    # increasingly so; the final stop says none
+    followed = [t for t in rig.base.answered if t is not None]
+    assert len(followed) > 20 and followed == sorted(followed)
+    assert rig.base.answered[-1] is None
 
 
 def test_goals_off_the_map_or_in_an_obstacle_are_rejected(rig: Rig) -> None:

@@ -148,7 +148,7 @@ def test_a_deferred_image_that_cannot_be_fused_is_told_to_the_next_query(fleet,
 
     monkeypatch.setattr(PerceptionService, "_fuse", broken)
     assert _fruits(client, defer=True).pending
-    monkeypatch.setattr(PerceptionService, "_fuse", service_fuse)
     with pytest.raises(RequestError, match=r"deferred image could not be fused.*unreadable"):
         client.request(client.keys.fruits, FruitQuery(capture=False), FruitList, 10)
+    monkeypatch.setattr(PerceptionService, "_fuse", service_fuse)
     assert _fruits(client).fruits is not None  # and the service goes on

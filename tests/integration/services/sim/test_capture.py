@@ -117,6 +117,8 @@ def test_a_capture_flood_keeps_the_simulation_near_its_factor(sim_service) -> No
     assert outcomes["limited"] > outcomes["frames"] and not outcomes["other"]
 
 
+# a frame interval longer than the test: the second capture is asked within it, at any speed
+@pytest.mark.parametrize("sim_service", [{"frame_interval_s": 10.0}], indirect=True)
 def test_a_frame_is_answered_again_while_nothing_moved(sim_service) -> None:
     service, client = sim_service
     first = client.request(client.keys.camera_capture, CameraRequest(include_depth=False),

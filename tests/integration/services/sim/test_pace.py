@@ -125,6 +125,7 @@ def test_unpaced_a_followers_command_applies_before_the_next_state(sim_at) -> No
 
     client.subscribe(client.keys.base_state, BaseState, follow)
     wait_for(lambda: len(answered) >= 40, timeout=20, what="forty answers")
+    timeouts = service._lockstep.timeouts  # before the follower goes quiet
     stop.set()
     period = 1 / service._config.state_rate_hz
     checked = 0
@@ -135,4 +136,4 @@ def test_unpaced_a_followers_command_applies_before_the_next_state(sim_at) -> No
         assert np.sign(later - now) == np.sign(speed - now), state_time
         checked += 1
     assert checked >= 20
-    assert service._stats.lockstep_waits > 0 and service._lockstep.timeouts == 0
+    assert service._stats.lockstep_waits > 0 and timeouts == 0

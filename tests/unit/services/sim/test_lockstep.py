@@ -80,3 +80,11 @@ def test_a_follower_that_went_quiet_drives_no_more() -> None:
     assert not lockstep.driving(1.01 + QUIET)
     lockstep.apply_due(2.0)  # what it had queued is dropped with it
     assert applied == [] and not lockstep.holds(1.51)
+
+
+def test_an_answer_to_a_state_not_yet_sent_counts_from_now() -> None:
+    lockstep, _, applied = _lockstep()
+    lockstep.command(50.0, lambda: applied.append("future"), sim_time=1.0)
+    lockstep.command(1.0, lambda: applied.append("now"), sim_time=1.0)
+    lockstep.apply_due(1.01)
+    assert applied == ["future", "now"]  # neither waits for sim time 50
