@@ -42,6 +42,8 @@ bench: $(STAMP)
 	$(PY) benchmarks/detector.py
 	$(PY) benchmarks/soak.py
 	$(PY) benchmarks/mission.py
+	$(PY) benchmarks/pace.py
+	$(PY) benchmarks/lidar.py
 
 # Mutation testing of the core math and the restart policy (pyproject's [tool.mutmut]); not
 # part of CI. Bounded by MUTATE_SECONDS; a later run goes on where the last one stopped.
