@@ -84,9 +84,10 @@ def find_credentials(run_dir: Path, endpoint: str, user: str) -> Credentials | N
     try:
         return load_credentials(path)
     except CredentialsError:
-        if path.exists():
-            raise
-        return None
+        if not path.exists():
+            return None
+    # it appeared between the two looks (a fleet starting: written whole, write_private)
+    return load_credentials(path)
 
 
 class FleetAuth:

@@ -51,10 +51,17 @@ def credentials_from_environment() -> Credentials | None:
 
 
 def write_private(path: Path, text: str) -> None:
-    """Write `text` to a new file that only its owner can read or write (0600 from the start:
-    no moment when it is readable by others)."""
+    """Write `text` to a file that only its owner can read or write (0600 from the start: no
+    moment when it is readable by others), whole or not at all: a reader polling for it (the
+    CLI while a fleet starts) never finds it empty."""
+    temp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     flags = os.O_WRONLY | os.O_CREAT | os.O_TRUNC | getattr(os, "O_NOFOLLOW", 0)
-    fd = os.open(path, flags, PRIVATE_FILE)
-    with os.fdopen(fd, "w") as stream:
-        os.fchmod(fd, PRIVATE_FILE)  # a file that existed keeps its mode otherwise
-        stream.write(text)
+    fd = os.open(temp, flags, PRIVATE_FILE)
+    try:
+        with os.fdopen(fd, "w") as stream:
+            os.fchmod(fd, PRIVATE_FILE)  # a file that existed keeps its mode otherwise
+            stream.write(text)
+        os.replace(temp, path)
+    except BaseException:
+        temp.unlink(missing_ok=True)
+        raise
