@@ -7,8 +7,7 @@ an HMAC of its password, so the password itself never crosses the link). The rou
 connection without valid credentials, and its access control (default deny) lets through only:
 
 - a service (user `service-<name>`): publish, serve queries, reply and declare liveliness tokens
-  on its own keys `orchard/<robot>/<name>/**`, and be asked and told who subscribes only there
-  (a declared publisher sends only where someone does); subscribe to, watch and
+  on its own keys `orchard/<robot>/<name>/**`, and be asked only there; subscribe to, watch and
   ask about the fleet's liveliness tokens and keys except the simulator's evaluation and
   calibration keys (the recorder: everything, it keeps the run); query only the services it
   drives (QUERIES: the mission executor asks navigation, harvest, perception and the simulator;
@@ -17,8 +16,7 @@ connection without valid credentials, and its access control (default deny) lets
 - the CLI (`cli`): subscribe to and watch `orchard/<robot>/**` and `replay/**`; query only the
   mission action and the supervisor; it publishes nothing, so it moves the robot only through a
   mission goal;
-- replay (`replay`): publish under `replay/**` only (and be told who subscribes there), and ask
-  which services are alive.
+- replay (`replay`): publish under `replay/**` only, and ask which services are alive.
 
 docs/ARCHITECTURE.md ("Who may do what on the fabric") lists every rule as a table, and a test
 holds the two together.
@@ -170,8 +168,6 @@ def access_control(robot: str, services: Iterable[str]) -> dict[str, Any]:
             ("ingress", READ, [ALL] if name == RECORDER else _planning_keys(keys, services)),
             ("egress", DELIVER, [ALL]),
             ("egress", ["query"], own),
-            # who subscribes to its keys: a declared publisher sends only where one listens
-            ("egress", ["declare_subscriber"], own),
         ]
         targets = [key for other in QUERIES.get(name, ()) if other in services
                    for key in _served(keys, other)]
@@ -187,7 +183,6 @@ def access_control(robot: str, services: Iterable[str]) -> dict[str, Any]:
         ("ingress", ["put", "delete"], [REPLAY_ALL]),
         ("ingress", ["liveliness_query"], [ALL]),
         ("egress", ["liveliness_token"], [ALL]),
-        ("egress", ["declare_subscriber"], [REPLAY_ALL]),
     ]
     rules, subjects, policies = [], [], []
     for user, user_grants in grants.items():

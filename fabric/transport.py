@@ -65,10 +65,6 @@ class ZenohTransport:
     def __init__(self, config: zenoh.Config) -> None:
         self._session = zenoh.open(config)
         self._closed = False
-        # one declared publisher per key: a put through it costs less than half a session's
-        # (23 µs against 52 here), and the sim loop puts hundreds a second
-        self._publishers: dict[str, zenoh.Publisher] = {}
-        self._publishers_lock = threading.Lock()
 
     @property
     def session(self) -> zenoh.Session:
@@ -84,19 +80,13 @@ class ZenohTransport:
         return True
 
     def publish(self, key: str, payload: bytes) -> None:
-        publisher = self._publishers.get(key)
-        if publisher is None:
-            with self._publishers_lock:
-                publisher = self._publishers.get(key)
-                if publisher is None:
-                    # BLOCK, not DROP: large payloads (images) were lost under DROP on
-                    # loopback. Express: sent at once, not held to fill a batch (a follower's
-                    # command waited for it). A declared publisher sends only where the router
-                    # says someone subscribes (deploy/access.py lets it say so).
-                    publisher = self._session.declare_publisher(
-                        key, congestion_control=zenoh.CongestionControl.BLOCK, express=True)
-                    self._publishers[key] = publisher
-        publisher.put(payload)
+        # BLOCK, not DROP: large payloads (images) were lost under DROP on loopback. Express:
+        # sent at once, not held to fill a batch (a follower's command waited for it). A
+        # declared publisher puts in half the time, but only where the router says someone
+        # subscribes: behind the fleet's access control that failed a tour and the access
+        # test (a subscriber to `orchard/**` was never told to the sim): session puts.
+        self._session.put(key, payload, congestion_control=zenoh.CongestionControl.BLOCK,
+                          express=True)
 
     def subscribe(self, key: str, callback: SampleCallback) -> Closeable:
         def on_sample(sample: zenoh.Sample) -> None:
@@ -141,10 +131,6 @@ class ZenohTransport:
     def close(self) -> None:
         if not self._closed:
             self._closed = True
-            with self._publishers_lock:
-                for publisher in self._publishers.values():
-                    publisher.undeclare()
-                self._publishers.clear()
             self._session.close()
 
 
