@@ -283,16 +283,19 @@ def test_a_simulator_killed_and_restarted_puts_the_robot_back(make_node, zenoh_e
 
 def test_the_service_process_refuses_a_missing_world(zenoh_endpoint, tmp_path) -> None:
     process = _start_service(zenoh_endpoint, {"world": str(tmp_path / "missing.json")})
-    _, err = process.communicate(timeout=30)
-    assert process.returncode == 2 and "missing.json" in err
+    assert process.wait(timeout=30) == 2
+    assert "missing.json" in (tmp_path / "missing.log").read_text()
 
 
 def _start_service(endpoint: str, config: dict) -> subprocess.Popen:
+    """The simulator service as a process; its log goes to a file beside the world (a pipe
+    nobody reads fills, and a service writing to it blocks: a restart test hung on it once)."""
+    log = Path(config["world"]).with_suffix(".log").open("a")
     return subprocess.Popen(
         [sys.executable, "-m", "services.sim", "--robot", "test", "--connect", endpoint,
          "--config-json", json.dumps(config)],
-        cwd=Path(__file__).resolve().parents[2], stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE, text=True)
+        cwd=Path(__file__).resolve().parents[2], stdout=subprocess.DEVNULL, stderr=log,
+        text=True)
 
 
 def _goal(*points: list[float]) -> ArmTrajectoryGoal:
