@@ -44,8 +44,9 @@ from services.recorder.config import default_recording_path
 
 RUN_DIR = Path("run")
 GUI_REAL_TIME_FACTOR = 1.0  # a window to watch: the world at its own pace
-# The simulator gets the launch's world file; the planners only its surveyed part (no fruits).
-PLANNERS = ("navigation", "harvest", "control")
+# The simulator gets the launch's world file; the planners (and perception, for its canopy
+# record) only its surveyed part (no fruits).
+PLANNERS = ("navigation", "harvest", "control", "perception")
 
 
 @dataclass(frozen=True)

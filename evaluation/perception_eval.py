@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from description.kinematics import nominal_camera_in_tcp
 from evaluation.coco import coco_files, coco_map
 from evaluation.labelled_views import JPEG_QUALITY, LabelledWorld, View, camera_poses
 from schemas.images import decode_jpeg, encode_jpeg
@@ -27,7 +28,6 @@ from schemas.world import World
 from services.perception.camera_info import CameraInfo
 from services.perception.detector.inference import Detection, Detector
 from services.perception.fruit_map import FruitMap, Observation
-from services.perception.kinematics import nominal_camera_in_tcp
 from services.perception.localise import Rays, localise
 from services.sim.frames import Transform
 

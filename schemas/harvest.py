@@ -1,5 +1,5 @@
 """The harvest service's contract: the harvest action (pick what was perceived here) and the
-base-station planner queryable.
+base-station planner queryables (stations for grasps, view stations for what is unseen).
 
 A fruit is named by the id perception gave it; its position is perception's estimate. Whether a
 pick really harvested a fruit is the simulator's to judge (its evaluation channel): an outcome
@@ -30,6 +30,9 @@ class HarvestGoal(Strict):
         description="Only these perceived fruits (a station planned for them); None: all")
     forget: bool = Field(default=False, description="A new tree: perception forgets the fruits "
                                                     "it fused, the harvest those it tried")
+    views: list[int] | None = Field(
+        default=None, max_length=64, description="Look from only these of the service's views "
+        "(indices, in this order: a view station's); None: as the service chooses")
 
 
 class HarvestFeedback(Strict):
@@ -80,3 +83,22 @@ class Station(Strict):
 class StationPlan(Message):
     stations: list[Station]
     unreachable: list[str] = Field(description="Fruits no free station reaches")
+
+
+class ViewStationRequest(Strict):
+    tree_id: Id = Field(description="The tree whose unseen canopy the views are for")
+    exclude_lane_of: float | None = Field(
+        default=None, description="A yaw: leave out stations facing the row as a base so "
+                                  "turned does (the lane the robot has looked from already)")
+
+
+class ViewStation(Strict):
+    pose: Pose2D = Field(description="base_link in map")
+    views: list[int] = Field(description="The service's views to look from there, best first")
+    gain_voxels: float = Field(ge=0, description="Unseen canopy voxels they are expected to "
+                                                 "reveal")
+
+
+class ViewStationPlan(Message):
+    stations: list[ViewStation]
+    unseen_voxels: int = Field(ge=0, description="The tree's canopy voxels no image has seen")

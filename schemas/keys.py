@@ -186,6 +186,17 @@ class Keys:
         """foxglove.SceneUpdate: the fruits perception believes in, in `map`."""
         return self.of("perception", "fruit_markers")
 
+    @property
+    def canopy(self) -> str:
+        """Queryable: a CanopyQuery in, a CanopyReport out (what the depth images have seen of
+        each tree's canopy)."""
+        return self.of("perception", "canopy")
+
+    @property
+    def canopy_markers(self) -> str:
+        """foxglove.SceneUpdate: the canopy voxels no depth ray has reached yet, in `map`."""
+        return self.of("perception", "canopy_markers")
+
     # harvest
     @property
     def harvest(self) -> ActionKeys:
@@ -196,6 +207,11 @@ class Keys:
     def stations(self) -> str:
         """Queryable: a StationRequest in, a StationPlan out (inverse reachability)."""
         return self.of("harvest", "stations")
+
+    @property
+    def view_stations(self) -> str:
+        """Queryable: a ViewStationRequest in, a ViewStationPlan out (views for the unseen)."""
+        return self.of("harvest", "view_stations")
 
     @property
     def harvest_markers(self) -> str:

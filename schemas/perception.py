@@ -124,6 +124,12 @@ class SpherePrimitive(Strict):
     color: Color
 
 
+class CubePrimitive(Strict):
+    pose: Pose
+    size: Vector3
+    color: Color
+
+
 class TextPrimitive(Strict):
     pose: Pose
     billboard: bool = True
@@ -150,6 +156,7 @@ class SceneEntity(Strict):
     lifetime: Duration = Duration(sec=0, nsec=0)
     frame_locked: bool = False
     spheres: list[SpherePrimitive] = []
+    cubes: list[CubePrimitive] = []
     lines: list[LinePrimitive] = []
     texts: list[TextPrimitive] = []
 

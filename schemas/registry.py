@@ -7,7 +7,7 @@ from functools import cache
 
 from pydantic import BaseModel
 
-from schemas import action, harvest, mission, navigation, perception, sim
+from schemas import action, canopy, harvest, mission, navigation, perception, sim
 from schemas.keys import ActionKeys, Keys, split
 
 _ROBOT = "_"
@@ -51,7 +51,10 @@ def _by_subject() -> dict[tuple[str, str], type[BaseModel]]:
         k.fruit_reports: perception.FruitList,
         k.detections: perception.ImageAnnotations,
         k.fruit_markers: perception.SceneUpdate,
+        k.canopy: canopy.CanopyQuery,
+        k.canopy_markers: perception.SceneUpdate,
         k.stations: harvest.StationRequest,
+        k.view_stations: harvest.ViewStationRequest,
         k.harvest_markers: perception.SceneUpdate,
         k.fleet_status: mission.FleetStatus,
         k.recording: mission.RecordingStarted,

@@ -10,6 +10,7 @@ import time
 from fabric.action import ActionClient, ActionServer, ClientGoal, GoalRejected, ServerGoal
 from fabric.node import Node, RequestError
 from schemas.action import GoalStatus
+from schemas.canopy import CanopyQuery, CanopyReport
 from schemas.failure import FailureCode
 from schemas.geometry import Pose2D
 from schemas.harvest import (
@@ -19,6 +20,9 @@ from schemas.harvest import (
     PlanFruit,
     StationPlan,
     StationRequest,
+    ViewStation,
+    ViewStationPlan,
+    ViewStationRequest,
 )
 from schemas.mission import MissionFeedback, MissionGoal, MissionResult, StopReport
 from schemas.navigation import NavigateFeedback, NavigateGoal, NavigateResult
@@ -104,7 +108,12 @@ class ControlService:
         stops = plan_tour(self._world, goal.goal.tree_ids, goal.goal.sides)
         started_wall, started_sim = time.monotonic(), self._sim_time
         harvesting = goal.goal.kind == "harvest"
-        reports = []
+        # the paper's protocol: irm relocates for what the lane's stops could not see as well
+        seeking = harvesting and goal.goal.system == "irm" and goal.goal.sides == "lane"
+        if seeking:
+            self._forget_canopy()
+        reports: list[StopReport] = []
+        far: list[tuple[int, ViewStation]] = []  # views from the other lane, for later
         for index, stop in enumerate(stops):
             if goal.cancel_requested.is_set():
                 break
@@ -114,15 +123,64 @@ class ControlService:
                 reports[-1] = self._harvest_here(goal, report, forget=True)
                 if goal.goal.system == "irm":
                     reports += self._harvest_stations(goal, index, len(stops), reports[-1])
+            if seeking and report.reached:
+                here, there = self._view_stations(stop)
+                for station in here:
+                    reports += self._harvest_view(goal, index, len(stops), stop, station, False)
+                far += [(index, station) for station in there]
+        # round the row's end once, then each tree's far views in reverse order (no drive back)
+        for index, station in reversed(far):
+            if goal.cancel_requested.is_set():
+                break
+            reports += self._harvest_view(goal, index, len(stops), stops[index], station, True)
         return MissionResult(kind=goal.goal.kind,
                              system=goal.goal.system if harvesting else None, stops=reports,
                              sim_seconds=round(self._sim_time - started_sim, 3),
                              wall_seconds=round(time.monotonic() - started_wall, 3))
 
+    def _forget_canopy(self) -> None:
+        """A new mission: perception's record of the canopies starts empty."""
+        try:
+            self._node.request(self._node.keys.canopy, CanopyQuery(reset=True), CanopyReport,
+                               timeout=self._config.harvest_timeout_s)
+        except RequestError as exc:
+            log.warning("the canopy record was not reset: %s", exc)
+
+    def _view_stations(self, stop: Stop) -> tuple[list[ViewStation], list[ViewStation]]:
+        """Where to look from for what this stop's views did not see: the stations in this
+        lane, and those in the other."""
+        try:
+            plan = self._node.request(self._node.keys.view_stations,
+                                      ViewStationRequest(tree_id=stop.tree_id), ViewStationPlan,
+                                      timeout=self._config.harvest_timeout_s)
+        except RequestError as exc:
+            log.warning("%s: no view stations: %s", stop.tree_id, exc)
+            return [], []
+        log.info("%s: %d unseen canopy voxels; view stations %s", stop.tree_id,
+                 plan.unseen_voxels, [(round(s.gain_voxels), s.views) for s in plan.stations])
+        same = [math.cos(s.pose.yaw - stop.target.yaw) > 0 for s in plan.stations]
+        return ([s for s, here in zip(plan.stations, same, strict=True) if here],
+                [s for s, here in zip(plan.stations, same, strict=True) if not here])
+
+    def _harvest_view(self, goal: ServerGoal, index: int, count: int, stop: Stop,
+                      station: ViewStation, far: bool) -> list[StopReport]:
+        """Drive to a view station, look from its views, harvest what is then in reach, and
+        plan stations for what is seen but not; from the other lane the fruits are perceived
+        anew (the ones from this lane were of the tree visited last)."""
+        side = "far" if far else stop.side
+        report = self._visit(goal, index, count, Stop(stop.tree_id, station.pose, side),
+                             look=False).model_copy(update={"station": True})
+        if not report.reached:
+            return [report]
+        report = self._harvest_here(goal, report, forget=far, views=station.views)
+        return [report, *self._harvest_stations(goal, index, count, report)]
+
     def _harvest_here(self, goal: ServerGoal, report: StopReport, forget: bool,
-                      fruit_ids: list[str] | None = None) -> StopReport:
+                      fruit_ids: list[str] | None = None,
+                      views: list[int] | None = None) -> StopReport:
         """Ask the harvest service to pick here; the report with its outcomes."""
-        request = HarvestGoal(system=goal.goal.system, fruit_ids=fruit_ids, forget=forget)
+        request = HarvestGoal(system=goal.goal.system, fruit_ids=fruit_ids, forget=forget,
+                              views=views)
         try:
             handle = self._harvest.send_goal(request)
         except GoalRejected as exc:
@@ -155,9 +213,11 @@ class ControlService:
         if not left or goal.cancel_requested.is_set():
             return []
         try:
-            # touring both sides, each side's stations are kept to its lane: the other lane's
-            # visit sees those fruits from nearer than a drive round the row's end would
-            facing = nominal.target.yaw if goal.goal.sides == "both" else None
+            # touring both sides, or from a view station, each side's stations are kept to its
+            # lane: the other lane's visit sees those fruits from nearer than a drive round the
+            # row's end would
+            keep = goal.goal.sides == "both" or nominal.station
+            facing = nominal.target.yaw if keep else None
             plan = self._node.request(self._node.keys.stations, StationRequest(fruits=[
                 PlanFruit(id=o.fruit_id, position_map=o.position_map) for o in left],
                 facing_yaw=facing), StationPlan, timeout=self._config.harvest_timeout_s)

@@ -7,6 +7,7 @@ from pydantic import Field
 
 from schemas.base import Strict
 from services.harvest.reach.cache import DEFAULT_MAP_PATH
+from services.harvest.views.config import ViewConfig
 from worldmap import FOOTPRINT_MARGIN_M
 
 # Over the bin on the Husky's rear, tcp pointing down, 0.25 m above its rim (least squares on
@@ -59,6 +60,8 @@ class HarvestConfig(Strict):
         default=2, ge=1, description="At a station planned for known fruits, perceive from "
         "only this many of the views, those that look nearest them (the stop's views saw the "
         "tree already; each costs about a quarter second of wall time and one capture)")
+    views: ViewConfig = Field(default_factory=ViewConfig, description="irm's views for the "
+                              "canopy its stops did not see (view stations)")
     capture_cost_s: float = Field(default=0.5, ge=0, description="Seconds one image capture "
                                   "and its detection cost a robot (added to mission time)")
     grip_cost_s: float = Field(default=0.5, ge=0, description="Seconds to close or open the "

@@ -10,13 +10,15 @@ gripper costs, and the wall time of its own planning.
 from __future__ import annotations
 
 import logging
+import math
 
 import numpy as np
 
 import description
 from fabric.action import Aborted, ActionClient, ActionServer, ServerGoal
-from fabric.node import Node, RequestError
+from fabric.node import Node, Rejected, RequestError
 from schemas.base import Time
+from schemas.canopy import CanopyDecodeError, CanopyQuery, CanopyReport
 from schemas.failure import FailureCode
 from schemas.geometry import Pose2D
 from schemas.harvest import (
@@ -27,6 +29,9 @@ from schemas.harvest import (
     Station,
     StationPlan,
     StationRequest,
+    ViewStation,
+    ViewStationPlan,
+    ViewStationRequest,
 )
 from schemas.perception import FruitList, FruitQuery, SceneUpdate
 from schemas.sim import (
@@ -52,6 +57,12 @@ from services.harvest.placement.fruits_and_stations import FruitTarget
 from services.harvest.placement.planner import PlanningMaps, WorldContext, plan_bases
 from services.harvest.robot_state import RobotState
 from services.harvest.selection import Candidate, select, station_views, workspace_radius
+from services.harvest.views.gain import Record
+from services.harvest.views.stations import (
+    camera_poses_in_base,
+    candidate_poses,
+    plan_view_stations,
+)
 
 log = logging.getLogger(__name__)
 SHOULDER_IN_LINK0 = np.array([0.0, 0.0, description.SHOULDER_HEIGHT_IN_LINK0])
@@ -74,6 +85,9 @@ class HarvestService:
         self._arm = ActionClient(node, node.keys.arm, ArmTrajectoryGoal, ArmTrajectoryFeedback,
                                  ArmTrajectoryResult)
         self._stations = node.serve(node.keys.stations, StationRequest, self._on_stations)
+        self._cameras = camera_poses_in_base(config.look_joints)
+        self._view_stations = node.serve(node.keys.view_stations, ViewStationRequest,
+                                         self._on_view_stations)
         self._harvest = ActionServer(node, node.keys.harvest, HarvestGoal, HarvestFeedback,
                                      HarvestResult, self._execute, validate=self._validate)
 
@@ -85,6 +99,9 @@ class HarvestService:
         self._node.shutdown.wait()
 
     def _validate(self, goal: HarvestGoal) -> str | None:
+        views = len(self._config.look_joints)
+        if goal.views is not None and not all(0 <= v < views for v in goal.views):
+            return f"views are indices of the service's {views} views: 0 to {views - 1}"
         ready = self._robot.joints() is not None and self._robot.base() is not None
         return None if ready else "no joint or base state from the simulator yet"
 
@@ -102,6 +119,28 @@ class HarvestService:
         return StationPlan(header=self._node.header(self._node.keys.stations), stations=stations,
                            unreachable=[u["id"] for u in plan.unreachable])
 
+    def _on_view_stations(self, request: ViewStationRequest) -> ViewStationPlan:
+        tree = next((t for t in self._world.trees if t.id == request.tree_id), None)
+        if tree is None:
+            raise Rejected(f"no surveyed tree {request.tree_id!r}", FailureCode.BAD_REQUEST)
+        try:
+            report = self._node.request(self._node.keys.canopy,
+                                        CanopyQuery(tree_id=tree.id), CanopyReport,
+                                        timeout=self._config.request_timeout_s)
+            record = Record.of(report.trees[0])
+        except (RequestError, CanopyDecodeError, IndexError) as exc:
+            raise Rejected(f"no canopy record of {tree.id}: {exc}", FailureCode.NO_REPLY) from exc
+        clear = [p for p in candidate_poses(tree, self._config.views.offsets_m)
+                 if self._context.footprint.exact(p.x, p.y, p.yaw)
+                 and (request.exclude_lane_of is None
+                      or math.cos(p.yaw - request.exclude_lane_of) <= 0)]
+        planned = plan_view_stations(record, clear, self._cameras, self._config.views.lens(),
+                                     self._config.views.planning())
+        return ViewStationPlan(
+            header=self._node.header(self._node.keys.view_stations),
+            stations=[ViewStation(pose=p.pose, views=p.views, gain_voxels=round(p.gain, 1))
+                      for p in planned], unseen_voxels=len(record.targets))
+
     # --- harvesting
     def _execute(self, goal: ServerGoal[HarvestGoal, HarvestFeedback]) -> HarvestResult:
         spent = MissionClock(self._config)
@@ -113,9 +152,12 @@ class HarvestService:
                             seed=self._config.plan_seed))
         goal.publish_feedback(HarvestFeedback(phase="perceive", recognised=0, harvested=0,
                                               remaining=0))
-        wanted = goal.goal.fruit_ids
-        views = self._config.look_joints if wanted is None else station_views(
-            self._config.look_joints, wanted, self._known, base, self._config.station_views)
+        wanted, looks = goal.goal.fruit_ids, self._config.look_joints
+        if goal.goal.views is not None:
+            views = tuple(looks[i] for i in goal.goal.views)
+        else:
+            views = looks if wanted is None else station_views(
+                looks, wanted, self._known, base, self._config.station_views)
         try:
             perceived = self._perceive(goal.goal.forget, views, spent, picker, arm)
         except Canceled:

@@ -28,9 +28,9 @@ from services.perception.hand_eye import HandEyeResult, calibrate_hand_eye, pose
 
 
 def nominal_camera_in_tcp() -> np.ndarray:
-    """The URDF's optical frame in the tcp frame (services.perception.kinematics): imported
+    """The URDF's optical frame in the tcp frame (description.kinematics): imported
     here, so Pinocchio loads when a calibration runs, not with every `orchard` command."""
-    from services.perception import kinematics
+    from description import kinematics
 
     return kinematics.nominal_camera_in_tcp()
 

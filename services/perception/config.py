@@ -41,6 +41,14 @@ class PerceptionConfig(Strict):
         "share of their radii's sum are one (two real ones cannot interpenetrate; measured: "
         "duplicates 4-4.4 cm from a fruit of 4 cm radius gave second attempts on an empty "
         "branch); 0: never merged")
+    world: str | None = Field(default=None, description="The surveyed world: its canopies "
+                              "are what the canopy record covers (none without it)")
+    canopy_voxel_m: float = Field(default=0.05, ge=0.01, le=0.5, description="The canopy "
+                                  "record's voxel side")
+    canopy_margin_m: float = Field(default=0.05, ge=0, le=1, description="The record's box "
+                                   "and canopy reach this far past the surveyed ellipsoid")
+    canopy_pixel_stride: int = Field(default=8, ge=1, le=64, description="Every this many "
+                                     "pixels, both ways, is a ray into the record")
     capture_timeout_s: float = Field(default=5.0, gt=0)
     state_skew_s: float = Field(
         default=0.1, gt=0, description="Sim seconds between an image and the joint and base "

@@ -3,11 +3,17 @@ image it came from, and every fruit believed in as a sphere in `map`, brighter t
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
 
 from schemas.base import Time
+from schemas.canopy import VoxelState
 from services.perception.detector.inference import Detection
 from services.perception.fruit_map import TrackedFruit
+
+if TYPE_CHECKING:
+    from services.perception.canopy import TreeCanopy
 
 _BOX = {"r": 0.1, "g": 1.0, "b": 0.2, "a": 1.0}
 _CLEAR = {"r": 0.0, "g": 0.0, "b": 0.0, "a": 0.0}
@@ -48,3 +54,23 @@ def scene_update(stamp: Time, fruits: list[TrackedFruit], frame_id: str) -> dict
                        "font_size": 12.0, "color": _WHITE,
                        "text": f"{fruit.id} {fruit.confidence:.2f} ({fruit.views})"}]})
     return {"deletions": [{"timestamp": stamp, "type": 1}], "entities": entities}
+
+
+_UNSEEN = {"r": 0.55, "g": 0.2, "b": 0.85, "a": 0.35}
+_LEVEL = {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}
+
+
+def unseen_canopy(stamp: Time, records: list[TreeCanopy], frame_id: str) -> dict[str, Any]:
+    """foxglove.SceneUpdate fields: each tree's unseen canopy voxels as cubes (one entity a
+    tree, replacing its last)."""
+    entities = []
+    for record in records:
+        index = np.argwhere((record.states() == VoxelState.UNSEEN) & record.canopy)
+        size = {"x": record.voxel_m, "y": record.voxel_m, "z": record.voxel_m}
+        cubes = [{"pose": {"position": dict(zip("xyz", (float(v) for v in centre),
+                                                strict=True)), "orientation": _LEVEL},
+                  "size": size, "color": _UNSEEN}
+                 for centre in record.origin + index * record.voxel_m]
+        entities.append({"timestamp": stamp, "frame_id": frame_id,
+                         "id": f"unseen/{record.tree_id}", "cubes": cubes})
+    return {"entities": entities}

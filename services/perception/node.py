@@ -11,14 +11,17 @@ the simulator's truth.
 from __future__ import annotations
 
 import logging
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from description.kinematics import base_in_map, nominal_camera_in_tcp, tcp_in_base
 from fabric.node import Node, Rejected, RequestError
 from schemas.base import Time
+from schemas.canopy import CanopyQuery, CanopyReport
 from schemas.failure import FailureCode
 from schemas.images import ImageDecodeError, decode_depth_png, decode_jpeg
 from schemas.perception import FruitList, FruitQuery, ImageAnnotations, SceneUpdate
@@ -26,11 +29,11 @@ from schemas.sim import BaseState, CameraFrame, CameraRequest, JointState
 from services.perception import markers
 from services.perception.camera_info import read_camera_info
 from services.perception.camera_rays import CameraRays, LensMismatch
+from services.perception.canopy import CanopyRecords, CanopySettings, surveyed_trees
 from services.perception.config import PerceptionConfig
 from services.perception.detector.inference import Detection, Detector
 from services.perception.fruit_map import FruitMap, Observation, TrackedFruit
-from services.perception.kinematics import base_in_map, nominal_camera_in_tcp, tcp_in_base
-from services.perception.localise import localise
+from services.perception.localise import Rays, localise
 from services.perception.mount_file import read_mount
 from services.perception.states import StateBuffer
 
@@ -49,6 +52,11 @@ class PerceptionService:
         self._camera_in_tcp = (nominal_camera_in_tcp() if config.hand_eye is None
                                else read_mount(config.hand_eye, config.hand_eye_method))
         self._fruits = FruitMap(config.gate_m, merge_share=config.merge_share)
+        self._canopy = CanopyRecords(
+            surveyed_trees(config.world), CanopySettings(
+                config.canopy_voxel_m, config.canopy_margin_m, config.canopy_pixel_stride,
+                config.max_range_m, config.depth_noise_per_m2))
+        self._lock = threading.Lock()  # the canopy's queryable runs on a thread of its own
         self._joints: StateBuffer[JointState] = StateBuffer()
         self._bases: StateBuffer[BaseState] = StateBuffer()
         self._subscriptions = [
@@ -59,6 +67,7 @@ class PerceptionService:
         self._last: _Fused | None = None  # the image fused last
         self._service = node.serve(node.keys.fruits, FruitQuery, self._on_query,
                                    after_reply=self._fuse_deferred)
+        self._canopy_service = node.serve(node.keys.canopy, CanopyQuery, self._on_canopy)
 
     def run(self) -> None:
         self._node.announce()
@@ -85,7 +94,9 @@ class PerceptionService:
                              image_stamp=job.frame.header.stamp, sim_time=job.frame.sim_time,
                              detections=0, fruits=[], detect_ms=0.0, pending=True,
                              total_ms=round((time.monotonic() - started) * 1000, 2))
-        return self._reply(query, self._fuse(job), started)
+        with self._lock:
+            fused = self._fuse(job)
+        return self._reply(query, fused, started)
 
     def _take_image(self, query: FruitQuery, started: float) -> _Image:
         frame = self._capture()
@@ -97,16 +108,33 @@ class PerceptionService:
     def _fuse_deferred(self) -> None:
         """After a reply left: fuse the deferred image, if that query was one; a failure is
         told to the next query."""
-        job, self._deferred = self._deferred, None
-        if job is None:
-            return
-        try:
-            self._fuse(job)
-        except Rejected as exc:
-            self._failed.append(str(exc))
-        except Exception as exc:  # told to the next asker, as a handler's error would be
-            log.exception("fusing a deferred image failed")
-            self._failed.append(f"internal error: {exc}")
+        with self._lock:
+            job, self._deferred = self._deferred, None
+            if job is None:
+                return
+            try:
+                self._fuse(job)
+            except Rejected as exc:
+                self._failed.append(str(exc))
+            except Exception as exc:  # told to the next asker, as a handler's error would be
+                log.exception("fusing a deferred image failed")
+                self._failed.append(f"internal error: {exc}")
+
+    def _on_canopy(self, query: CanopyQuery) -> CanopyReport:
+        """What the depth images have seen of a tree's canopy (or every tree's), the deferred
+        image included; shown in the recording as the unseen voxels."""
+        self._fuse_deferred()
+        with self._lock:
+            if query.reset:
+                self._canopy.reset()
+            if query.tree_id is not None and query.tree_id not in self._canopy.trees:
+                raise Rejected(f"no surveyed tree {query.tree_id!r}", FailureCode.BAD_REQUEST)
+            ids = [query.tree_id] if query.tree_id is not None else list(self._canopy.trees)
+            records = [self._canopy.trees[i] for i in ids]
+            trees = [r.message() for r in records]
+            unseen = markers.unseen_canopy(Time.now(), records, MAP)
+        self._node.publish(self._node.keys.canopy_markers, SceneUpdate, **unseen)
+        return CanopyReport(header=self._node.header(self._node.keys.canopy), trees=trees)
 
     def _fuse(self, job: _Image) -> _Fused:
         frame = job.frame
@@ -119,8 +147,10 @@ class PerceptionService:
         detect_ms = (time.monotonic() - detected) * 1000
         if job.forget:
             self._fruits.forget()
+        rays = self._lens(frame)
         seen = {f.id for f in self._fruits.add(
-            self._observations(frame, detections, depth, job.camera_in_map))}
+            self._observations(detections, depth, rays, job.camera_in_map))}
+        self._canopy.integrate(depth, rays.xy, job.camera_in_map)
         stamp = frame.header.stamp
         self._publish(stamp, detections)
         fused = _Fused(frame, job.base_from_map, seen, len(detections), detect_ms, job.started)
@@ -168,12 +198,14 @@ class PerceptionService:
         camera = base_pose @ tcp_in_base(np.array(joints.position)) @ self._camera_in_tcp
         return camera, np.linalg.inv(base_pose)
 
-    def _observations(self, frame: CameraFrame, detections: list[Detection], depth: np.ndarray,
-                      camera_in_map: np.ndarray) -> list[Observation]:
+    def _lens(self, frame: CameraFrame) -> Rays:
         try:
-            rays = self._rays.of(frame.intrinsics)
+            return self._rays.of(frame.intrinsics)
         except LensMismatch as exc:
             raise Rejected(str(exc)) from exc
+
+    def _observations(self, detections: list[Detection], depth: np.ndarray, rays: Rays,
+                      camera_in_map: np.ndarray) -> list[Observation]:
         found = []
         for d in detections:
             fruit = localise(d.box, depth, rays, self._config.depth_noise_per_m2)

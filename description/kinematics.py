@@ -1,7 +1,7 @@
-"""Where the camera is: base_link -> tcp by the URDF's forward kinematics at the image's joint
-angles (Pinocchio), then tcp -> camera by the hand-eye calibration, then map <- base_link by the
-robot's own pose estimate. The URDF's camera mount is only the starting guess before a
-calibration."""
+"""Where the camera is (for perception and the view planner): base_link -> tcp by the URDF's
+forward kinematics at the image's joint angles (Pinocchio), then tcp -> camera by the hand-eye
+calibration, then map <- base_link by the robot's own pose estimate. The URDF's camera mount is
+only the starting guess before a calibration."""
 
 from __future__ import annotations
 

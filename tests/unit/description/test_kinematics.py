@@ -8,9 +8,9 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 import description
+from description.kinematics import base_in_map, nominal_camera_in_tcp, tcp_in_base
 from schemas.geometry import Pose2D
 from services.harvest.arm.kinematics import arm_kinematics
-from services.perception.kinematics import base_in_map, nominal_camera_in_tcp, tcp_in_base
 
 
 def _origin(joint) -> np.ndarray:
