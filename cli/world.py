@@ -1,8 +1,10 @@
-"""`orchard world generate|check`, and the embedded default world of the fleet commands."""
+"""`orchard world generate|check|visibility`, and the embedded default world of the fleet
+commands."""
 
 from __future__ import annotations
 
 import argparse
+import json
 from pathlib import Path
 
 from rich.console import Console
@@ -24,6 +26,14 @@ def add_parsers(subparsers) -> None:
     check = sub.add_parser("check", help="validate a world file")
     check.add_argument("file", type=Path)
     check.set_defaults(handler=_check)
+    ceiling = sub.add_parser("visibility", help="the share of a world's fruits some camera view "
+                             "from some reachable base pose shows (reads the truth: for "
+                             "evaluation); a few minutes a world")
+    which = ceiling.add_mutually_exclusive_group(required=True)
+    which.add_argument("--world", type=Path, help="world file")
+    which.add_argument("--seed", type=seed, help="a generated world's seed")
+    ceiling.add_argument("--json", action="store_true", help="end stdout with a JSON line")
+    ceiling.set_defaults(handler=_visibility)
 
 
 def default_world(seed: int, directory: Path) -> Path:
@@ -56,4 +66,19 @@ def _check(args: argparse.Namespace, console: Console) -> int:
     world = load_world(args.file)
     console.print(f"{args.file}: valid ({len(world.trees)} trees, {len(world.fruits)} fruits, "
                   f"{len(world.obstacles)} obstacles)")
+    return 0
+
+
+def _visibility(args: argparse.Namespace, console: Console) -> int:
+    from evaluation.visibility import visibility_ceiling  # the simulator: only when asked
+
+    world = load_world(args.world) if args.world else generate_world(args.seed)
+    ceiling = visibility_ceiling(world)
+    console.print(f"{world.name}: {ceiling.visible}/{ceiling.fruits} fruits "
+                  f"({100 * ceiling.share:.1f} %) show in some view ({ceiling.views} views from "
+                  f"{ceiling.bases} base poses)")
+    for tree, (visible, fruits) in ceiling.per_tree.items():
+        console.print(f"  {tree}: {visible}/{fruits}")
+    if args.json:
+        print(json.dumps({"world": world.name, **ceiling.as_dict()}))
     return 0

@@ -25,3 +25,4 @@ class FailureCode(StrEnum):
     NOT_REACHABLE = "not_reachable"  # a navigation goal off the map, blocked, or with no path
     BELOW_THRESHOLD = "below_threshold"  # a fruit whose CRS is below the system's threshold
     OUTSIDE_WORKSPACE = "outside_workspace"  # a fruit beyond the arm's workspace boundary
+    NO_GRASP = "no_grasp"  # the map passed it, the pick's model (with the trees) has no grasp

@@ -165,6 +165,16 @@ class Keys:
     def grid(self) -> str:
         return self.of("navigation", "grid")
 
+    @property
+    def grid_view(self) -> str:
+        """foxglove.Grid: the occupancy grid, for Foxglove's 3D panel."""
+        return self.of("navigation", "grid_view")
+
+    @property
+    def world_scene(self) -> str:
+        """foxglove.SceneUpdate: the surveyed orchard (trunks, branches, canopies, obstacles)."""
+        return self.of("navigation", "world_scene")
+
     # perception
     @property
     def fruits(self) -> str:

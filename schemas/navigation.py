@@ -6,8 +6,8 @@ import math
 
 from pydantic import Field
 
-from schemas.base import Message, Strict
-from schemas.geometry import Pose2D, Twist2D
+from schemas.base import Message, Strict, Time
+from schemas.geometry import Pose, Pose2D, Twist2D
 
 
 class NavigateGoal(Strict):
@@ -48,6 +48,32 @@ class OccupancyGrid(Message):
     height: int = Field(gt=0)
     origin_x: float
     origin_y: float
+    data: str = Field(json_schema_extra={"contentEncoding": "base64"})
+
+
+class Vector2(Strict):
+    x: float = Field(gt=0)
+    y: float = Field(gt=0)
+
+
+class PackedElementField(Strict):
+    name: str
+    offset: int = Field(ge=0)
+    type: int = Field(ge=0, le=8, description="1: UINT8")
+
+
+class GridView(Message):
+    """foxglove.Grid, field for field: the occupancy grid for Foxglove's 3D panel (one uint8
+    field `occupancy`, 0 free, 100 occupied), plus our header."""
+
+    timestamp: Time
+    frame_id: str = "map"
+    pose: Pose = Field(description="The (0, 0) cell's corner in frame_id")
+    column_count: int = Field(gt=0)
+    cell_size: Vector2
+    row_stride: int = Field(gt=0)
+    cell_stride: int = Field(gt=0)
+    fields: list[PackedElementField]
     data: str = Field(json_schema_extra={"contentEncoding": "base64"})
 
 

@@ -130,6 +130,14 @@ class CubePrimitive(Strict):
     color: Color
 
 
+class CylinderPrimitive(Strict):
+    pose: Pose
+    size: Vector3 = Field(description="x, y: diameters; z: height (along the pose's z)")
+    bottom_scale: float = 1.0
+    top_scale: float = 1.0
+    color: Color
+
+
 class TextPrimitive(Strict):
     pose: Pose
     billboard: bool = True
@@ -157,6 +165,7 @@ class SceneEntity(Strict):
     frame_locked: bool = False
     spheres: list[SpherePrimitive] = []
     cubes: list[CubePrimitive] = []
+    cylinders: list[CylinderPrimitive] = []
     lines: list[LinePrimitive] = []
     texts: list[TextPrimitive] = []
 

@@ -47,6 +47,8 @@ def _by_subject() -> dict[tuple[str, str], type[BaseModel]]:
         k.cmd_vel: sim.BaseCommand,
         k.path: navigation.Path,
         k.grid: navigation.OccupancyGrid,
+        k.grid_view: navigation.GridView,
+        k.world_scene: perception.SceneUpdate,
         k.fruits: perception.FruitQuery,
         k.fruit_reports: perception.FruitList,
         k.detections: perception.ImageAnnotations,
@@ -88,6 +90,7 @@ FOXGLOVE_SCHEMAS = {
     sim.FrameTransforms: "foxglove.FrameTransforms",
     perception.ImageAnnotations: "foxglove.ImageAnnotations",
     perception.SceneUpdate: "foxglove.SceneUpdate",
+    navigation.GridView: "foxglove.Grid",
 }
 
 

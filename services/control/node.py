@@ -206,10 +206,11 @@ class ControlService:
 
     def _harvest_stations(self, goal: ServerGoal, index: int, count: int,
                           nominal: StopReport) -> list[StopReport]:
-        """irm: the fruits the map ruled out from the nominal stop, from stations planned by
-        inverse reachability (a station whose footprint is blocked is never proposed)."""
-        left = [o for o in nominal.outcomes
-                if o.outcome == "skipped" and o.code is FailureCode.BELOW_THRESHOLD]
+        """irm: the fruits ruled out from the nominal stop (by the map, or for want of a grasp
+        among the trees), from stations planned by inverse reachability (a station whose
+        footprint is blocked is never proposed)."""
+        left = [o for o in nominal.outcomes if o.outcome == "skipped"
+                and o.code in (FailureCode.BELOW_THRESHOLD, FailureCode.NO_GRASP)]
         if not left or goal.cancel_requested.is_set():
             return []
         try:

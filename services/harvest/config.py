@@ -3,6 +3,8 @@ threshold, the drop pose over the bin, and the fixed costs its time accounts for
 
 from __future__ import annotations
 
+from typing import Literal
+
 from pydantic import Field
 
 from schemas.base import Strict
@@ -45,6 +47,10 @@ class HarvestConfig(Strict):
                                    "arm's obstacles and the stations' grid; its fruits unused")
     map_path: str = Field(default=str(DEFAULT_MAP_PATH), description="The reachability map "
                           "(built and cached when absent; its IRM beside it)")
+    decision: Literal["map", "map_and_trees"] = Field(
+        default="map_and_trees", description="What rm and irm attempt: map: the CRS threshold "
+        "alone (the paper's; Tables 1 and 2); map_and_trees: also a collision-free grasp by "
+        "the pick's IK among the surveyed trunks and branches")
     percentile: float = Field(default=40.0, ge=0, le=100, description="rm and irm attempt a "
                               "fruit whose CRS reaches this percentile of the map's")
     station_margin_m: float = Field(

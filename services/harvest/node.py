@@ -48,6 +48,7 @@ from services.harvest.config import HarvestConfig
 from services.harvest.fabric_arm import FabricArm
 from services.harvest.goal_run import GoalRun
 from services.harvest.mission_clock import MissionClock
+from services.harvest.pick.grasp_pose import solve_grasp
 from services.harvest.pick.motion import MotionPlanningError, MotionSettings
 from services.harvest.pick.scene import PlanningScene, map_to_arm_base, tree_obstacles
 from services.harvest.pick.sequence import ArmFailed, Canceled, Picker
@@ -169,9 +170,11 @@ class HarvestService:
         # at a station planned for them, its fruits are attempted as far as the arm reaches:
         # the planner chose the pose for their grasps, the map's threshold was for the stop
         system = "basic" if wanted is not None else goal.goal.system
+        check = None if self._config.decision == "map" else (
+            lambda fruit: solve_grasp(picker.scene, fruit, arm.joints()) is not None)
         candidates = select(system, [f.id for f in fruits],
                             map_to_arm_base(points, base), tcp[0], self._maps.rmap,
-                            SHOULDER_IN_LINK0, self._radius, self._config.percentile)
+                            SHOULDER_IN_LINK0, self._radius, self._config.percentile, check)
         run = GoalRun(goal, {f.id: f.position_map for f in fruits}, len(candidates))
         for candidate in candidates:
             run.outcomes.append(self._attempt(run, candidate, picker, arm, spent))

@@ -2,7 +2,10 @@
 
 - basic: every fruit inside the arm's workspace boundary, a sphere about the shoulder;
 - rm and irm: only fruits whose composite reachability score (CRS, weights HI:RI:MI 5:3:2 in the
-  map) clears the percentile threshold (40th by default), the paper's best.
+  map) clears the percentile threshold (40th by default), the paper's best; and, unless the
+  decision is the map's alone (`decision = "map"`, what Tables 1 and 2 evaluate), only those the
+  pick's own IK finds a collision-free grasp for among the surveyed trunks and branches, which
+  the map's model of the arm does not know.
 
 Fruits are attempted nearest the camera first (section 3.3). At a station planned for known
 fruits, the views perceived from are those that look nearest them.
@@ -10,6 +13,7 @@ fruits, the views perceived from are those that look nearest them.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -40,8 +44,10 @@ def workspace_radius(rmap: ReachabilityMap, shoulder: np.ndarray) -> float:
 
 def select(system: str, ids: list[str], link0_points: np.ndarray, camera_link0: np.ndarray,
            rmap: ReachabilityMap, shoulder: np.ndarray, radius_m: float,
-           percentile: float) -> list[Candidate]:
-    """Every fruit with its scores and whether `system` attempts it, nearest the camera first."""
+           percentile: float,
+           grasp_check: Callable[[np.ndarray], bool] | None = None) -> list[Candidate]:
+    """Every fruit with its scores and whether `system` attempts it, nearest the camera first.
+    `grasp_check(link0 point)`: rm's and irm's further test of a fruit the map passed."""
     points = np.atleast_2d(np.asarray(link0_points, float)).reshape(-1, 3)
     scores = rmap.query(points) if len(points) else {"crs": np.zeros(0), "hi": np.zeros(0),
                                                       "ri": np.zeros(0)}
@@ -60,6 +66,9 @@ def select(system: str, ids: list[str], link0_points: np.ndarray, camera_link0: 
             code = FailureCode.BELOW_THRESHOLD
             why = "" if attempt else (f"CRS {crs:.3f} below the {percentile:g}th percentile "
                                       f"({threshold:.3f})")
+            if attempt and grasp_check is not None and not grasp_check(points[i]):
+                attempt, code = False, FailureCode.NO_GRASP
+                why = "no collision-free grasp from here among the surveyed trees"
         out.append(Candidate(ids[i], points[i], crs, hi, attempt, why, None if attempt else code))
     return out
 

@@ -14,18 +14,21 @@ import time
 from description import BASE_FRAME, FOOTPRINT_LENGTH, FOOTPRINT_WIDTH
 from fabric.action import Aborted, ActionServer, ServerGoal
 from fabric.node import Node, Rejected
+from schemas.base import Time
 from schemas.failure import FailureCode
 from schemas.geometry import Pose2D, Twist2D, compose
 from schemas.navigation import (
+    GridView,
     NavigateFeedback,
     NavigateGoal,
     NavigateResult,
     OccupancyGrid,
     Path,
 )
+from schemas.perception import SceneUpdate
 from schemas.sim import BaseCommand, BaseState, FrameTransforms, LaserScan
 from schemas.world import load_world
-from services.navigation import messages
+from services.navigation import messages, views
 from services.navigation.base_states import BaseStates
 from services.navigation.config import NavigationConfig
 from services.navigation.follower import PathFollower, Phase, Tolerances
@@ -51,7 +54,8 @@ class NavigationService:
                                          attempts=config.planner_attempts, seed=config.seed,
                                          start_escape_m=config.start_escape_m,
                                          max_reverse_m=config.max_reverse_m)
-        self._use_grid(world_grid(load_world(config.world), config.grid_resolution_m))
+        self._world = load_world(config.world)
+        self._use_grid(world_grid(self._world, config.grid_resolution_m))
         self._states = BaseStates()
         self._scan: LaserScan | None = None
         self._laser_mounts: dict[str, Pose2D] = {}
@@ -91,6 +95,10 @@ class NavigationService:
         self._node.publish(self._node.keys.grid, OccupancyGrid, resolution=grid.resolution,
                            width=grid.width, height=grid.height, origin_x=grid.origin_x,
                            origin_y=grid.origin_y, data=grid.occupancy_bytes())
+        stamp = Time.now()
+        self._node.publish(self._node.keys.grid_view, GridView, **views.grid_view(stamp, grid))
+        self._node.publish(self._node.keys.world_scene, SceneUpdate,
+                           **views.world_scene(stamp, self._world))
 
     def _on_scan(self, scan: LaserScan) -> None:
         self._scan = scan

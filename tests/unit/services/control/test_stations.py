@@ -1,5 +1,7 @@
-"""irm: the mission executor asks for stations for the fruits the reachability map ruled out from
-the nominal stop (code below_threshold), and for no others (in-memory fabric, scripted services).
+"""irm: the mission executor asks for stations for the fruits ruled out from the nominal stop
+(codes below_threshold and no_grasp), and for no others; in the paper's one-lane protocol it also
+looks from the view stations the harvest service plans, this lane's at once and the other lane's
+on one pass back (in-memory fabric, scripted services).
 """
 
 from __future__ import annotations
@@ -11,7 +13,7 @@ from fabric.memory import MemoryTransport
 from fabric.node import Node
 from schemas.action import GoalStatus
 from schemas.failure import FailureCode
-from schemas.geometry import Twist2D, Vector3
+from schemas.geometry import Pose2D, Twist2D, Vector3
 from schemas.harvest import (
     FruitOutcome,
     HarvestFeedback,
@@ -19,6 +21,9 @@ from schemas.harvest import (
     HarvestResult,
     StationPlan,
     StationRequest,
+    ViewStation,
+    ViewStationPlan,
+    ViewStationRequest,
 )
 from schemas.mission import MissionFeedback, MissionGoal, MissionResult
 from schemas.sim import BaseState
@@ -39,21 +44,43 @@ OUTCOMES = [
     _skipped("too_far", "outside the workspace (1.40 m from the shoulder, boundary 1.10 m)",
              FailureCode.OUTSIDE_WORKSPACE),
     _skipped("text_only", "CRS 0.200 below the 40th percentile (0.300)", None),
+    _skipped("no_grasp", "no collision-free grasp from here among the surveyed trees",
+             FailureCode.NO_GRASP),
     FruitOutcome(fruit_id="picked", outcome="harvested", position_map=Vector3(x=3.5, y=0.0,
                                                                              z=1.2)),
 ]
 
 
+def _view(x: float, y: float, yaw: float) -> ViewStation:
+    return ViewStation(pose=Pose2D(x=x, y=y, yaw=yaw), views=[4, 1], gain_voxels=100.0)
+
+
 class ScriptedHarvest:
-    """Answers every harvest goal with OUTCOMES, and every station request with no station."""
+    """Answers every harvest goal with OUTCOMES, every station request with no station, and
+    every view-station request with one station in each lane beside the tree's stop."""
 
     def __init__(self, node: Node) -> None:
         self._node = node
         self.asked: list[list[str]] = []
+        self.goals: list[HarvestGoal] = []
+        self.viewed: list[str] = []
         self._server = ActionServer(node, node.keys.harvest, HarvestGoal, HarvestFeedback,
-                                    HarvestResult, lambda _: HarvestResult(outcomes=OUTCOMES,
-                                                                           sim_seconds=1.0))
+                                    HarvestResult, self._harvest)
         node.serve(node.keys.stations, StationRequest, self._on_stations)
+        node.serve(node.keys.view_stations, ViewStationRequest, self._on_view_stations)
+
+    def _harvest(self, goal) -> HarvestResult:
+        self.goals.append(goal.goal)
+        return HarvestResult(outcomes=OUTCOMES, sim_seconds=1.0)
+
+    def _on_view_stations(self, request: ViewStationRequest) -> ViewStationPlan:
+        self.viewed.append(request.tree_id)
+        stop = next(t for t in generate_world(2).trees if t.id == request.tree_id)
+        here, there = stop.nominal_stop, stop.far_stop
+        return ViewStationPlan(header=self._node.header(self._node.keys.view_stations),
+                               stations=[_view(there.x, there.y, there.yaw),
+                                         _view(here.x + 0.3, here.y, here.yaw)],
+                               unseen_voxels=500)
 
     def _on_stations(self, request: StationRequest) -> StationPlan:
         self.asked.append([f.id for f in request.fruits])
@@ -83,11 +110,44 @@ def harvest(tmp_path):
     transport.close()
 
 
-def test_stations_are_asked_for_the_fruits_below_the_threshold_alone(harvest) -> None:
-    client, scripted = harvest
-    handle = client.send_goal(MissionGoal(kind="harvest", system="irm", tree_ids=["tree1"]))
+def _run(client, goal: MissionGoal) -> MissionResult:
+    handle = client.send_goal(goal)
     assert handle.wait(30.0)
     outcome = handle.result(timeout=5.0)
     assert outcome.status is GoalStatus.SUCCEEDED, outcome.reason
-    assert outcome.result.stops[0].outcomes == OUTCOMES
-    assert scripted.asked == [["ruled_out"]]
+    return outcome.result
+
+
+def test_stations_are_asked_for_the_fruits_ruled_out_alone(harvest) -> None:
+    client, scripted = harvest
+    result = _run(client, MissionGoal(kind="harvest", system="irm", tree_ids=["tree1"],
+                                      sides="both"))
+    assert result.stops[0].outcomes == OUTCOMES
+    assert scripted.asked[0] == ["ruled_out", "no_grasp"]
+    assert scripted.viewed == []  # the fixed tour of both lanes looks from its far stops
+
+
+def test_one_lane_irm_looks_from_this_lanes_view_stations_at_once_and_the_others_on_the_way_back(
+        harvest) -> None:
+    client, scripted = harvest
+    result = _run(client, MissionGoal(kind="harvest", system="irm", tree_ids=["tree1", "tree2"],
+                                      sides="lane"))
+    assert scripted.viewed == ["tree1", "tree2"]
+    visits = [(s.tree_id, s.side, s.station) for s in result.stops]
+    assert visits == [("tree1", "lane", False), ("tree1", "lane", True),
+                      ("tree2", "lane", False), ("tree2", "lane", True),
+                      ("tree2", "far", True), ("tree1", "far", True)]
+    goals = scripted.goals
+    assert [g.forget for g in goals] == [True, False, True, False, True, True]
+    assert [g.views for g in goals] == [None, [4, 1], None, [4, 1], [4, 1], [4, 1]]
+    # every harvest's ruled-out fruits get stations, from a view station in its own lane
+    assert len(scripted.asked) == 6
+
+
+@pytest.mark.parametrize("system", ["basic", "rm"])
+def test_the_baselines_stay_at_the_nominal_stops(harvest, system: str) -> None:
+    client, scripted = harvest
+    result = _run(client, MissionGoal(kind="harvest", system=system, tree_ids=["tree1"],
+                                      sides="lane"))
+    assert [s.station for s in result.stops] == [False]
+    assert scripted.viewed == [] and scripted.asked == []

@@ -130,3 +130,26 @@ def test_a_station_looks_from_the_views_that_point_nearest_the_fruits(k: int) ->
 
     others = sorted(LOOK_JOINTS, key=angle)
     assert list(chosen) == others[:3]
+
+
+@pytest.mark.parametrize("system", ["rm", "irm"])
+def test_a_fruit_the_map_passes_but_the_pick_cannot_grasp_is_not_attempted(system) -> None:
+    blocked = ROW_POINTS[1]  # v1: CRS 0.5, the map's best
+    candidates = select(system, ROW_IDS, ROW_POINTS, ROW_SHOULDER, _row_map(), ROW_SHOULDER,
+                        ROW_RADIUS_M, 40.0,
+                        grasp_check=lambda p: not np.allclose(p, blocked))
+    assert _attempted(candidates) == ["v2", "v4"]
+    v1 = next(c for c in candidates if c.fruit_id == "v1")
+    assert v1.code is FailureCode.NO_GRASP and "surveyed trees" in v1.reason
+    # the map's own verdict comes first: a fruit below the threshold keeps its code
+    v0 = next(c for c in candidates if c.fruit_id == "v0")
+    assert v0.code is FailureCode.BELOW_THRESHOLD
+
+
+def test_basic_asks_no_grasp_check() -> None:
+    def refuse(_):
+        raise AssertionError("basic attempts every fruit in the workspace")
+
+    candidates = select("basic", ROW_IDS, ROW_POINTS, ROW_SHOULDER, _row_map(), ROW_SHOULDER,
+                        ROW_RADIUS_M, 40.0, grasp_check=refuse)
+    assert _attempted(candidates) == ["v0", "v1", "v2", "v3", "v4"]

@@ -1,5 +1,5 @@
-"""The simulator's own tests share one way to make a simulator: PyBullet in DIRECT mode, no
-state file, closed after the test."""
+"""The integration tests that run a simulator in-process share one way to make it: PyBullet in
+DIRECT mode, no state file, closed after the test."""
 
 from __future__ import annotations
 
