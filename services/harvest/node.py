@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import logging
 import math
+import time
 
 import numpy as np
 
@@ -62,6 +63,7 @@ from services.harvest.views.gain import Record
 from services.harvest.views.stations import (
     camera_poses_in_base,
     candidate_poses,
+    next_best_views,
     plan_view_stations,
 )
 
@@ -124,13 +126,7 @@ class HarvestService:
         tree = next((t for t in self._world.trees if t.id == request.tree_id), None)
         if tree is None:
             raise Rejected(f"no surveyed tree {request.tree_id!r}", FailureCode.BAD_REQUEST)
-        try:
-            report = self._node.request(self._node.keys.canopy,
-                                        CanopyQuery(tree_id=tree.id), CanopyReport,
-                                        timeout=self._config.request_timeout_s)
-            record = Record.of(report.trees[0])
-        except (RequestError, CanopyDecodeError, IndexError) as exc:
-            raise Rejected(f"no canopy record of {tree.id}: {exc}", FailureCode.NO_REPLY) from exc
+        record = self._canopy(tree.id)
         clear = [p for p in candidate_poses(tree, self._config.views.offsets_m)
                  if self._context.footprint.exact(p.x, p.y, p.yaw)
                  and (request.exclude_lane_of is None
@@ -154,13 +150,23 @@ class HarvestService:
         goal.publish_feedback(HarvestFeedback(phase="perceive", recognised=0, harvested=0,
                                               remaining=0))
         wanted, looks = goal.goal.fruit_ids, self._config.look_joints
+        adaptive = goal.goal.views is None and wanted is None and self._config.views.adaptive
         if goal.goal.views is not None:
             views = tuple(looks[i] for i in goal.goal.views)
+        elif adaptive:
+            views = tuple(looks[i] for i in self._config.views.first_views)
         else:
             views = looks if wanted is None else station_views(
                 looks, wanted, self._known, base, self._config.station_views)
         try:
-            perceived = self._perceive(goal.goal.forget, views, spent, picker, arm)
+            if goal.goal.forget:
+                self._tried.clear()
+            captured = self._look_from(views, goal.goal.forget, spent, picker, arm)
+            if adaptive:
+                more = self._next_best_views(base, spent)
+                captured += self._look_from(more, goal.goal.forget and not captured, spent,
+                                            picker, arm)
+            perceived = self._fused(captured)
         except Canceled:
             return HarvestResult(outcomes=[], sim_seconds=round(spent.total, 3))
         fruits = [f for f in perceived.fruits if wanted is None or f.id in wanted]
@@ -217,13 +223,39 @@ class HarvestService:
         except RequestError as exc:
             raise Aborted(f"no fruits from perception: {exc}") from exc
 
-    def _perceive(self, forget: bool, views: tuple, spent: MissionClock, picker: Picker,
-                  arm: FabricArm) -> FruitList:
-        """Look from each view in turn; perception fuses them (from scratch on a new tree). The
-        queries are deferred: perception detects in one view's image while the arm moves to
-        the next, and the fruits of all come with a last query that takes no image."""
-        if forget:
-            self._tried.clear()
+    def _next_best_views(self, base: Pose2D, spent: MissionClock) -> tuple:
+        """The other views worth taking at this tree's stop, by what the first left unseen
+        (all of them where the canopy record cannot be had)."""
+        started = time.perf_counter()
+        first = self._config.views.first_views
+        others = [i for i in range(len(self._config.look_joints)) if i not in first]
+        tree = min(self._world.trees, key=lambda t: math.hypot(
+            t.canopy.center[0] - base.x, t.canopy.center[1] - base.y))
+        try:
+            record = self._canopy(tree.id)
+        except Rejected as exc:
+            log.warning("every view: %s", exc)
+            chosen = others
+        else:
+            chosen = next_best_views(record, base, self._cameras, others,
+                                     self._config.views.lens(), self._config.views.planning())
+        spent.add(0.0, time.perf_counter() - started, 0)
+        log.info("%s: views %s after %s", tree.id, chosen, list(first))
+        return tuple(self._config.look_joints[i] for i in chosen)
+
+    def _canopy(self, tree_id: str) -> Record:
+        try:
+            report = self._node.request(self._node.keys.canopy, CanopyQuery(tree_id=tree_id),
+                                        CanopyReport, timeout=self._config.request_timeout_s)
+            return Record.of(report.trees[0])
+        except (RequestError, CanopyDecodeError, IndexError) as exc:
+            raise Rejected(f"no canopy record of {tree_id}: {exc}", FailureCode.NO_REPLY) from exc
+
+    def _look_from(self, views: tuple, forget: bool, spent: MissionClock, picker: Picker,
+                   arm: FabricArm) -> int:
+        """Look from each view in turn; perception fuses them (from scratch on a new tree, when
+        `forget`). The queries are deferred: perception detects in one view's image while the
+        arm moves to the next. Returns how many views were taken."""
         captured = 0
         for i, view in enumerate(views):
             try:
@@ -235,6 +267,10 @@ class HarvestService:
             self._ask_fruits(FruitQuery(forget=forget and not captured, defer=True))
             captured += 1
             spent.add(0.0, 0.0, 0, captures=1)
+        return captured
+
+    def _fused(self, captured: int) -> FruitList:
+        """The fruits of every view taken, with a last query that takes no image."""
         if not captured:
             raise Aborted("no view of the tree could be reached")
         fruits = self._ask_fruits(FruitQuery(capture=False))

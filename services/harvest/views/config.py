@@ -10,6 +10,13 @@ from services.harvest.views.stations import ViewPlanning
 
 
 class ViewConfig(Strict):
+    adaptive: bool = Field(
+        default=True, description="At a tree's stop, look from `first_views`, then from those "
+        "of the other views that add at least `min_view_gain_voxels` (next best view); false: "
+        "from every view")
+    first_views: tuple[int, ...] = Field(
+        default=(1, 4, 7), min_length=1, description="Looked from first at a stop (indices "
+                                                     "of look_joints: each row's middle)")
     unseen_opacity: float = Field(
         default=0.5, ge=0, le=1, description="The chance an unseen voxel on a line of sight "
         "hides what lies behind it (it may be a leaf; 0: unseen space is clear)")

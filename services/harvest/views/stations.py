@@ -82,3 +82,15 @@ def camera_poses_in_base(look_joints: tuple) -> np.ndarray:
     """(V, 4, 4) each look pose's camera (optical frame) in base_link, by the URDF's mount."""
     mount = nominal_camera_in_tcp()
     return np.array([tcp_in_base(np.array(joints)) @ mount for joints in look_joints])
+
+
+def next_best_views(record: Record, base: Pose2D, cameras_in_base: np.ndarray,
+                    candidates: list[int], lens: Lens, planning: ViewPlanning) -> list[int]:
+    """Of the look poses `candidates` (indices), those worth taking from `base` given what the
+    record has seen, best first: each adds at least `min_view_gain` expected voxels."""
+    if not candidates or not len(record.targets):
+        return []
+    cameras = camera_poses(base, cameras_in_base[candidates])
+    seen = np.array([visibility(record, c, lens, planning.unseen_opacity) for c in cameras])
+    chosen, _ = choose_views(seen, None, planning.min_view_gain, len(candidates))
+    return [candidates[i] for i in chosen]
