@@ -35,6 +35,10 @@ def add_parsers(subparsers) -> None:
     replay.add_argument("file", type=Path)
     replay.add_argument("--speed", type=positive_float, default=1.0)
     replay.add_argument("--summary", action="store_true", help="print channels and counts only")
+    replay.add_argument("--unseen-plot", type=Path, metavar="PNG",
+                        help="draw what a tree's stops left unseen and the stations irm looked "
+                             "from (with --tree), instead of replaying")
+    replay.add_argument("--tree", default="tree1", help="the tree of --unseen-plot")
     replay.add_argument("--into-live", action="store_true",
                         help=f"publish on the recorded keys, not under {REPLAY_PREFIX}/; refused "
                              "where a running fleet owns them")
@@ -42,6 +46,16 @@ def add_parsers(subparsers) -> None:
 
 
 def _replay(args: argparse.Namespace, console: Console) -> int:
+    if args.unseen_plot is not None:
+        from services.harvest.views.plot import plot_unseen  # matplotlib: only when asked
+
+        try:
+            shown = plot_unseen(args.file, args.tree, args.unseen_plot)
+        except recording.RecordingError as exc:
+            raise InputError(str(exc)) from exc
+        emit(args, console, shown, f"wrote {args.unseen_plot}: {shown['unseen_first']} unseen "
+             f"voxels after the first views, {shown['unseen_last']} at the end")
+        return 0
     if args.summary:
         summary = summarize_recording(args.file)
         if not args.json:

@@ -111,7 +111,7 @@ class ControlService:
         # the paper's protocol: irm relocates for what the lane's stops could not see as well
         seeking = harvesting and goal.goal.system == "irm" and goal.goal.sides == "lane"
         if seeking:
-            self._forget_canopy()
+            self._canopy(CanopyQuery(reset=True))
         reports: list[StopReport] = []
         far: list[tuple[int, ViewStation]] = []  # views from the other lane, for later
         for index, stop in enumerate(stops):
@@ -133,18 +133,20 @@ class ControlService:
             if goal.cancel_requested.is_set():
                 break
             reports += self._harvest_view(goal, index, len(stops), stops[index], station, True)
+        if seeking:
+            self._canopy(CanopyQuery())  # the recording's last word on what stayed unseen
         return MissionResult(kind=goal.goal.kind,
                              system=goal.goal.system if harvesting else None, stops=reports,
                              sim_seconds=round(self._sim_time - started_sim, 3),
                              wall_seconds=round(time.monotonic() - started_wall, 3))
 
-    def _forget_canopy(self) -> None:
-        """A new mission: perception's record of the canopies starts empty."""
+    def _canopy(self, query: CanopyQuery) -> None:
+        """Ask perception's canopy record (a reset at a new mission: it starts empty)."""
         try:
-            self._node.request(self._node.keys.canopy, CanopyQuery(reset=True), CanopyReport,
+            self._node.request(self._node.keys.canopy, query, CanopyReport,
                                timeout=self._config.harvest_timeout_s)
         except RequestError as exc:
-            log.warning("the canopy record was not reset: %s", exc)
+            log.warning("the canopy record did not answer: %s", exc)
 
     def _view_stations(self, stop: Stop) -> tuple[list[ViewStation], list[ViewStation]]:
         """Where to look from for what this stop's views did not see: the stations in this

@@ -74,3 +74,8 @@ def unseen_canopy(stamp: Time, records: list[TreeCanopy], frame_id: str) -> dict
         entities.append({"timestamp": stamp, "frame_id": frame_id,
                          "id": f"unseen/{record.tree_id}", "cubes": cubes})
     return {"entities": entities}
+
+
+def cleared(stamp: Time) -> dict[str, Any]:
+    """foxglove.SceneUpdate fields that delete every entity of the topic."""
+    return {"deletions": [{"timestamp": stamp, "type": 1}], "entities": []}

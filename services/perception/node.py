@@ -132,7 +132,9 @@ class PerceptionService:
             ids = [query.tree_id] if query.tree_id is not None else list(self._canopy.trees)
             records = [self._canopy.trees[i] for i in ids]
             trees = [r.message() for r in records]
-            unseen = markers.unseen_canopy(Time.now(), records, MAP)
+            # a reset's record is all unseen: the recording is told to clear, not sent it all
+            unseen = (markers.cleared(Time.now()) if query.reset
+                      else markers.unseen_canopy(Time.now(), records, MAP))
         self._node.publish(self._node.keys.canopy_markers, SceneUpdate, **unseen)
         return CanopyReport(header=self._node.header(self._node.keys.canopy), trees=trees)
 

@@ -69,7 +69,7 @@ def replay(path: str | Path, publish: Callable[[str, bytes], None], speed: float
     stopped = stop.is_set if stop is not None else lambda: False
     published = 0
     start: tuple[int, float] | None = None  # (first log time, clock then)
-    with closing(_messages_in_log_order(path)) as messages:  # the file closes on a stop too
+    with closing(messages_in_log_order(path)) as messages:  # the file closes on a stop too
         for topic, log_time_ns, data in messages:
             if speed > 0:
                 start = start or (log_time_ns, clock())
@@ -162,7 +162,7 @@ class _Scan:
         self.complete = True
 
 
-def _messages_in_log_order(path: str | Path) -> Generator[tuple[str, int, bytes], None, None]:
+def messages_in_log_order(path: str | Path) -> Generator[tuple[str, int, bytes], None, None]:
     with _open(path) as stream:
         summary = _finished_summary(stream)
         if summary is not None and summary.chunk_indexes:
