@@ -92,8 +92,8 @@ class TreeCanopy:
     def _voxels_along(self, camera: np.ndarray, d: np.ndarray, start: np.ndarray,
                       stop: np.ndarray) -> np.ndarray:
         """Flat indices of the voxels the segments [start, stop] along the rays pass, sampled
-        every half voxel (a voxel a ray only clips may be missed: it is seen by another)."""
-        step = self.voxel_m / 2
+        every 0.7 voxel (a voxel a ray only clips may be missed: a neighbouring ray sees it)."""
+        step = 0.7 * self.voxel_m
         count = np.where(stop > start, np.floor((stop - start) / step).astype(np.int64) + 1, 0)
         ray = np.repeat(np.arange(len(d)), count)
         first = np.cumsum(count) - count
@@ -106,7 +106,9 @@ class TreeCanopy:
         return np.ravel_multi_index(index[inside].T, self.shape)
 
     def _vote(self, flat: np.ndarray, amount: float) -> None:
-        voxels = np.unique(flat)
+        once = np.zeros(self.log_odds.size, bool)  # a voxel votes once an image: no sort needed
+        once[flat] = True
+        voxels = np.flatnonzero(once)
         values = self.log_odds.reshape(-1)
         values[voxels] = np.clip(values[voxels] + amount, LOG_MIN, LOG_MAX)
         self.touched.reshape(-1)[voxels] = True
