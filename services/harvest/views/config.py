@@ -21,8 +21,8 @@ class ViewConfig(Strict):
         default=0.5, ge=0, le=1, description="The chance an unseen voxel on a line of sight "
         "hides what lies behind it (it may be a leaf; 0: unseen space is clear)")
     min_view_gain_voxels: float = Field(
-        default=15.0, ge=0, description="A view is taken while it adds at least this many "
-        "expected unseen canopy voxels (at 5 cm, 15 voxels are 1.9 litres of canopy)")
+        default=8.0, ge=0, description="A view is taken while it adds at least this many "
+        "expected unseen canopy voxels (at 5 cm, 8 voxels are a litre of canopy)")
     min_station_gain_voxels: float = Field(
         default=60.0, ge=0, description="A view station is driven to when its views add at "
                                         "least this many expected voxels")
