@@ -47,7 +47,7 @@ def add_parsers(subparsers) -> None:
 
 def _replay(args: argparse.Namespace, console: Console) -> int:
     if args.unseen_plot is not None:
-        from services.harvest.views.plot import plot_unseen  # matplotlib: only when asked
+        from services.recorder.unseen_plot import plot_unseen  # matplotlib: only when asked
 
         try:
             shown = plot_unseen(args.file, args.tree, args.unseen_plot)

@@ -15,7 +15,6 @@ matplotlib.use("Agg")  # files only: no display on a robot or in CI
 import matplotlib.pyplot as plt
 import numpy as np
 
-from services.harvest.reach.plot import save_figure
 from services.recorder.replay import RecordingError, messages_in_log_order
 
 
@@ -71,6 +70,8 @@ def plot_unseen(path: Path, tree_id: str, out: Path) -> dict:
         ax.autoscale()
     figure.colorbar(image, ax=list(axes), shrink=0.8, label="unseen canopy voxels in the column")
     figure.suptitle("black: the nominal stop; orange: stations (views and grasps)", fontsize=9)
-    save_figure(figure, out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(out, dpi=110)
+    plt.close(figure)
     return {"tree": tree_id, "unseen_first": len(first), "unseen_last": len(last),
             "published": len(records), "stops": len(stops)}
