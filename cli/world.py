@@ -76,9 +76,10 @@ def _visibility(args: argparse.Namespace, console: Console) -> int:
     ceiling = visibility_ceiling(world)
     console.print(f"{world.name}: {ceiling.visible}/{ceiling.fruits} fruits "
                   f"({100 * ceiling.share:.1f} %) show in some view ({ceiling.views} views from "
-                  f"{ceiling.bases} base poses)")
-    for tree, (visible, fruits) in ceiling.per_tree.items():
-        console.print(f"  {tree}: {visible}/{fruits}")
+                  f"{ceiling.bases} base poses); of those {ceiling.reachable} have a grasp from "
+                  "some clear base pose")
+    for tree, (visible, reachable, fruits) in ceiling.per_tree.items():
+        console.print(f"  {tree}: {visible} visible, {reachable} reachable, of {fruits}")
     if args.json:
         print(json.dumps({"world": world.name, **ceiling.as_dict()}))
     return 0

@@ -8,10 +8,17 @@ The sweep: at each tree, each of its two stops (the lane's and the far lane's) s
 row by `offsets_m` and backed off from the canopy by `backoffs_m`, every pose whose footprint is
 clear in navigation's grid (its own margin), and from each the harvest service's look poses,
 rendered by the simulator's camera as built (the robot moved there, arm and all).
+
+Of the fruits some view shows, `reachable` counts those the pick's own IK (the harvest's
+grasp test, with the surveyed trunks and branches) finds a collision-free grasp for from some
+clear base pose: the sweep's, or one facing the fruit from either lane at 0.35-0.65 m from the
+arm base, slid and turned a little. A fruit beyond that (the generator's highest hang 1.6-1.75 m
+up, a metre above the shoulder at the edge of the arm's reach) no system here can harvest.
 """
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -21,7 +28,9 @@ import description
 from evaluation.labelled_views import LabelRule, label_view
 from schemas.geometry import Pose2D
 from schemas.world import Tree, World
+from services.harvest.arm.kinematics import arm_kinematics
 from services.harvest.config import LOOK_JOINTS
+from services.harvest.pick.station_check import station_grasp_check
 from services.sim.config import SimConfig
 from services.sim.simulator import Simulator
 from worldmap import FOOTPRINT_MARGIN_M
@@ -38,7 +47,8 @@ RULE = LabelRule()  # the detector dataset's
 class Ceiling:
     fruits: int
     visible: int
-    per_tree: dict[str, tuple[int, int]]  # tree id: (visible, fruits)
+    reachable: int  # of the visible: with a grasp from some clear base pose
+    per_tree: dict[str, tuple[int, int, int]]  # tree id: (visible, reachable, fruits)
     bases: int
     views: int
 
@@ -48,15 +58,20 @@ class Ceiling:
 
     def as_dict(self) -> dict:
         return {"fruits": self.fruits, "visible": self.visible, "share": round(self.share, 4),
-                "per_tree": {t: {"visible": v, "fruits": f}
-                             for t, (v, f) in self.per_tree.items()},
+                "reachable": self.reachable,
+                "per_tree": {t: {"visible": v, "reachable": r, "fruits": f}
+                             for t, (v, r, f) in self.per_tree.items()},
                 "bases": self.bases, "views": self.views}
+
+
+def _footprint(world: World) -> Footprint:
+    return Footprint(grid_from_world(world, GRID_M), description.FOOTPRINT_LENGTH,
+                     description.FOOTPRINT_WIDTH, FOOTPRINT_MARGIN_M)
 
 
 def sweep_bases(world: World, tree: Tree, offsets_m=OFFSETS_M,
                 backoffs_m=BACKOFFS_M) -> list[Pose2D]:
-    footprint = Footprint(grid_from_world(world, GRID_M), description.FOOTPRINT_LENGTH,
-                          description.FOOTPRINT_WIDTH, FOOTPRINT_MARGIN_M)
+    footprint = _footprint(world)
     poses = []
     for stop in (tree.nominal_stop, tree.far_stop):
         along = (math.cos(stop.yaw - math.pi / 2), math.sin(stop.yaw - math.pi / 2))
@@ -95,6 +110,38 @@ def visibility_ceiling(world: World, sim_seed: int = 0, rule: LabelRule = RULE,
                         if not label.ignore}
     finally:
         sim.close()
-    per_tree = {t.id: (sum(1 for f in world.fruits if f.tree_id == t.id and f.id in seen),
-                       sum(1 for f in world.fruits if f.tree_id == t.id)) for t in world.trees}
-    return Ceiling(len(world.fruits), len(seen), per_tree, bases, views)
+    reachable = _reachable(world, [f for f in world.fruits if f.id in seen])
+    per_tree = {t.id: tuple(sum(1 for f in world.fruits if f.tree_id == t.id and f.id in ids)
+                            for ids in (seen, reachable, {f.id for f in world.fruits}))
+                for t in world.trees}
+    return Ceiling(len(world.fruits), len(seen), len(reachable), per_tree, bases, views)
+
+
+def _reachable(world: World, fruits) -> set[str]:
+    """The ids of `fruits` the pick's IK grasps from some clear base pose."""
+    check = station_grasp_check(world.trees)
+    footprint = _footprint(world)
+    trees = {t.id: t for t in world.trees}
+    arm = np.asarray(arm_kinematics().base_in_root.translation, float)[:2]
+    out = set()
+    for fruit in fruits:
+        position = np.array(fruit.position)
+        sweep = [(p.x, p.y, p.yaw) for p in sweep_bases(world, trees[fruit.tree_id])]
+        if any(check(b, position) for b in itertools.chain(
+                sweep, _facing(position, trees[fruit.tree_id], arm, footprint))):
+            out.add(fruit.id)
+    return out
+
+
+def _facing(fruit: np.ndarray, tree: Tree, arm: np.ndarray, footprint: Footprint):
+    """Clear base poses facing `fruit` from either lane, the arm base 0.35-0.65 m from it."""
+    for stop in (tree.nominal_stop, tree.far_stop):
+        for d, a, turn in itertools.product((0.35, 0.5, 0.65), (0.0, -0.15, 0.15, -0.3, 0.3),
+                                            (0.0, -0.3, 0.3)):
+            facing = np.array([math.cos(stop.yaw), math.sin(stop.yaw)])
+            link0 = fruit[:2] - d * facing + a * np.array([-facing[1], facing[0]])
+            yaw = stop.yaw + turn
+            c, s = math.cos(yaw), math.sin(yaw)
+            x, y = link0[0] - (c * arm[0] - s * arm[1]), link0[1] - (s * arm[0] + c * arm[1])
+            if not footprint.collides(x, y, yaw):
+                yield (float(x), float(y), float(yaw))
