@@ -12,7 +12,8 @@ rendered by the simulator's camera as built (the robot moved there, arm and all)
 Of the fruits some view shows, `reachable` counts those the pick's own IK (the harvest's
 grasp test, with the surveyed trunks and branches) finds a collision-free grasp for from some
 clear base pose: the sweep's, or one facing the fruit from either lane at 0.35-0.65 m from the
-arm base, slid and turned a little. A fruit beyond that (the generator's highest hang 1.6-1.75 m
+arm base, slid and turned a little (the harvest's own search, placement/ik_search.py, on a finer
+grid). A fruit beyond that (the generator's highest hang 1.6-1.75 m
 up, a metre above the shoulder at the edge of the arm's reach) no system here can harvest.
 """
 
@@ -31,6 +32,7 @@ from schemas.world import Tree, World
 from services.harvest.arm.kinematics import arm_kinematics
 from services.harvest.config import LOOK_JOINTS
 from services.harvest.pick.station_check import station_grasp_check
+from services.harvest.placement.ik_search import IkSearch, facing_poses
 from services.sim.config import SimConfig
 from services.sim.simulator import Simulator
 from worldmap import FOOTPRINT_MARGIN_M
@@ -40,6 +42,7 @@ from worldmap.grid import grid_from_world
 OFFSETS_M = (-0.9, -0.6, -0.3, 0.0, 0.3, 0.6, 0.9)
 BACKOFFS_M = (0.0, 0.25)
 GRID_M = 0.05
+REACH_SEARCH = IkSearch(along_m=(0.0, -0.15, 0.15, -0.3, 0.3))  # finer than the harvest's
 RULE = LabelRule()  # the detector dataset's
 
 
@@ -127,21 +130,9 @@ def _reachable(world: World, fruits) -> set[str]:
     for fruit in fruits:
         position = np.array(fruit.position)
         sweep = [(p.x, p.y, p.yaw) for p in sweep_bases(world, trees[fruit.tree_id])]
-        if any(check(b, position) for b in itertools.chain(
-                sweep, _facing(position, trees[fruit.tree_id], arm, footprint))):
+        tree = trees[fruit.tree_id]
+        facing = (b for b in facing_poses(position, (tree.nominal_stop.yaw, tree.far_stop.yaw),
+                                          arm, REACH_SEARCH) if not footprint.collides(*b))
+        if any(check(b, position) for b in itertools.chain(sweep, facing)):
             out.add(fruit.id)
     return out
-
-
-def _facing(fruit: np.ndarray, tree: Tree, arm: np.ndarray, footprint: Footprint):
-    """Clear base poses facing `fruit` from either lane, the arm base 0.35-0.65 m from it."""
-    for stop in (tree.nominal_stop, tree.far_stop):
-        for d, a, turn in itertools.product((0.35, 0.5, 0.65), (0.0, -0.15, 0.15, -0.3, 0.3),
-                                            (0.0, -0.3, 0.3)):
-            facing = np.array([math.cos(stop.yaw), math.sin(stop.yaw)])
-            link0 = fruit[:2] - d * facing + a * np.array([-facing[1], facing[0]])
-            yaw = stop.yaw + turn
-            c, s = math.cos(yaw), math.sin(yaw)
-            x, y = link0[0] - (c * arm[0] - s * arm[1]), link0[1] - (s * arm[0] + c * arm[1])
-            if not footprint.collides(x, y, yaw):
-                yield (float(x), float(y), float(yaw))

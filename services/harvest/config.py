@@ -8,6 +8,7 @@ from typing import Literal
 from pydantic import Field
 
 from schemas.base import Strict
+from services.harvest.placement.ik_search import IkSearch
 from services.harvest.reach.cache import DEFAULT_MAP_PATH
 from services.harvest.views.config import ViewConfig
 from worldmap import FOOTPRINT_MARGIN_M
@@ -66,6 +67,8 @@ class HarvestConfig(Strict):
         default=2, ge=1, description="At a station planned for known fruits, perceive from "
         "only this many of the views, those that look nearest them (the stop's views saw the "
         "tree already; each costs about a quarter second of wall time and one capture)")
+    ik_search: IkSearch = Field(default_factory=IkSearch, description="Stations for what the "
+                                "map has no pose for, by the pick's IK (placement/ik_search.py)")
     views: ViewConfig = Field(default_factory=ViewConfig, description="irm's views for the "
                               "canopy its stops did not see (view stations)")
     capture_cost_s: float = Field(default=0.5, ge=0, description="Seconds one image capture "

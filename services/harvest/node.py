@@ -56,6 +56,7 @@ from services.harvest.pick.sequence import ArmFailed, Canceled, Picker
 from services.harvest.pick.station_check import station_grasp_check
 from services.harvest.placement.config import BasePlanConfig
 from services.harvest.placement.fruits_and_stations import FruitTarget
+from services.harvest.placement.ik_search import search_station
 from services.harvest.placement.planner import PlanningMaps, WorldContext, plan_bases
 from services.harvest.robot_state import RobotState
 from services.harvest.selection import Candidate, select, station_views, workspace_radius
@@ -114,13 +115,35 @@ class HarvestService:
         start = (base.x, base.y) if base is not None else None
         fruits = [FruitTarget(f.id, (f.position_map.x, f.position_map.y, f.position_map.z))
                   for f in request.fruits]
+        check = station_grasp_check(self._world.trees)
         plan = plan_bases(fruits, self._world, self._maps, start=start, context=self._context,
-                          facing=request.facing_yaw,
-                          grasp_check=station_grasp_check(self._world.trees))
-        stations = [Station(pose=Pose2D(x=s.base[0], y=s.base[1], yaw=s.base[2]),
-                            fruit_ids=s.fruit_ids) for s in plan.stations]
+                          facing=request.facing_yaw, grasp_check=check)
+        served = {s.base: list(s.fruit_ids) for s in plan.stations}
+        unreachable = []
+        for u in plan.unreachable:  # what the map has no pose for, by the pick's own IK
+            fruit = np.array(next(f.position for f in fruits if f.id == u["id"]))
+            found = search_station(fruit, self._sides(fruit, start, request.facing_yaw),
+                                   self._maps.mount.xy, self._context.footprint.exact, check,
+                                   self._config.ik_search, list(served))
+            if found is None:
+                unreachable.append(u["id"])
+            else:
+                served.setdefault(found, []).append(u["id"])
+        stations = [Station(pose=Pose2D(x=b[0], y=b[1], yaw=b[2]), fruit_ids=ids)
+                    for b, ids in served.items()]
         return StationPlan(header=self._node.header(self._node.keys.stations), stations=stations,
-                           unreachable=[u["id"] for u in plan.unreachable])
+                           unreachable=unreachable)
+
+    def _sides(self, fruit: np.ndarray, start: tuple[float, float] | None,
+               facing: float | None) -> list[float]:
+        """The yaws facing the row a station may have, the robot's side of the fruit first."""
+        sides = [float(y) for y in self._context.sides
+                 if facing is None or math.cos(y - facing) > 0]
+        if start is None:
+            return sides
+        towards = np.array(start) - fruit[:2]
+        # a base on the robot's side faces the fruit away from the robot
+        return sorted(sides, key=lambda y: towards @ np.array([math.cos(y), math.sin(y)]))
 
     def _on_view_stations(self, request: ViewStationRequest) -> ViewStationPlan:
         tree = next((t for t in self._world.trees if t.id == request.tree_id), None)
