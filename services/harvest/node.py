@@ -118,12 +118,19 @@ class HarvestService:
         check = station_grasp_check(self._world.trees)
         plan = plan_bases(fruits, self._world, self._maps, start=start, context=self._context,
                           facing=request.facing_yaw, grasp_check=check)
+
+        def grasp(base: tuple[float, float, float], fruit: np.ndarray) -> bool:
+            # the workspace sphere first: a scene for the pick's IK costs 20-60 ms
+            local = self._maps.mount.fruit_in_arm(*(np.array([v]) for v in base), fruit[None])
+            return (float(np.linalg.norm(local[0] - SHOULDER_IN_LINK0)) <= self._radius
+                    and check(base, fruit))
+
         served = {s.base: list(s.fruit_ids) for s in plan.stations}
         unreachable = []
         for u in plan.unreachable:  # what the map has no pose for, by the pick's own IK
             fruit = np.array(next(f.position for f in fruits if f.id == u["id"]))
             found = search_station(fruit, self._sides(fruit, start, request.facing_yaw),
-                                   self._maps.mount.xy, self._context.footprint.exact, check,
+                                   self._maps.mount.xy, self._context.footprint.exact, grasp,
                                    self._config.ik_search, list(served))
             if found is None:
                 unreachable.append(u["id"])
