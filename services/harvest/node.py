@@ -62,10 +62,10 @@ from services.harvest.robot_state import RobotState
 from services.harvest.selection import Candidate, select, station_views, workspace_radius
 from services.harvest.views.gain import Record
 from services.harvest.views.stations import (
-    camera_poses_in_base,
     candidate_poses,
     next_best_views,
     plan_view_stations,
+    view_cameras_in_base,
 )
 
 log = logging.getLogger(__name__)
@@ -89,7 +89,7 @@ class HarvestService:
         self._arm = ActionClient(node, node.keys.arm, ArmTrajectoryGoal, ArmTrajectoryFeedback,
                                  ArmTrajectoryResult)
         self._stations = node.serve(node.keys.stations, StationRequest, self._on_stations)
-        self._cameras = camera_poses_in_base(config.look_joints)
+        self._cameras = view_cameras_in_base(config.look_joints)
         self._view_stations = node.serve(node.keys.view_stations, ViewStationRequest,
                                          self._on_view_stations)
         self._harvest = ActionServer(node, node.keys.harvest, HarvestGoal, HarvestFeedback,

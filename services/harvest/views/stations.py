@@ -49,7 +49,7 @@ def candidate_poses(tree: Tree, offsets_m: tuple[float, ...]) -> list[Pose2D]:
     return poses
 
 
-def camera_poses(base: Pose2D, cameras_in_base: np.ndarray) -> np.ndarray:
+def cameras_at(base: Pose2D, cameras_in_base: np.ndarray) -> np.ndarray:
     """(V, 4, 4) the look poses' cameras in map from `base`."""
     return base_in_map(base)[None] @ cameras_in_base
 
@@ -60,7 +60,7 @@ def plan_view_stations(record: Record, candidates: list[Pose2D], cameras_in_base
     if not len(record.targets) or not candidates:
         return []
     seen = np.array([[visibility(record, camera, lens, planning.unseen_opacity)
-                      for camera in camera_poses(pose, cameras_in_base)] for pose in candidates])
+                      for camera in cameras_at(pose, cameras_in_base)] for pose in candidates])
     already = np.zeros(len(record.targets))
     chosen: list[PlannedView] = []
     while len(chosen) < planning.max_stations:
@@ -78,7 +78,7 @@ def plan_view_stations(record: Record, candidates: list[Pose2D], cameras_in_base
     return chosen
 
 
-def camera_poses_in_base(look_joints: tuple) -> np.ndarray:
+def view_cameras_in_base(look_joints: tuple) -> np.ndarray:
     """(V, 4, 4) each look pose's camera (optical frame) in base_link, by the URDF's mount."""
     mount = nominal_camera_in_tcp()
     return np.array([tcp_in_base(np.array(joints)) @ mount for joints in look_joints])
@@ -90,7 +90,7 @@ def next_best_views(record: Record, base: Pose2D, cameras_in_base: np.ndarray,
     record has seen, best first: each adds at least `min_view_gain` expected voxels."""
     if not candidates or not len(record.targets):
         return []
-    cameras = camera_poses(base, cameras_in_base[candidates])
+    cameras = cameras_at(base, cameras_in_base[candidates])
     seen = np.array([visibility(record, c, lens, planning.unseen_opacity) for c in cameras])
     chosen, _ = choose_views(seen, None, planning.min_view_gain, len(candidates))
     return [candidates[i] for i in chosen]

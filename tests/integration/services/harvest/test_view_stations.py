@@ -14,10 +14,10 @@ from services.harvest.config import LOOK_JOINTS
 from services.harvest.views.gain import Lens, Record
 from services.harvest.views.stations import (
     ViewPlanning,
-    camera_poses,
-    camera_poses_in_base,
+    cameras_at,
     candidate_poses,
     plan_view_stations,
+    view_cameras_in_base,
 )
 from services.perception.canopy import CanopyRecords, CanopySettings
 from services.sim.config import CameraConfig
@@ -63,7 +63,7 @@ def test_a_view_station_reveals_what_the_nominal_stop_left_unseen(make_sim) -> N
     after_stop = _unseen(records, tree.id)
     assert after_stop < before
 
-    cameras = camera_poses_in_base(LOOK_JOINTS)
+    cameras = view_cameras_in_base(LOOK_JOINTS)
     record = Record.of(records.trees[tree.id].message())
     planned = plan_view_stations(record, candidate_poses(tree, (-0.6, -0.3, 0.0, 0.3, 0.6)),
                                  cameras, Lens(), ViewPlanning(max_stations=1))
@@ -73,7 +73,7 @@ def test_a_view_station_reveals_what_the_nominal_stop_left_unseen(make_sim) -> N
 
     views = [LOOK_JOINTS[i] for i in station.views]
     reached = _look(sim, records, station.pose, views)
-    expected = camera_poses(station.pose, cameras[station.views])
+    expected = cameras_at(station.pose, cameras[station.views])
     for got, want in zip(reached, expected, strict=True):  # PyBullet's kinematics, Pinocchio's
         np.testing.assert_allclose(got[:3, 3], want[:3, 3], atol=2e-3)
         np.testing.assert_allclose(got[:3, :3], want[:3, :3], atol=2e-3)
@@ -86,7 +86,7 @@ def test_the_simulators_camera_is_the_planners_at_every_look_pose(make_sim) -> N
     sim = make_sim(world, camera=CAMERA)
     base = Pose2D(x=1.0, y=-1.2, yaw=0.7)
     sim.robot.set_base(base)
-    planned = camera_poses(base, camera_poses_in_base(LOOK_JOINTS))
+    planned = cameras_at(base, view_cameras_in_base(LOOK_JOINTS))
     for joints, want in zip(LOOK_JOINTS, planned, strict=True):
         sim.robot.set_arm(joints)
         got = Transform.from_pose(*sim.robot.link_pose(description.CAMERA_OPTICAL_FRAME))
