@@ -1,5 +1,6 @@
 """The harvest service: the harvest action (pick the perceived fruits from where the base stands)
-and the station planner (base poses by inverse reachability for fruits out of reach).
+and the station planners (stations.py: base poses for fruits out of reach, and for views of what
+is unseen).
 
 It sees what a robot has: perception's fruits, joint states, the base's pose estimate and clock,
 the gripper's contact (holding or not) and the surveyed orchard; never the fruits' truth.
@@ -19,7 +20,6 @@ import description
 from fabric.action import Aborted, ActionClient, ActionServer, ServerGoal
 from fabric.node import Node, Rejected, RequestError
 from schemas.base import Time
-from schemas.canopy import CanopyDecodeError, CanopyQuery, CanopyReport
 from schemas.failure import FailureCode
 from schemas.geometry import Pose2D
 from schemas.harvest import (
@@ -27,12 +27,6 @@ from schemas.harvest import (
     HarvestFeedback,
     HarvestGoal,
     HarvestResult,
-    Station,
-    StationPlan,
-    StationRequest,
-    ViewStation,
-    ViewStationPlan,
-    ViewStationRequest,
 )
 from schemas.perception import FruitList, FruitQuery, SceneUpdate
 from schemas.sim import (
@@ -53,19 +47,13 @@ from services.harvest.pick.grasp_pose import solve_grasp
 from services.harvest.pick.motion import MotionPlanningError, MotionSettings
 from services.harvest.pick.scene import PlanningScene, map_to_arm_base, tree_obstacles
 from services.harvest.pick.sequence import ArmFailed, Canceled, Picker
-from services.harvest.pick.station_check import station_grasp_check
 from services.harvest.placement.config import BasePlanConfig
-from services.harvest.placement.fruits_and_stations import FruitTarget
-from services.harvest.placement.ik_search import search_station
-from services.harvest.placement.planner import PlanningMaps, WorldContext, plan_bases
+from services.harvest.placement.planner import PlanningMaps
 from services.harvest.robot_state import RobotState
 from services.harvest.selection import Candidate, select, station_views, workspace_radius
-from services.harvest.views.gain import Record
+from services.harvest.stations import StationPlanner
 from services.harvest.views.stations import (
-    candidate_poses,
     next_best_views,
-    plan_view_stations,
-    view_cameras_in_base,
 )
 
 log = logging.getLogger(__name__)
@@ -78,7 +66,6 @@ class HarvestService:
         self._world = load_world(config.world)
         self._maps = PlanningMaps.load(config.map_path, BasePlanConfig(
             footprint_margin_m=config.station_margin_m))
-        self._context = WorldContext.build(self._world, self._maps)
         self._radius = workspace_radius(self._maps.rmap, SHOULDER_IN_LINK0)
         self._robot = RobotState()
         self._tried: set[str] = set()  # fruit ids attempted at this tree: never twice
@@ -88,10 +75,8 @@ class HarvestService:
             node.subscribe(node.keys.base_state, BaseState, self._robot.on_base)]
         self._arm = ActionClient(node, node.keys.arm, ArmTrajectoryGoal, ArmTrajectoryFeedback,
                                  ArmTrajectoryResult)
-        self._stations = node.serve(node.keys.stations, StationRequest, self._on_stations)
-        self._cameras = view_cameras_in_base(config.look_joints)
-        self._view_stations = node.serve(node.keys.view_stations, ViewStationRequest,
-                                         self._on_view_stations)
+        self._stations = StationPlanner(node, config, self._world, self._maps, self._robot,
+                                        SHOULDER_IN_LINK0, self._radius)
         self._harvest = ActionServer(node, node.keys.harvest, HarvestGoal, HarvestFeedback,
                                      HarvestResult, self._execute, validate=self._validate)
 
@@ -108,65 +93,6 @@ class HarvestService:
             return f"views are indices of the service's {views} views: 0 to {views - 1}"
         ready = self._robot.joints() is not None and self._robot.base() is not None
         return None if ready else "no joint or base state from the simulator yet"
-
-    # --- stations
-    def _on_stations(self, request: StationRequest) -> StationPlan:
-        base = self._robot.base()
-        start = (base.x, base.y) if base is not None else None
-        fruits = [FruitTarget(f.id, (f.position_map.x, f.position_map.y, f.position_map.z))
-                  for f in request.fruits]
-        check = station_grasp_check(self._world.trees)
-        plan = plan_bases(fruits, self._world, self._maps, start=start, context=self._context,
-                          facing=request.facing_yaw, grasp_check=check)
-
-        def grasp(base: tuple[float, float, float], fruit: np.ndarray) -> bool:
-            # the workspace sphere first: a scene for the pick's IK costs 20-60 ms
-            local = self._maps.mount.fruit_in_arm(*(np.array([v]) for v in base), fruit[None])
-            return (float(np.linalg.norm(local[0] - SHOULDER_IN_LINK0)) <= self._radius
-                    and check(base, fruit))
-
-        served = {s.base: list(s.fruit_ids) for s in plan.stations}
-        unreachable = []
-        for u in plan.unreachable:  # what the map has no pose for, by the pick's own IK
-            fruit = np.array(next(f.position for f in fruits if f.id == u["id"]))
-            found = search_station(fruit, self._sides(fruit, start, request.facing_yaw),
-                                   self._maps.mount.xy, self._context.footprint.exact, grasp,
-                                   self._config.ik_search, list(served))
-            if found is None:
-                unreachable.append(u["id"])
-            else:
-                served.setdefault(found, []).append(u["id"])
-        stations = [Station(pose=Pose2D(x=b[0], y=b[1], yaw=b[2]), fruit_ids=ids)
-                    for b, ids in served.items()]
-        return StationPlan(header=self._node.header(self._node.keys.stations), stations=stations,
-                           unreachable=unreachable)
-
-    def _sides(self, fruit: np.ndarray, start: tuple[float, float] | None,
-               facing: float | None) -> list[float]:
-        """The yaws facing the row a station may have, the robot's side of the fruit first."""
-        sides = [float(y) for y in self._context.sides
-                 if facing is None or math.cos(y - facing) > 0]
-        if start is None:
-            return sides
-        towards = np.array(start) - fruit[:2]
-        # a base on the robot's side faces the fruit away from the robot
-        return sorted(sides, key=lambda y: towards @ np.array([math.cos(y), math.sin(y)]))
-
-    def _on_view_stations(self, request: ViewStationRequest) -> ViewStationPlan:
-        tree = next((t for t in self._world.trees if t.id == request.tree_id), None)
-        if tree is None:
-            raise Rejected(f"no surveyed tree {request.tree_id!r}", FailureCode.BAD_REQUEST)
-        record = self._canopy(tree.id)
-        clear = [p for p in candidate_poses(tree, self._config.views.offsets_m)
-                 if self._context.footprint.exact(p.x, p.y, p.yaw)
-                 and (request.exclude_lane_of is None
-                      or math.cos(p.yaw - request.exclude_lane_of) <= 0)]
-        planned = plan_view_stations(record, clear, self._cameras, self._config.views.lens(),
-                                     self._config.views.planning())
-        return ViewStationPlan(
-            header=self._node.header(self._node.keys.view_stations),
-            stations=[ViewStation(pose=p.pose, views=p.views, gain_voxels=round(p.gain, 1))
-                      for p in planned], unseen_voxels=len(record.targets))
 
     # --- harvesting
     def _execute(self, goal: ServerGoal[HarvestGoal, HarvestFeedback]) -> HarvestResult:
@@ -262,24 +188,16 @@ class HarvestService:
         tree = min(self._world.trees, key=lambda t: math.hypot(
             t.canopy.center[0] - base.x, t.canopy.center[1] - base.y))
         try:
-            record = self._canopy(tree.id)
+            record = self._stations.canopy(tree.id)
         except Rejected as exc:
             log.warning("every view: %s", exc)
             chosen = others
         else:
-            chosen = next_best_views(record, base, self._cameras, others,
+            chosen = next_best_views(record, base, self._stations.cameras, others,
                                      self._config.views.lens(), self._config.views.planning())
         spent.add(0.0, time.perf_counter() - started, 0)
         log.info("%s: views %s after %s", tree.id, chosen, list(first))
         return tuple(self._config.look_joints[i] for i in chosen)
-
-    def _canopy(self, tree_id: str) -> Record:
-        try:
-            report = self._node.request(self._node.keys.canopy, CanopyQuery(tree_id=tree_id),
-                                        CanopyReport, timeout=self._config.request_timeout_s)
-            return Record.of(report.trees[0])
-        except (RequestError, CanopyDecodeError, IndexError) as exc:
-            raise Rejected(f"no canopy record of {tree_id}: {exc}", FailureCode.NO_REPLY) from exc
 
     def _look_from(self, views: tuple, forget: bool, spent: MissionClock, picker: Picker,
                    arm: FabricArm) -> int:
