@@ -60,6 +60,7 @@ class Launch:
     gui: bool = False
     run_dir: Path = RUN_DIR
     sim_config: dict = field(default_factory=dict)  # SimConfig overrides (the pace, ...)
+    harvest_config: dict = field(default_factory=dict)  # HarvestConfig overrides
 
 
 def fleet_options() -> argparse.ArgumentParser:
@@ -90,6 +91,11 @@ def add_parsers(subparsers) -> None:
                         help="sim seconds per wall second, for a person watching (Foxglove, "
                              "the GUI); default 0: unpaced, as fast as the machine goes while "
                              "something moves (1 with --gui)")
+    launch.add_argument("--wind", choices=("none", "light", "moderate"), default=None,
+                        help="fruits sway on their stems in seeded gusts (the README's levels; "
+                             "default: the fleet file's, none)")
+    launch.add_argument("--servo", choices=("on", "off"), default=None,
+                        help="the pick's close look before it reaches in (default on)")
     tour = argparse.ArgumentParser(add_help=False)
     what = tour.add_mutually_exclusive_group(required=True)
     what.add_argument("--tour", action="store_true",
@@ -189,10 +195,14 @@ def _launch(args: argparse.Namespace) -> Launch:
     factor = args.real_time_factor
     if factor is None and args.gui:
         factor = GUI_REAL_TIME_FACTOR
+    sim: dict = {} if factor is None else {"real_time_factor": factor}
+    if args.wind is not None:
+        sim["wind"] = args.wind
+    harvest = {} if args.servo is None else {"servo": {"enabled": args.servo == "on"}}
     return Launch(fleet_file=args.fleet, endpoint=args.endpoint, robot=args.robot, world=world,
                   record=args.record.resolve() if args.record else None,
                   default_seed=DEFAULT_WORLD_SEED, gui=args.gui, run_dir=args.run_dir,
-                  sim_config={} if factor is None else {"real_time_factor": factor})
+                  sim_config=sim, harvest_config=harvest)
 
 
 def _goal(args: argparse.Namespace) -> MissionGoal:
@@ -257,6 +267,7 @@ def supervisor_for(launch: Launch, endpoint: str | None = None) -> tuple[Supervi
     if launch.gui:
         overrides["sim"]["gui"] = True
     overrides["sim"].update(launch.sim_config)
+    overrides["harvest"].update(launch.harvest_config)
     supervisor = Supervisor(fleet, overrides=overrides, endpoint=endpoint or launch.endpoint,
                             run_dir=launch.run_dir)
     return supervisor, record

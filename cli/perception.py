@@ -68,6 +68,8 @@ def add_parsers(subparsers) -> None:
                           help="camera on the tcp, JSON (default: the fleet's calibration)")
     evaluate.add_argument("--dump", type=Path, default=None,
                           help="write COCO ground_truth.json and detections.json here")
+    evaluate.add_argument("--wind", choices=("none", "light", "moderate"), default="none",
+                          help="score with the fruits swaying (views a second apart)")
     evaluate.add_argument("--json", action="store_true", help="end stdout with a JSON line")
     evaluate.set_defaults(handler=_eval)
 
@@ -143,11 +145,12 @@ def _eval(args: argparse.Namespace, console: Console) -> int:
     detector = Detector(model, score_threshold=0.001, iou_threshold=defaults.iou_threshold)
     started = time.monotonic()
     with console.status(f"scoring {args.views} views of {world.name}"):
-        summary = evaluate(world, args.views, detector, lens, mount, defaults.score_threshold)
+        summary = evaluate(world, args.views, detector, lens, mount, defaults.score_threshold,
+                           wind=args.wind)
     if args.dump is not None:
         dump(args.dump, summary)
     del summary["_coco"]
-    summary.update(world=world.name, model=str(model),
+    summary.update(world=world.name, model=str(model), wind=args.wind,
                    wall_seconds=round(time.monotonic() - started, 1))
     emit(args, console, summary,
          f"{world.name}, {summary['views']} views: mAP50 {summary['map50']:.3f}, mAP50-95 "

@@ -25,6 +25,7 @@ from schemas.world import Tree, World
 from services.sim.config import CameraConfig, SimConfig
 from services.sim.frames import Transform
 from services.sim.simulator import Simulator
+from services.sim.wind import WindLevel
 from services.sim.worldgen import generate_world
 
 JPEG_QUALITY = 90  # as the simulator's camera sends its frames
@@ -115,24 +116,27 @@ class LabelledWorld:
     """A simulator of one world, rendering labelled views from chosen camera poses."""
 
     def __init__(self, world: World, sim_seed: int, rule: LabelRule = LabelRule(),
-                 camera: CameraConfig | None = None) -> None:
+                 camera: CameraConfig | None = None, wind: WindLevel = "none") -> None:
         self.world, self.rule = world, rule
         # the world is passed built; the config's path is only what a service would load
         self.sim = Simulator(world, SimConfig(world=world.name, seed=sim_seed, state_file=None,
-                                              camera=camera or CameraConfig()))
-        self._fruits = {self.sim.scene.fruits[f.id]: (f.id, np.array(f.position), f.radius)
-                        for f in world.fruits}
+                                              camera=camera or CameraConfig(), wind=wind))
 
     def close(self) -> None:
         self.sim.close()
 
-    def view(self, nominal_optical: Transform) -> View:
+    def view(self, nominal_optical: Transform, at_s: float = 0.0) -> View:
+        """The view at sim time `at_s` (in wind, the fruits are where it has them then)."""
+        self.sim.time = at_s
+        self.sim.place_bodies()
+        fruits = {f.body: (f.fruit.id, f.position.copy(), f.fruit.radius)
+                  for f in self.sim.fruits.items.values()}
         light = self.sim.scene.appearance.light if self.sim.scene.appearance else None
         capture, pose = self.sim.lens.render(self.sim.client, nominal_optical, light,
                                              segmentation=True)
         assert capture.bodies is not None
         truth = self.sim.camera_truth
-        labels = label_view(capture.bodies, pose, truth.fx, truth.fy, self._fruits, self.rule)
+        labels = label_view(capture.bodies, pose, truth.fx, truth.fy, fruits, self.rule)
         return View(capture.rgb, capture.depth_m, pose, labels)
 
 

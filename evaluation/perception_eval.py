@@ -30,8 +30,10 @@ from services.perception.detector.inference import Detection, Detector
 from services.perception.fruit_map import FruitMap, Observation
 from services.perception.localise import Rays, localise
 from services.sim.frames import Transform
+from services.sim.wind import WindLevel
 
 ROBOT_SIM_SEED = 0  # the fleet's simulator seed: its camera is the one calibrated
+VIEW_INTERVAL_S = 1.0  # sim seconds between views, as a robot's views at a stop are
 RANGE_M = (0.5, 2.0)  # fruits this far from the camera count for the 3D errors
 MAP_SCORE_FLOOR = 0.001  # mAP ranks every detection down to this score
 MATCH_IOU = 0.5
@@ -54,16 +56,20 @@ class Scores:
 
 
 def evaluate(world: World, views: int, detector: Detector, lens: CameraInfo,
-             camera_in_tcp: np.ndarray, service_threshold: float, seed: int = 0) -> dict:
-    scene = LabelledWorld(world, sim_seed=ROBOT_SIM_SEED)
+             camera_in_tcp: np.ndarray, service_threshold: float, seed: int = 0,
+             wind: WindLevel = "none") -> dict:
+    """In wind, the views are VIEW_INTERVAL_S apart and the 3D errors are from where each
+    fruit hangs at rest (its sway is part of the error)."""
+    scene = LabelledWorld(world, sim_seed=ROBOT_SIM_SEED, wind=wind)
     scores, fused = Scores(), FruitMap()
     rays = Rays(lens.camera_matrix, lens.distortion, lens.width, lens.height)
     correction = np.linalg.inv(nominal_camera_in_tcp()) @ camera_in_tcp
     mount = Transform(correction[:3, 3], Rotation.from_matrix(correction[:3, :3]))
     truth_by_id = {f.id: np.array(f.position) for f in world.fruits}
     try:
-        for nominal in camera_poses(world, views, np.random.default_rng((seed, 0xE7A1))):
-            view = scene.view(nominal)
+        poses = camera_poses(world, views, np.random.default_rng((seed, 0xE7A1)))
+        for i, nominal in enumerate(poses):
+            view = scene.view(nominal, at_s=i * VIEW_INTERVAL_S)
             _score_view(view, nominal * mount, detector, rays, scores, fused, service_threshold)
     finally:
         scene.close()

@@ -26,3 +26,4 @@ class FailureCode(StrEnum):
     BELOW_THRESHOLD = "below_threshold"  # a fruit whose CRS is below the system's threshold
     OUTSIDE_WORKSPACE = "outside_workspace"  # a fruit beyond the arm's workspace boundary
     NO_GRASP = "no_grasp"  # the map passed it, the pick's model (with the trees) has no grasp
+    LOST_FROM_VIEW = "lost_from_view"  # the camera saw no fruit where it looked on the approach

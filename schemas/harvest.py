@@ -18,7 +18,7 @@ from schemas.geometry import Pose2D, Vector3
 from schemas.world import Id
 
 System = Literal["basic", "rm", "irm"]
-Phase = Literal["perceive", "plan", "approach", "grasp", "retreat", "drop", "done"]
+Phase = Literal["perceive", "plan", "servo", "approach", "grasp", "retreat", "drop", "done"]
 MAX_FRUITS_PER_GOAL = 200
 
 
@@ -53,6 +53,9 @@ class FruitOutcome(Strict):
     sim_seconds: float = Field(default=0.0, ge=0, description="Spent on this fruit")
     code: FailureCode | None = Field(default=None, description="Why it was skipped or failed, "
                                      "for programs, where one is known")
+    correction_m: float | None = Field(default=None, ge=0, description="How far the close "
+                                       "look on the final approach moved the fruit's estimate "
+                                       "(none: no servoing)")
 
 
 class HarvestResult(Strict):

@@ -182,6 +182,12 @@ class Keys:
         return self.of("perception", "fruits")
 
     @property
+    def locate(self) -> str:
+        """Queryable: a LocateQuery in, a LocateReply out (the fruits of one new image, not
+        fused: the pick's look from close by)."""
+        return self.of("perception", "locate")
+
+    @property
     def fruit_reports(self) -> str:
         """Every fruit service reply again (FruitList), so a recording keeps the queries."""
         return self.of("perception", "fruit_reports")

@@ -50,6 +50,31 @@ class Box(Strict):
     score: float = Field(ge=0, le=1)
 
 
+class LocateQuery(Strict):
+    """One new image from where the camera is now: every fruit detected in it, localised on its
+    own and not fused with earlier views (the pick's close look before it reaches in)."""
+
+    min_score: float | None = Field(
+        default=None, gt=0, lt=1, description="Detections at least this sure (default: the "
+        "service's threshold); an asker who knows where to look may accept less")
+
+
+class LocatedFruit(Strict):
+    position_map: Vector3 = Field(description="Centre in map, from this image alone")
+    radius_m: float = Field(gt=0)
+    sigma_m: float = Field(ge=0, description="1-sigma uncertainty of the centre (depth noise)")
+    box: Box
+
+
+class LocateReply(Message):
+    image_stamp: Time = Field(description="Header stamp of the image taken")
+    sim_time: float = Field(description="The image's simulated time")
+    detections: int = Field(ge=0, description="Boxes the detector found in it")
+    fruits: list[LocatedFruit] = Field(max_length=MAX_FRUITS_PER_REPLY,
+                                       description="The boxes the depth confirms as fruits")
+    detect_ms: float = Field(ge=0)
+
+
 class PerceivedFruit(Strict):
     id: str = Field(description="Stable across queries while perception keeps it in memory")
     position_base: Vector3 = Field(description="Centre in base_link, at the latest image's time")

@@ -50,6 +50,7 @@ def _by_subject() -> dict[tuple[str, str], type[BaseModel]]:
         k.grid_view: navigation.GridView,
         k.world_scene: perception.SceneUpdate,
         k.fruits: perception.FruitQuery,
+        k.locate: perception.LocateQuery,
         k.fruit_reports: perception.FruitList,
         k.detections: perception.ImageAnnotations,
         k.fruit_markers: perception.SceneUpdate,

@@ -8,6 +8,7 @@ from typing import Literal
 from pydantic import Field
 
 from schemas.base import Strict
+from services.harvest.pick.servo import ServoSettings
 from services.harvest.placement.ik_search import IkSearch
 from services.harvest.reach.cache import DEFAULT_MAP_PATH
 from services.harvest.views.config import ViewConfig
@@ -71,6 +72,8 @@ class HarvestConfig(Strict):
                                 "map has no pose for, by the pick's IK (placement/ik_search.py)")
     views: ViewConfig = Field(default_factory=ViewConfig, description="irm's views for the "
                               "canopy its stops did not see (view stations)")
+    servo: ServoSettings = Field(default_factory=ServoSettings, description="The closed-loop "
+                                 "final approach (pick/servo.py)")
     capture_cost_s: float = Field(default=0.5, ge=0, description="Seconds one image capture "
                                   "and its detection cost a robot (added to mission time)")
     grip_cost_s: float = Field(default=0.5, ge=0, description="Seconds to close or open the "

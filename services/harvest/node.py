@@ -41,6 +41,7 @@ from services.harvest import markers
 from services.harvest.arm.kinematics import arm_kinematics
 from services.harvest.config import HarvestConfig
 from services.harvest.fabric_arm import FabricArm
+from services.harvest.fabric_eye import FabricEye
 from services.harvest.goal_run import GoalRun
 from services.harvest.mission_clock import MissionClock
 from services.harvest.pick.grasp_pose import solve_grasp
@@ -102,7 +103,7 @@ class HarvestService:
         arm = FabricArm(self._node, self._arm, self._robot, self._config, goal.cancel_requested)
         picker = Picker(PlanningScene(tree_obstacles(self._world.trees, base)),
                         np.array(self._config.drop_joints), MotionSettings(
-                            seed=self._config.plan_seed))
+                            seed=self._config.plan_seed), self._config.servo)
         goal.publish_feedback(HarvestFeedback(phase="perceive", recognised=0, harvested=0,
                                               remaining=0))
         wanted, looks = goal.goal.fruit_ids, self._config.look_joints
@@ -146,10 +147,13 @@ class HarvestService:
     def _attempt(self, run: GoalRun, c: Candidate, picker: Picker, arm: FabricArm,
                  spent: MissionClock) -> FruitOutcome:
         def outcome(kind: str, reason: str, seconds: float = 0.0,
-                    code: FailureCode | None = None) -> FruitOutcome:
+                    code: FailureCode | None = None,
+                    correction_m: float | None = None) -> FruitOutcome:
             return FruitOutcome(fruit_id=c.fruit_id, outcome=kind, reason=reason,
                                 position_map=run.positions[c.fruit_id], crs=round(c.crs, 4),
-                                hi=round(c.hi, 4), sim_seconds=round(seconds, 3), code=code)
+                                hi=round(c.hi, 4), sim_seconds=round(seconds, 3), code=code,
+                                correction_m=None if correction_m is None
+                                else round(correction_m, 4))
 
         if run.goal.cancel_requested.is_set():
             return outcome("skipped", "harvest canceled")
@@ -160,17 +164,19 @@ class HarvestService:
         self._tried.add(c.fruit_id)
         try:
             result = picker.pick(arm, c.position_link0,
-                                 lambda phase: run.feedback(phase, c.fruit_id))
+                                 lambda phase: run.feedback(phase, c.fruit_id),
+                                 FabricEye(self._node, self._robot, self._config))
         except Canceled:
             return outcome("failed", "harvest canceled")
-        seconds = spent.add(result.motion_s, result.compute_s, result.grips)
+        seconds = spent.add(result.motion_s, result.compute_s, result.grips, result.captures)
         run.harvested += result.harvested
         kind = "harvested" if result.harvested else "failed"
         position = run.positions[c.fruit_id]
         self._node.publish(self._node.keys.harvest_markers, SceneUpdate, **markers.outcome(
             Time.now(), c.fruit_id,
             np.array([position.x, position.y, position.z]), kind, result.reason))
-        return outcome(kind, result.reason, seconds)
+        code = FailureCode.LOST_FROM_VIEW if result.lost_from_view else None
+        return outcome(kind, result.reason, seconds, code, result.correction_m)
 
     def _ask_fruits(self, query: FruitQuery) -> FruitList:
         try:

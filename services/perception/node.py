@@ -24,7 +24,15 @@ from schemas.base import Time
 from schemas.canopy import CanopyQuery, CanopyReport
 from schemas.failure import FailureCode
 from schemas.images import ImageDecodeError, decode_depth_png, decode_jpeg
-from schemas.perception import FruitList, FruitQuery, ImageAnnotations, SceneUpdate
+from schemas.perception import (
+    FruitList,
+    FruitQuery,
+    ImageAnnotations,
+    LocatedFruit,
+    LocateQuery,
+    LocateReply,
+    SceneUpdate,
+)
 from schemas.sim import BaseState, CameraFrame, CameraRequest, JointState
 from services.perception import markers
 from services.perception.camera_info import read_camera_info
@@ -68,6 +76,7 @@ class PerceptionService:
         self._service = node.serve(node.keys.fruits, FruitQuery, self._on_query,
                                    after_reply=self._fuse_deferred)
         self._canopy_service = node.serve(node.keys.canopy, CanopyQuery, self._on_canopy)
+        self._locate_service = node.serve(node.keys.locate, LocateQuery, self._on_locate)
 
     def run(self) -> None:
         self._node.announce()
@@ -138,12 +147,37 @@ class PerceptionService:
         self._node.publish(self._node.keys.canopy_markers, SceneUpdate, **unseen)
         return CanopyReport(header=self._node.header(self._node.keys.canopy), trees=trees)
 
-    def _fuse(self, job: _Image) -> _Fused:
-        frame = job.frame
+    def _on_locate(self, query: LocateQuery) -> LocateReply:
+        """The fruits of one new image, each localised from it alone: the fused map and the
+        canopy record are left as they are (a look from a few decimetres, for the pick)."""
+        self._fuse_deferred()
+        job = self._take_image(FruitQuery(), time.monotonic())
+        rgb, depth = self._decode(job.frame)
+        detected = time.monotonic()
+        detections = self._detector.detect(rgb, query.min_score)
+        detect_ms = (time.monotonic() - detected) * 1000
+        found = self._observations(detections, depth, self._lens(job.frame), job.camera_in_map)
+        self._publish_detections(job.frame.header.stamp, detections)
+        return LocateReply(
+            header=self._node.header(self._node.keys.locate),
+            image_stamp=job.frame.header.stamp, sim_time=job.frame.sim_time,
+            detections=len(detections), detect_ms=round(detect_ms, 2),
+            fruits=[LocatedFruit(
+                position_map=dict(zip("xyz", (float(v) for v in o.position), strict=True)),
+                radius_m=o.radius_m, sigma_m=o.sigma_m,
+                box={"x0": o.box[0], "y0": o.box[1], "x1": o.box[2], "y1": o.box[3],
+                     "score": o.score}) for o in found])
+
+    @staticmethod
+    def _decode(frame: CameraFrame) -> tuple[np.ndarray, np.ndarray]:
         try:
-            rgb, depth = decode_jpeg(frame.color_jpeg), decode_depth_png(frame.depth_png or "")
+            return decode_jpeg(frame.color_jpeg), decode_depth_png(frame.depth_png or "")
         except ImageDecodeError as exc:
             raise Rejected(f"the camera's frame is unreadable: {exc}") from exc
+
+    def _fuse(self, job: _Image) -> _Fused:
+        frame = job.frame
+        rgb, depth = self._decode(frame)
         detected = time.monotonic()
         detections = self._detector.detect(rgb)
         detect_ms = (time.monotonic() - detected) * 1000
@@ -154,7 +188,9 @@ class PerceptionService:
             self._observations(detections, depth, rays, job.camera_in_map))}
         self._canopy.integrate(depth, rays.xy, job.camera_in_map)
         stamp = frame.header.stamp
-        self._publish(stamp, detections)
+        self._publish_detections(stamp, detections)
+        self._node.publish(self._node.keys.fruit_markers, SceneUpdate,
+                           **markers.scene_update(stamp, self._fruits.fruits, MAP))
         fused = _Fused(frame, job.base_from_map, seen, len(detections), detect_ms, job.started)
         self._last = fused
         report = self._reply(FruitQuery(), fused, job.started)
@@ -217,12 +253,9 @@ class PerceptionService:
             found.append(Observation(position, fruit.radius_m, fruit.sigma_m, d.score, d.box))
         return found
 
-    def _publish(self, stamp: Time, detections: list[Detection]) -> None:
-        keys = self._node.keys
-        self._node.publish(keys.detections, ImageAnnotations,
+    def _publish_detections(self, stamp: Time, detections: list[Detection]) -> None:
+        self._node.publish(self._node.keys.detections, ImageAnnotations,
                            **markers.image_annotations(stamp, detections))
-        self._node.publish(keys.fruit_markers, SceneUpdate,
-                           **markers.scene_update(stamp, self._fruits.fruits, MAP))
 
 
 @dataclass(frozen=True)

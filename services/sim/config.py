@@ -8,6 +8,7 @@ from pydantic import Field, model_validator
 
 from description import ARM_MAX_ACCEL
 from schemas.base import Strict
+from services.sim.wind import WindLevel
 
 DEFAULT_STATE_FILE = "run/sim-state-{robot}.json"  # beside the supervisor's run/logs/
 
@@ -115,6 +116,10 @@ class SimConfig(Strict):
     gui: bool = False
     camera: CameraConfig = CameraConfig()
     lidar: LidarConfig = LidarConfig()
+    wind: WindLevel = Field(
+        default="none", description="Fruits sway on their stems in seeded gusts "
+                                    "(services/sim/wind.py; the levels in the README); the "
+                                    "motion shows only in images and on the evaluation key")
     grasp_radius_m: float = Field(default=0.03, gt=0)
     arm_accel_limit: float = Field(default=ARM_MAX_ACCEL, gt=0,
                                    description="rad/s^2, every joint")

@@ -32,6 +32,7 @@ from services.sim.persist import FruitState, ParentId, SimState, WorldId
 from services.sim.robot import Robot
 from services.sim.scene import SceneBuilder, checkerboard
 from services.sim.trajectory import Trajectory, build_trajectory
+from services.sim.wind import wind_for
 from worldmap.footprint import Contact as FootprintContact
 
 log = logging.getLogger(__name__)
@@ -75,8 +76,9 @@ class Simulator:
         corner = math.hypot(self.bumper.half_length, self.bumper.half_width)
         self._touch_m = max(0.02, 2 * config.physics_step_s
                             * (lim.max_linear + lim.max_angular * corner))
-        odom_seed, localization_seed, truth_seed, noise_seed = (
-            np.random.SeedSequence(config.seed).spawn(4))
+        # spawned children are fixed by their index: a new stream goes last
+        odom_seed, localization_seed, truth_seed, noise_seed, wind_seed = (
+            np.random.SeedSequence(config.seed).spawn(5))
         self._odometry_rng = np.random.default_rng(odom_seed)
         self.odometry = WheelOdometry(config.odom_noise, self._odometry_rng)
         self._localization_rng = np.random.default_rng(localization_seed)
@@ -84,6 +86,8 @@ class Simulator:
         self.camera_truth = draw_truth(config.camera, np.random.default_rng(truth_seed))
         self.lens = Lens(config.camera, self.camera_truth, np.random.default_rng(noise_seed))
         self.fruits = Fruits(world.fruits, self.scene.fruits)
+        self.wind = wind_for(world.fruits, config.wind, int(wind_seed.generate_state(1)[0]))
+        self._swayed_at: float | None = None  # the sim time the fruits on the trees were put at
         self.lidar = LidarCaster(self.scene, config.lidar)
         self.bin_box = description.bin_box()
         self.time = 0.0
@@ -107,7 +111,7 @@ class Simulator:
         self.odometry.step(*self.drive.wheel_speeds, dt)
         self.robot.set_base(self.drive.pose)
         arm_moved = self._advance_arm(dt)
-        if self.drive.moving or arm_moved:
+        if self.drive.moving or arm_moved or self.wind is not None:
             self.scene_version += 1
             self._carried_placed = False
         self.time += dt
@@ -158,10 +162,24 @@ class Simulator:
         steps keep poses in Python and PyBullet is read far less often than they come, so
         whatever reads a body (a render, a contact query, the fruits' truth) calls this first."""
         self.robot.sync()
+        self._sway_fruits()
         if self._carried_placed and self.config.reuse_still_sensing:
             return
         self._place_carried_fruits()
         self._carried_placed = True
+
+    def _sway_fruits(self) -> None:
+        """Put the fruits still on the trees where the wind has them now (from where they hang
+        at rest, so a restore needs nothing more)."""
+        if self.wind is None or self._swayed_at == self.time:
+            return
+        self._swayed_at = self.time
+        moved = self.wind.displacement(self.time)
+        for fruit, offset in zip(self.fruits.items.values(), moved, strict=True):
+            if fruit.state == "on_tree":
+                fruit.position = np.array(fruit.fruit.position) + offset
+                self.client.resetBasePositionAndOrientation(fruit.body, fruit.position.tolist(),
+                                                            [0, 0, 0, 1])
 
     def _place_carried_fruits(self) -> None:
         carriers = self.fruits.carriers()
@@ -353,6 +371,7 @@ class Simulator:
                                                         [0, 0, 0, 1])
         self._place_carried_fruits()
         self._carried_placed = True
+        self._swayed_at = None
         for name, rng in (("odometry", self._odometry_rng),
                           ("localization", self._localization_rng)):
             if name in state.rng:

@@ -1,5 +1,7 @@
 """One pick, section 3.3: grasp joints by IK (least displacement), RRT-Connect to the pre-grasp
-pose, straight in to grasp, back out along the approach axis, over the bin, release.
+pose, straight in to grasp, back out along the approach axis, over the bin, release. With an
+eye (servo.py), the arm first looks at the fruit from close by and the grasp follows what it
+sees: the paper's future work, a closed-loop final approach.
 
 The arm is a small protocol (`Arm`), so the sequence runs against the simulator over the fabric
 in the service and against a fake in tests. Every motion is planned from the joints the arm
@@ -15,9 +17,10 @@ from typing import Protocol
 
 import numpy as np
 
-from services.harvest.pick.grasp_pose import solve_grasp
+from services.harvest.pick.grasp_pose import GraspJoints, solve_grasp
 from services.harvest.pick.motion import MotionPlanningError, MotionSettings, plan_motion
 from services.harvest.pick.scene import PlanningScene
+from services.harvest.pick.servo import Eye, Servo, ServoSettings
 from services.harvest.pick.timing import TimedPath, TimingError, time_path
 
 
@@ -49,17 +52,24 @@ class PickOutcome:
     motion_s: float = 0.0  # simulated seconds the arm moved
     compute_s: float = 0.0  # wall seconds spent planning
     grips: int = 0  # gripper actions (each costs grip time)
+    captures: int = 0  # images taken on the final approach (each costs capture time)
+    correction_m: float | None = None  # how far the servo moved the fruit's estimate
+    lost_from_view: bool = False
     phases: list[str] = field(default_factory=list)
 
 
 class Picker:
     def __init__(self, scene: PlanningScene, drop_joints: np.ndarray,
-                 settings: MotionSettings | None = None) -> None:
+                 settings: MotionSettings | None = None,
+                 servo: ServoSettings | None = None) -> None:
         self.scene, self.drop = scene, np.asarray(drop_joints, float)
         self.settings = settings or MotionSettings()
+        self.servo = None if servo is None or not servo.enabled else Servo(servo, scene)
 
     def pick(self, arm: Arm, fruit_link0: np.ndarray,
-             on_phase: Callable[[str], None] = lambda phase: None) -> PickOutcome:
+             on_phase: Callable[[str], None] = lambda phase: None,
+             eye: Eye | None = None) -> PickOutcome:
+        """With an eye (and servoing on), the final approach is closed-loop."""
         outcome = PickOutcome(False)
 
         def phase(name: str) -> None:
@@ -67,7 +77,7 @@ class Picker:
             on_phase(name)
 
         try:
-            self._run(arm, np.asarray(fruit_link0, float), outcome, phase)
+            self._run(arm, np.asarray(fruit_link0, float), outcome, phase, eye)
         except (MotionPlanningError, TimingError) as exc:
             outcome.reason = f"no motion: {exc}"
         except ArmFailed as exc:
@@ -75,15 +85,21 @@ class Picker:
         return outcome
 
     def _run(self, arm: Arm, fruit: np.ndarray, outcome: PickOutcome,
-             phase: Callable[[str], None]) -> None:
+             phase: Callable[[str], None], eye: Eye | None) -> None:
         phase("plan")
         started = time.perf_counter()
-        current = arm.joints()
-        joints = solve_grasp(self.scene, fruit, current)
+        joints = solve_grasp(self.scene, fruit, arm.joints())
         if joints is None:
             outcome.compute_s += time.perf_counter() - started
             outcome.reason = "no collision-free IK solution for the grasp"
             return
+        outcome.compute_s += time.perf_counter() - started
+        if self.servo is not None and eye is not None:
+            joints = self._servo(arm, eye, joints, outcome, phase)
+            if joints is None:
+                return
+        started = time.perf_counter()
+        current = arm.joints()
         approach = plan_motion(self.scene, current, joints.pre_grasp, self.settings)
         reach_in = self._line(joints.pre_grasp, joints.grasp)
         back_out = self._line(joints.grasp, joints.pre_grasp)
@@ -108,6 +124,40 @@ class Picker:
         outcome.grips += 1
         outcome.harvested = released
         outcome.reason = "" if released else "the fruit was lost before the bin"
+
+    def _servo(self, arm: Arm, eye: Eye, joints: GraspJoints, outcome: PickOutcome,
+               phase: Callable[[str], None]) -> GraspJoints | None:
+        """Look from close by and re-solve the grasp for what the camera saw; None (the
+        outcome says why) where the fruit was lost from view or the corrected grasp has no
+        joints. Where no servo view can be reached, the grasp the fused views gave."""
+        assert self.servo is not None
+        phase("servo")
+        seen = self.servo.run(eye, joints.pose.fruit, joints.pose.approach, joints.pre_grasp,
+                              lambda q: self._timed_move(arm, q, outcome))
+        if seen is None:
+            outcome.phases.append("no servo view")
+            return joints
+        outcome.captures += seen.images
+        outcome.correction_m = seen.correction_m
+        if seen.lost:
+            outcome.lost_from_view = True
+            outcome.reason = "the fruit was lost from view on the final approach"
+            return None
+        replanned = time.perf_counter()
+        corrected = solve_grasp(self.scene, seen.estimate, arm.joints())
+        outcome.compute_s += time.perf_counter() - replanned
+        if corrected is None:
+            outcome.reason = "no collision-free IK solution for the grasp the servo corrected"
+        return corrected
+
+    def _timed_move(self, arm: Arm, joints: np.ndarray, outcome: PickOutcome) -> float:
+        """Plan and go, counted in the outcome; the simulated seconds of the move."""
+        planning = time.perf_counter()
+        plan = plan_motion(self.scene, arm.joints(), joints, self.settings)
+        outcome.compute_s += time.perf_counter() - planning
+        seconds = arm.move(plan.trajectory)
+        outcome.motion_s += seconds
+        return seconds
 
     def move_to(self, arm: Arm, joints: np.ndarray) -> float:
         """Plan from where the arm is to `joints` and go; the simulated seconds it took.

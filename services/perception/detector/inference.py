@@ -78,10 +78,12 @@ class Detector:
         feed = {self.input_name: to_tensor(to_input(rgb))}
         return self.session.run(None, feed)[0][0]
 
-    def detect(self, rgb: np.ndarray) -> list[Detection]:
-        """Fruits in an RGB uint8 H x W x 3 image, boxes in its own pixels, best first."""
+    def detect(self, rgb: np.ndarray, min_score: float | None = None) -> list[Detection]:
+        """Fruits in an RGB uint8 H x W x 3 image, boxes in its own pixels, best first; those
+        scoring at least `min_score` (default: the detector's threshold)."""
+        threshold = self.score_threshold if min_score is None else min_score
         boxes, scores = postprocess(
-            self.predictions(rgb), self.score_threshold, self.iou_threshold, MAX_DETECTIONS
+            self.predictions(rgb), threshold, self.iou_threshold, MAX_DETECTIONS
         )
         sx, sy = input_scale(rgb.shape[:2])
         boxes = boxes / [sx, sy, sx, sy]

@@ -24,7 +24,7 @@ from schemas.harvest import (
     StationPlan,
     StationRequest,
 )
-from schemas.perception import FruitList, FruitQuery, SceneUpdate
+from schemas.perception import FruitList, FruitQuery, LocateQuery, LocateReply, SceneUpdate
 from schemas.world import Fruit
 from services.harvest.config import HarvestConfig
 from services.harvest.node import HarvestService
@@ -41,7 +41,7 @@ PERCEPTION_ERROR_M = np.array([0.006, -0.004, 0.005])
 
 
 def _fruit_service(node: Node) -> None:
-    """Replies with every fruit still on the tree as perception sees it (a few mm off)."""
+    """Replies with every fruit as perception sees it (a few mm off), fused or from close by."""
     def reply(query: FruitQuery) -> FruitList:
         stamp = Time.now()
         fruits = [{"id": f.id, "radius_m": f.radius, "confidence": 0.9, "views": 1,
@@ -53,7 +53,17 @@ def _fruit_service(node: Node) -> None:
         return FruitList(header=node.header(node.keys.fruits), image_stamp=stamp, sim_time=0.0,
                          detections=len(fruits), fruits=fruits, detect_ms=5.0, total_ms=50.0)
 
+    def locate(query: LocateQuery) -> LocateReply:
+        located = [{"position_map": dict(zip("xyz", (np.array(f.position) + PERCEPTION_ERROR_M / 2
+                                                      ).tolist(), strict=True)),
+                    "radius_m": f.radius, "sigma_m": 0.002,
+                    "box": {"x0": 200, "y0": 150, "x1": 340, "y1": 290, "score": 0.8}}
+                   for f in FRUITS]
+        return LocateReply(header=node.header(node.keys.locate), image_stamp=Time.now(),
+                           sim_time=0.0, detections=len(located), fruits=located, detect_ms=5.0)
+
     node.serve(node.keys.fruits, FruitQuery, reply)
+    node.serve(node.keys.locate, LocateQuery, locate)
 
 
 @pytest.fixture

@@ -1,0 +1,31 @@
+"""The pick's `Eye` over the fabric: perception's locate service (one new image, its fruits
+localised on their own), in link0 of the arm on the base where the robot believes it stands."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fabric.node import Node, RequestError
+from schemas.perception import LocateQuery, LocateReply
+from services.harvest.config import HarvestConfig
+from services.harvest.pick.scene import map_to_arm_base
+from services.harvest.pick.sequence import ArmFailed
+from services.harvest.robot_state import RobotState
+
+
+class FabricEye:
+    def __init__(self, node: Node, state: RobotState, config: HarvestConfig) -> None:
+        self._node, self._state, self._config = node, state, config
+
+    def locate(self) -> list[np.ndarray]:
+        base = self._state.base()
+        assert base is not None  # the goal was validated only once a base state had come
+        try:
+            reply = self._node.request(
+                self._node.keys.locate, LocateQuery(min_score=self._config.servo.min_score),
+                LocateReply, timeout=self._config.request_timeout_s)
+        except RequestError as exc:
+            raise ArmFailed(f"no close look from perception: {exc}") from exc
+        points = np.array([[f.position_map.x, f.position_map.y, f.position_map.z]
+                           for f in reply.fruits]).reshape(-1, 3)
+        return list(map_to_arm_base(points, base))

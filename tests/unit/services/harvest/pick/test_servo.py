@@ -1,0 +1,123 @@
+"""The closed-loop final approach against a fake camera that sees the fruit where it truly is,
+but only from where the real one would (in its field of view, within its depth range): the
+servo view must aim the camera at the estimate, and the law must close the error."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import description
+from services.harvest.config import DROP_JOINTS
+from services.harvest.pick.grasp_pose import solve_grasp
+from services.harvest.pick.scene import PlanningScene
+from services.harvest.pick.sequence import Picker
+from services.harvest.pick.servo import Servo, ServoSettings, servo_step, servo_view
+from tests.unit.services.harvest.pick.test_sequence import FakeArm
+
+MODEL = pin.buildModelFromUrdf(str(description.URDF_PATH))
+HALF_FOV = np.arctan(320 / 610)  # the nominal D435i colour stream, across
+FRUIT = np.array([0.55, -0.15, 0.75])  # link0
+SETTINGS = ServoSettings()
+
+
+def camera_in_link0(q: np.ndarray) -> np.ndarray:
+    """The URDF's optical frame in link0 (4x4), by Pinocchio's frame kinematics."""
+    data = MODEL.createData()
+    pin.framesForwardKinematics(MODEL, data, np.asarray(q, float))
+    base = data.oMf[MODEL.getFrameId(description.ARM_BASE_FRAME)]
+    camera = data.oMf[MODEL.getFrameId(description.CAMERA_OPTICAL_FRAME)]
+    return np.array((base.inverse() * camera).homogeneous)
+
+
+class FakeEye:
+    """Sees the fruits that are in view and `nearest_m`-1 m in front of the camera, exactly."""
+
+    def __init__(self, arm: FakeArm, fruits: list[np.ndarray], nearest_m: float = 0.1) -> None:
+        self.arm, self.fruits, self.nearest_m, self.images = arm, fruits, nearest_m, 0
+
+    def locate(self) -> list[np.ndarray]:
+        self.images += 1
+        camera = camera_in_link0(self.arm.q)
+        seen = []
+        for fruit in self.fruits:
+            x, y, z = camera[:3, :3].T @ (fruit - camera[:3, 3])
+            if self.nearest_m < z < 1.0 and max(abs(x), abs(y)) / z < HALF_FOV:
+                seen.append(fruit)
+        return seen
+
+
+@pytest.fixture(scope="module")
+def scene() -> PlanningScene:
+    return PlanningScene()
+
+
+def test_the_servo_view_puts_the_camera_on_the_approach_line_at_the_standoff(scene) -> None:
+    grasp = solve_grasp(scene, FRUIT, np.array(description.STOW_JOINTS))
+    assert grasp is not None
+    q = servo_view(scene, FRUIT, grasp.pose.approach, grasp.pre_grasp, SETTINGS.standoffs_m[0])
+    assert q is not None
+    camera = camera_in_link0(q)
+    expected = FRUIT - SETTINGS.standoffs_m[0] * grasp.pose.approach
+    assert np.linalg.norm(camera[:3, 3] - expected) < 2e-3
+    assert np.degrees(np.arccos(camera[:3, 2] @ grasp.pose.approach)) < 0.5
+
+
+def test_the_law_moves_the_estimate_by_its_gain_of_the_error() -> None:
+    estimate, measured = np.array([0.5, 0.0, 0.7]), np.array([0.54, 0.01, 0.69])
+    np.testing.assert_allclose(servo_step(estimate, measured, 0.8),
+                               [0.5 + 0.8 * 0.04, 0.8 * 0.01, 0.7 - 0.8 * 0.01])
+
+
+def test_an_estimate_4_cm_off_converges_on_the_fruit_as_the_law_says(scene) -> None:
+    arm = FakeArm(FRUIT)
+    eye = FakeEye(arm, [FRUIT])
+    start = FRUIT + np.array([0.0, 0.04, 0.0])
+    grasp = solve_grasp(scene, start, arm.q)
+    assert grasp is not None
+
+    def go_to(q: np.ndarray) -> None:
+        arm.q = q
+
+    result = Servo(SETTINGS, scene).run(eye, start, grasp.pose.approach, grasp.pre_grasp, go_to)
+    assert result is not None and not result.lost
+    # each image removes `gain` of what is left: 4 cm, then 0.8 cm, then 1.6 mm (< tolerance)
+    expected = [0.04 * SETTINGS.gain * (1 - SETTINGS.gain) ** k for k in range(3)]
+    np.testing.assert_allclose(result.steps_m, expected, atol=2e-4)
+    assert np.linalg.norm(result.estimate - FRUIT) < 1e-3
+
+
+def test_the_servoed_pick_takes_a_fruit_the_fused_estimate_misses(scene) -> None:
+    offset = np.array([0.0, 0.0, 0.04])
+    blind = FakeArm(FRUIT)
+    assert Picker(scene, np.array(DROP_JOINTS)).pick(blind, FRUIT + offset).reason == (
+        "the gripper closed on nothing")
+    arm = FakeArm(FRUIT)
+    servoed = Picker(scene, np.array(DROP_JOINTS), servo=SETTINGS)
+    outcome = servoed.pick(arm, FRUIT + offset, eye=FakeEye(arm, [FRUIT]))
+    assert outcome.harvested, outcome.reason
+    assert outcome.phases[:2] == ["plan", "servo"] and outcome.captures >= 1
+    assert outcome.correction_m is not None and 0.035 < outcome.correction_m < 0.045
+
+
+def test_a_fruit_not_seen_from_the_first_standoff_is_looked_for_from_the_next(scene) -> None:
+    arm = FakeArm(FRUIT)
+    near, far = SETTINGS.standoffs_m[:2]
+    eye = FakeEye(arm, [FRUIT], nearest_m=(near + far) / 2)  # it shows only from farther back
+    picker = Picker(scene, np.array(DROP_JOINTS), servo=SETTINGS)
+    outcome = picker.pick(arm, FRUIT + np.array([0.0, 0.03, 0.0]), eye=eye)
+    assert outcome.harvested, outcome.reason
+    assert eye.images == outcome.captures >= 2
+
+
+@pytest.mark.parametrize("elsewhere", [None, np.array([0.0, 0.1, 0.0])],
+                         ids=["gone", "another fruit 10 cm away"])
+def test_a_fruit_lost_from_view_ends_the_pick_with_its_reason(scene, elsewhere) -> None:
+    arm = FakeArm(FRUIT)
+    fruits = [] if elsewhere is None else [FRUIT + elsewhere]
+    picker = Picker(scene, np.array(DROP_JOINTS), servo=SETTINGS)
+    outcome = picker.pick(arm, FRUIT, eye=FakeEye(arm, fruits))
+    assert not outcome.harvested and outcome.lost_from_view
+    assert outcome.reason == "the fruit was lost from view on the final approach"
+    assert "grasp" not in arm.log  # no blind grasp
