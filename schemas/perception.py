@@ -60,18 +60,23 @@ class LocateQuery(Strict):
 
 
 class LocatedFruit(Strict):
-    position_map: Vector3 = Field(description="Centre in map, from this image alone")
-    radius_m: float = Field(gt=0)
-    sigma_m: float = Field(ge=0, description="1-sigma uncertainty of the centre (depth noise)")
+    position_map: Vector3 | None = Field(description="Centre in map, from this image alone; "
+                                         "none where its depth shows no whole fruit (a leaf "
+                                         "in front): then only its bearing is known")
+    bearing_map: Vector3 = Field(description="Unit ray from the camera through the box's "
+                                             "centre, in map")
+    radius_m: float | None = Field(default=None, gt=0)
+    sigma_m: float | None = Field(default=None, ge=0,
+                                  description="1-sigma uncertainty of the centre (depth noise)")
     box: Box
 
 
 class LocateReply(Message):
     image_stamp: Time = Field(description="Header stamp of the image taken")
     sim_time: float = Field(description="The image's simulated time")
-    detections: int = Field(ge=0, description="Boxes the detector found in it")
+    camera_map: Vector3 = Field(description="The camera's optical centre in map")
     fruits: list[LocatedFruit] = Field(max_length=MAX_FRUITS_PER_REPLY,
-                                       description="The boxes the depth confirms as fruits")
+                                       description="Every box the detector found, best first")
     detect_ms: float = Field(ge=0)
 
 

@@ -6,10 +6,12 @@ from __future__ import annotations
 import numpy as np
 
 from fabric.node import Node, RequestError
+from schemas.geometry import Vector3
 from schemas.perception import LocateQuery, LocateReply
 from services.harvest.config import HarvestConfig
 from services.harvest.pick.scene import map_to_arm_base
 from services.harvest.pick.sequence import ArmFailed
+from services.harvest.pick.servo import Sighting
 from services.harvest.robot_state import RobotState
 
 
@@ -17,7 +19,7 @@ class FabricEye:
     def __init__(self, node: Node, state: RobotState, config: HarvestConfig) -> None:
         self._node, self._state, self._config = node, state, config
 
-    def locate(self) -> list[np.ndarray]:
+    def locate(self) -> Sighting:
         base = self._state.base()
         assert base is not None  # the goal was validated only once a base state had come
         try:
@@ -26,6 +28,15 @@ class FabricEye:
                 LocateReply, timeout=self._config.request_timeout_s)
         except RequestError as exc:
             raise ArmFailed(f"no close look from perception: {exc}") from exc
-        points = np.array([[f.position_map.x, f.position_map.y, f.position_map.z]
-                           for f in reply.fruits]).reshape(-1, 3)
-        return list(map_to_arm_base(points, base))
+        camera = _xyz(reply.camera_map)
+        points = np.array([_xyz(f.position_map) for f in reply.fruits
+                           if f.position_map is not None]).reshape(-1, 3)
+        ends = np.array([camera + _xyz(f.bearing_map) for f in reply.fruits
+                         if f.position_map is None]).reshape(-1, 3)
+        origin = map_to_arm_base(camera[None], base)[0]
+        return Sighting(list(map_to_arm_base(points, base)),
+                        list(map_to_arm_base(ends, base) - origin), origin)
+
+
+def _xyz(v: Vector3) -> np.ndarray:
+    return np.array([v.x, v.y, v.z])

@@ -41,7 +41,7 @@ from services.perception.canopy import CanopyRecords, CanopySettings, surveyed_t
 from services.perception.config import PerceptionConfig
 from services.perception.detector.inference import Detection, Detector
 from services.perception.fruit_map import FruitMap, Observation, TrackedFruit
-from services.perception.localise import Rays, localise
+from services.perception.localise import Fruit3D, Rays, localise
 from services.perception.mount_file import read_mount
 from services.perception.states import StateBuffer
 
@@ -148,25 +148,23 @@ class PerceptionService:
         return CanopyReport(header=self._node.header(self._node.keys.canopy), trees=trees)
 
     def _on_locate(self, query: LocateQuery) -> LocateReply:
-        """The fruits of one new image, each localised from it alone: the fused map and the
-        canopy record are left as they are (a look from a few decimetres, for the pick)."""
+        """The fruits of one new image, each localised from it alone, or where its depth shows
+        no whole fruit, its bearing: the fused map and the canopy record are left as they are
+        (a look from a few decimetres, for the pick)."""
         self._fuse_deferred()
         job = self._take_image(FruitQuery(), time.monotonic())
         rgb, depth = self._decode(job.frame)
         detected = time.monotonic()
         detections = self._detector.detect(rgb, query.min_score)
         detect_ms = (time.monotonic() - detected) * 1000
-        found = self._observations(detections, depth, self._lens(job.frame), job.camera_in_map)
+        rays, camera = self._lens(job.frame), job.camera_in_map
+        fruits = [_located(d, localise(d.box, depth, rays, self._config.depth_noise_per_m2),
+                           rays, camera) for d in detections]
         self._publish_detections(job.frame.header.stamp, detections)
         return LocateReply(
             header=self._node.header(self._node.keys.locate),
             image_stamp=job.frame.header.stamp, sim_time=job.frame.sim_time,
-            detections=len(detections), detect_ms=round(detect_ms, 2),
-            fruits=[LocatedFruit(
-                position_map=dict(zip("xyz", (float(v) for v in o.position), strict=True)),
-                radius_m=o.radius_m, sigma_m=o.sigma_m,
-                box={"x0": o.box[0], "y0": o.box[1], "x1": o.box[2], "y1": o.box[3],
-                     "score": o.score}) for o in found])
+            camera_map=_vector(camera[:3, 3]), fruits=fruits, detect_ms=round(detect_ms, 2))
 
     @staticmethod
     def _decode(frame: CameraFrame) -> tuple[np.ndarray, np.ndarray]:
@@ -279,6 +277,25 @@ class _Fused:
     detections: int
     detect_ms: float
     started: float
+
+
+def _vector(v: np.ndarray) -> dict:
+    return dict(zip("xyz", (float(c) for c in v), strict=True))
+
+
+def _located(detection: Detection, fruit: Fruit3D | None, rays: Rays,
+             camera_in_map: np.ndarray) -> LocatedFruit:
+    x0, y0, x1, y1 = detection.box
+    row = int(np.clip((y0 + y1) / 2, 0, rays.height - 1))
+    col = int(np.clip((x0 + x1) / 2, 0, rays.width - 1))
+    ray = np.append(rays.xy[row, col], 1.0)
+    bearing = camera_in_map[:3, :3] @ (ray / np.linalg.norm(ray))
+    centre = None if fruit is None else camera_in_map[:3, :3] @ fruit.centre + camera_in_map[:3, 3]
+    return LocatedFruit(
+        position_map=None if centre is None else _vector(centre), bearing_map=_vector(bearing),
+        radius_m=None if fruit is None else fruit.radius_m,
+        sigma_m=None if fruit is None else fruit.sigma_m,
+        box={"x0": x0, "y0": y0, "x1": x1, "y1": y1, "score": detection.score})
 
 
 def _perceived(fruit: TrackedFruit, base_from_map: np.ndarray, stamp: Time,

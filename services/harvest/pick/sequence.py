@@ -139,6 +139,8 @@ class Picker:
             return joints
         outcome.captures += seen.images
         outcome.correction_m = seen.correction_m
+        if seen.occluded:
+            outcome.phases.append("seen behind foliage")
         if seen.lost:
             outcome.lost_from_view = True
             outcome.reason = "the fruit was lost from view on the final approach"

@@ -22,8 +22,11 @@ the camera moves to the servo view of p_{k+1} and looks again. For a still fruit
 shrinks as (1 - gain)^k (one step when gain = 1); for a swaying one the estimate is an
 exponential average of the images, which aims the grasp at the middle of the sway. The loop ends
 when a step is smaller than `tolerance_m`, or after `max_images`. z_k is the located fruit
-nearest p_k, within `gate_m` (detections down to `min_score`: the estimate is a strong prior);
-where none is, from any standoff, the fruit is lost from view and the pick ends with that reason
+nearest p_k, within `gate_m` (detections down to `min_score`: the estimate is a strong prior).
+A box whose ray passes within the gate but whose depth shows no whole fruit (a leaf between the
+camera and the fruit, measured on world 21: two of the three fruits servoing lost) confirms the
+fruit without measuring it: the loop ends and the grasp goes where the estimate is. Where
+neither is, from any standoff, the fruit is lost from view and the pick ends with that reason
 instead of grasping blind.
 """
 
@@ -74,9 +77,19 @@ class ServoSettings(Strict):
         return standoffs
 
 
+@dataclass(frozen=True)
+class Sighting:
+    """What one image showed, in link0 (the arm's base): the fruits it localised, and the
+    bearings (unit rays from `camera`) of boxes whose depth showed no whole fruit."""
+
+    fruits: list[np.ndarray]
+    bearings: list[np.ndarray]
+    camera: np.ndarray
+
+
 class Eye(Protocol):
-    def locate(self) -> list[np.ndarray]:
-        """The fruit centres one new image shows, in link0 (the arm's base)."""
+    def locate(self) -> Sighting:
+        """One new image from where the camera is."""
 
 
 @dataclass
@@ -85,6 +98,7 @@ class ServoResult:
     images: int = 0
     steps_m: list[float] = field(default_factory=list)  # |correction| of each image
     lost: bool = False
+    occluded: bool = False  # seen where expected, its depth hidden: the estimate stands
 
     @property
     def correction_m(self) -> float:
@@ -103,6 +117,16 @@ def nearest_within(points: list[np.ndarray], estimate: np.ndarray, gate_m: float
     distances = [float(np.linalg.norm(p - estimate)) for p in points]
     best = int(np.argmin(distances))
     return points[best] if distances[best] <= gate_m else None
+
+
+def bearing_through(bearings: list[np.ndarray], camera: np.ndarray, estimate: np.ndarray,
+                    gate_m: float) -> bool:
+    """Whether a box's ray passes within `gate_m` of the estimate, in front of the camera."""
+    for ray in bearings:
+        along = float((estimate - camera) @ ray)
+        if along > 0 and np.linalg.norm(estimate - camera - along * ray) <= gate_m:
+            return True
+    return False
 
 
 def servo_view(scene: PlanningScene, fruit: np.ndarray, approach: np.ndarray,
@@ -154,8 +178,13 @@ class Servo:
                 continue
             go_to(joints)
             near = joints
-            measured = nearest_within(eye.locate(), result.estimate, s.gate_m)
+            seen = eye.locate()
+            measured = nearest_within(seen.fruits, result.estimate, s.gate_m)
             result.images += 1
+            if measured is None and bearing_through(seen.bearings, seen.camera,
+                                                     result.estimate, s.gate_m):
+                result.occluded = True  # it is there, behind a leaf: grasp where it was put
+                return result
             if measured is None:
                 if result.steps_m or len(standoffs) == 1:
                     result.lost = True

@@ -56,11 +56,13 @@ def _fruit_service(node: Node) -> None:
     def locate(query: LocateQuery) -> LocateReply:
         located = [{"position_map": dict(zip("xyz", (np.array(f.position) + PERCEPTION_ERROR_M / 2
                                                       ).tolist(), strict=True)),
+                    "bearing_map": {"x": 0.0, "y": 1.0, "z": 0.0},
                     "radius_m": f.radius, "sigma_m": 0.002,
                     "box": {"x0": 200, "y0": 150, "x1": 340, "y1": 290, "score": 0.8}}
                    for f in FRUITS]
         return LocateReply(header=node.header(node.keys.locate), image_stamp=Time.now(),
-                           sim_time=0.0, detections=len(located), fruits=located, detect_ms=5.0)
+                           sim_time=0.0, camera_map={"x": 0.0, "y": 0.0, "z": 0.0},
+                           fruits=located, detect_ms=5.0)
 
     node.serve(node.keys.fruits, FruitQuery, reply)
     node.serve(node.keys.locate, LocateQuery, locate)

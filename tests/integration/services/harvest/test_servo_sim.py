@@ -14,7 +14,7 @@ from services.harvest.config import DROP_JOINTS
 from services.harvest.pick.grasp_pose import solve_grasp
 from services.harvest.pick.scene import PlanningScene, map_to_arm_base, tree_obstacles
 from services.harvest.pick.sequence import Picker
-from services.harvest.pick.servo import ServoSettings, servo_view
+from services.harvest.pick.servo import ServoSettings, Sighting, servo_view
 from services.perception.detector.inference import Detector
 from services.perception.localise import Rays, localise
 from services.sim.config import CameraConfig
@@ -57,15 +57,23 @@ class SimEye:
         matrix = np.array([[NOMINAL.fx, 0, NOMINAL.cx], [0, NOMINAL.fy, NOMINAL.cy], [0, 0, 1]])
         self.rays = Rays(matrix, np.zeros(5), NOMINAL.width, NOMINAL.height)
 
-    def locate(self) -> list[np.ndarray]:
+    def locate(self) -> Sighting:
         capture, _ = self.sim.capture()
         camera = (base_in_map(self.base) @ tcp_in_base(self.sim.robot.arm_positions())
                   @ nominal_camera_in_tcp())
-        found = [localise(d.box, capture.depth_m, self.rays)
-                 for d in self.detector.detect(capture.rgb)]
-        points = np.array([camera[:3, :3] @ f.centre + camera[:3, 3]
-                           for f in found if f is not None]).reshape(-1, 3)
-        return list(map_to_arm_base(points, self.base))
+        points, ends = [], []
+        for d in self.detector.detect(capture.rgb, ServoSettings().min_score):
+            fruit = localise(d.box, capture.depth_m, self.rays)
+            if fruit is not None:
+                points.append(camera[:3, :3] @ fruit.centre + camera[:3, 3])
+                continue
+            row, col = int((d.box[1] + d.box[3]) / 2), int((d.box[0] + d.box[2]) / 2)
+            ray = np.append(self.rays.xy[min(row, 479), min(col, 639)], 1.0)
+            ends.append(camera[:3, 3] + camera[:3, :3] @ (ray / np.linalg.norm(ray)))
+        origin = map_to_arm_base(camera[None, :3, 3], self.base)[0]
+        return Sighting(list(map_to_arm_base(np.array(points).reshape(-1, 3), self.base)),
+                        list(map_to_arm_base(np.array(ends).reshape(-1, 3), self.base) - origin),
+                        origin)
 
 
 @pytest.fixture

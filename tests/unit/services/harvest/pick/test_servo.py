@@ -13,7 +13,7 @@ from services.harvest.config import DROP_JOINTS
 from services.harvest.pick.grasp_pose import solve_grasp
 from services.harvest.pick.scene import PlanningScene
 from services.harvest.pick.sequence import Picker
-from services.harvest.pick.servo import Servo, ServoSettings, servo_step, servo_view
+from services.harvest.pick.servo import Servo, ServoSettings, Sighting, servo_step, servo_view
 from tests.unit.services.harvest.pick.test_sequence import FakeArm
 
 MODEL = pin.buildModelFromUrdf(str(description.URDF_PATH))
@@ -32,12 +32,15 @@ def camera_in_link0(q: np.ndarray) -> np.ndarray:
 
 
 class FakeEye:
-    """Sees the fruits that are in view and `nearest_m`-1 m in front of the camera, exactly."""
+    """Sees the fruits that are in view and `nearest_m`-1 m in front of the camera, exactly;
+    `hidden` ones (behind a leaf) by their bearing alone."""
 
-    def __init__(self, arm: FakeArm, fruits: list[np.ndarray], nearest_m: float = 0.1) -> None:
-        self.arm, self.fruits, self.nearest_m, self.images = arm, fruits, nearest_m, 0
+    def __init__(self, arm: FakeArm, fruits: list[np.ndarray], nearest_m: float = 0.1,
+                 hidden: bool = False) -> None:
+        self.arm, self.fruits, self.nearest_m, self.hidden = arm, fruits, nearest_m, hidden
+        self.images = 0
 
-    def locate(self) -> list[np.ndarray]:
+    def locate(self) -> Sighting:
         self.images += 1
         camera = camera_in_link0(self.arm.q)
         seen = []
@@ -45,7 +48,10 @@ class FakeEye:
             x, y, z = camera[:3, :3].T @ (fruit - camera[:3, 3])
             if self.nearest_m < z < 1.0 and max(abs(x), abs(y)) / z < HALF_FOV:
                 seen.append(fruit)
-        return seen
+        origin = camera[:3, 3]
+        if self.hidden:
+            return Sighting([], [(f - origin) / np.linalg.norm(f - origin) for f in seen], origin)
+        return Sighting(seen, [], origin)
 
 
 @pytest.fixture(scope="module")
@@ -109,6 +115,19 @@ def test_a_fruit_not_seen_from_the_first_standoff_is_looked_for_from_the_next(sc
     outcome = picker.pick(arm, FRUIT + np.array([0.0, 0.03, 0.0]), eye=eye)
     assert outcome.harvested, outcome.reason
     assert eye.images == outcome.captures >= 2
+
+
+@pytest.mark.parametrize(("hidden_at", "harvested"), [(np.zeros(3), True),
+                                                    (np.array([0.0, 0.1, 0.0]), False)],
+                         ids=["where the estimate is", "10 cm away"])
+def test_a_fruit_seen_behind_a_leaf_is_grasped_only_where_its_bearing_confirms_it(
+        scene, hidden_at, harvested) -> None:
+    arm = FakeArm(FRUIT + hidden_at)
+    eye = FakeEye(arm, [FRUIT + hidden_at], hidden=True)
+    outcome = Picker(scene, np.array(DROP_JOINTS), servo=SETTINGS).pick(arm, FRUIT, eye=eye)
+    assert bool(outcome.harvested) is harvested, outcome.reason
+    assert ("seen behind foliage" in outcome.phases) is harvested
+    assert outcome.lost_from_view is not harvested
 
 
 @pytest.mark.parametrize("elsewhere", [None, np.array([0.0, 0.1, 0.0])],

@@ -1,0 +1,38 @@
+"""Wind and the closed-loop final approach end to end: `orchard demo --wind moderate` harvests
+one tree with every pick servoed, the gripper never closes on nothing, and the recording's
+evaluation channel shows the fruits swaying."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from services.recorder.replay import messages_in_log_order
+from tests.e2e.conftest import last_json, orchard
+
+pytestmark = pytest.mark.e2e
+
+
+def test_a_harvest_in_moderate_wind_is_servoed_and_the_truth_shows_the_sway(tmp_path) -> None:
+    world = tmp_path / "w.json"
+    assert orchard("world", "generate", "--seed", "11", "--out", str(world)).returncode == 0
+    recording = tmp_path / "wind.mcap"
+    run = orchard("demo", "--system", "rm", "--sides", "lane", "--trees", "tree1", "--world",
+                  str(world), "--wind", "moderate", "--record", str(recording), "--json",
+                  cwd=tmp_path, timeout=420)
+    assert run.returncode == 0, run.stderr[-3000:]
+    report = last_json(run.stdout)
+    attempts = [o for s in report["stops"] for o in s["outcomes"] if o["outcome"] != "skipped"]
+    assert report["harvested"] >= 5, report["harvested"]
+    assert all(o["reason"] != "the gripper closed on nothing" for o in attempts), attempts
+    assert sum(o["correction_m"] is not None for o in attempts) >= len(attempts) - 1, attempts
+
+    rest = {f["id"]: np.array(f["position"]) for f in json.loads(world.read_text())["fruits"]}
+    sway = []
+    for topic, _, data in messages_in_log_order(recording):
+        if topic.endswith("sim/evaluation/ground_truth"):
+            sway += [np.linalg.norm(np.array([f["position"][k] for k in "xyz"]) - rest[f["id"]])
+                     for f in json.loads(data)["fruits"] if f["state"] == "on_tree"]
+    assert sway and float(np.median(sway)) > 0.003 and max(sway) <= 0.031
