@@ -222,6 +222,10 @@ def _finish(args: argparse.Namespace, console: Console, report: dict) -> int:
         closing += (f"; {report['harvested']}/{report['fruits']} fruits harvested "
                     f"({report['success_rate']:.1%}), {report['failed_attempts']} failed "
                     "attempts")
+    failed = report.get("stops_failed", [])
+    if failed:
+        closing += "; harvest not performed at " + ", ".join(
+            f"stop {f['stop']} ({f['tree_id']}: {f['code'] or f['reason']})" for f in failed)
     if report["canceled"]:
         closing += " before the mission was canceled"
     if "recording" in report:
@@ -231,8 +235,8 @@ def _finish(args: argparse.Namespace, console: Console, report: dict) -> int:
     emit(args, console, report, closing)
     # a station the base could not get to is a fruit skipped, as in the paper; a tree's own
     # stop missed is a mission that did not do its work
-    done = not report["canceled"] and all(stop["reached"] for stop in report["stops"]
-                                          if not stop.get("station"))
+    done = not report["canceled"] and not failed and all(
+        stop["reached"] for stop in report["stops"] if not stop.get("station"))
     return 0 if done else 1
 
 
@@ -433,6 +437,11 @@ def tour_report(result: MissionResult, canceled: bool = False,
         "kind": result.kind, "system": result.system,
         "stops": [s.model_dump(mode="json") for s in result.stops],
         "reached": sum(s.reached for s in result.stops),
+        # a reached stop whose harvest a fault left undone: the run did not do its work
+        "stops_failed": [{"stop": i + 1, "tree_id": s.tree_id, "side": s.side,
+                          "station": s.station, "reason": s.reason,
+                          "code": None if s.code is None else s.code.value}
+                         for i, s in enumerate(result.stops) if s.harvest_failed],
         "canceled": canceled,
         "sim_seconds": result.sim_seconds,
         "wall_seconds": result.wall_seconds,

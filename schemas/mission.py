@@ -55,6 +55,9 @@ class StopReport(Strict):
                                          "the station's tree visit) is on")
     outcomes: list[FruitOutcome] = Field(default=[], description="Each fruit's harvest there")
     harvest_seconds: float = Field(default=0.0, ge=0, description="Mission time harvesting")
+    harvest_failed: bool = Field(default=False, description="Reached, but its harvest was "
+                                 "never performed, or not to its end (a fault): reason and "
+                                 "code say why")
     reason: str = ""
     code: FailureCode | None = Field(default=None, description="Why the stop was not reached "
                                      "or harvested, for programs, where one is known")

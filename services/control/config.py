@@ -19,6 +19,11 @@ class ControlConfig(Strict):
         default=3, ge=0, le=10,
         description="Times a stop's goal is sent again after navigation or the simulator "
                     "restarted under it")
+    harvest_retries: int = Field(
+        default=2, ge=0, le=10,
+        description="Times a stop's harvest is sent again after the harvest service, "
+                    "perception or the simulator restarted under it (the restarted harvest "
+                    "perceives afresh: what is in the bin is not seen again)")
     service_return_timeout_s: float = Field(
         default=10.0, gt=0, allow_inf_nan=False,
         description="Wall seconds to wait for a restarting service before giving up a stop")

@@ -30,7 +30,7 @@ from schemas.perception import FruitList, FruitQuery
 from schemas.sim import BaseState, Clock
 from schemas.world import load_world
 from services.control.config import ControlConfig
-from services.control.retry import SETTLE_S, Drive, met_a_restart
+from services.control.retry import SETTLE_S, Drive, harvest_met_a_restart, met_a_restart
 from services.control.tour import Stop, plan_tour, stop_errors
 
 log = logging.getLogger(__name__)
@@ -180,14 +180,35 @@ class ControlService:
     def _harvest_here(self, goal: ServerGoal, report: StopReport, forget: bool,
                       fruit_ids: list[str] | None = None,
                       views: list[int] | None = None) -> StopReport:
-        """Ask the harvest service to pick here; the report with its outcomes."""
+        """Ask the harvest service to pick here; the report with its outcomes. A harvest lost
+        to a restart is sent again once the services are back, a bounded number of times,
+        perceiving afresh (`forget`): the restarted harvest knows nothing of what it tried, and
+        what is in the bin is no longer on the tree to be seen."""
+        for attempt in range(self._config.harvest_retries + 1):
+            done = self._harvest_once(goal, report, forget or attempt > 0, fruit_ids, views)
+            if (not harvest_met_a_restart(done.code) or goal.cancel_requested.is_set()
+                    or attempt == self._config.harvest_retries):
+                return done
+            log.warning("%s: %s; sending the harvest again (%d of %d)", report.tree_id,
+                        done.reason, attempt + 1, self._config.harvest_retries)
+            for service in ("sim", *HARVESTERS):
+                if not self._wait_alive(service, self._config.service_return_timeout_s):
+                    return done.model_copy(update={"reason": f"{done.reason}; {service} did "
+                                                   "not come back within "
+                                                   f"{self._config.service_return_timeout_s:g} s"})
+            if goal.cancel_requested.wait(SETTLE_S):
+                return done
+        raise AssertionError("unreachable")
+
+    def _harvest_once(self, goal: ServerGoal, report: StopReport, forget: bool,
+                      fruit_ids: list[str] | None, views: list[int] | None) -> StopReport:
         request = HarvestGoal(system=goal.goal.system, fruit_ids=fruit_ids, forget=forget,
                               views=views)
         try:
             handle = self._harvest.send_goal(request)
         except GoalRejected as exc:
             return report.model_copy(update={"reason": f"harvest refused: {exc}",
-                                             "code": exc.code})
+                                             "code": exc.code, "harvest_failed": True})
         deadline = time.monotonic() + self._config.harvest_timeout_s
         while not handle.wait(0.25):
             if goal.cancel_requested.is_set() or time.monotonic() > deadline:
@@ -197,10 +218,12 @@ class ControlService:
             result = handle.result(timeout=5.0)
         except TimeoutError:
             return report.model_copy(update={"reason": "the harvest did not end",
-                                             "code": FailureCode.TIMEOUT})
+                                             "code": FailureCode.TIMEOUT, "harvest_failed": True})
         if result.result is None:
+            canceled = goal.cancel_requested.is_set()  # the mission's cancel: not a fault
             return report.model_copy(update={"reason": f"harvest {result.status.value}: "
-                                                       f"{result.reason}", "code": result.code})
+                                                       f"{result.reason}", "code": result.code,
+                                             "harvest_failed": not canceled})
         outcomes = result.result.outcomes
         return report.model_copy(update={
             "outcomes": outcomes, "harvest_seconds": result.result.sim_seconds,

@@ -1,6 +1,7 @@
-"""When the mission executor sends a stop's navigation goal again: the goal met a restart (of
-navigation, or of the simulator under it), and the same goal can succeed once the restarted
-service is back and has heard from the simulator. Decided on the failure's code, never its text.
+"""When the mission executor sends a stop's navigation or harvest goal again: the goal met a
+restart (of navigation or the harvest service, of perception or the simulator under them), and
+the same goal can succeed once the restarted service is back and has heard from the simulator.
+Decided on the failure's code, never its text.
 """
 
 from __future__ import annotations
@@ -32,3 +33,13 @@ class Drive(NamedTuple):
 def met_a_restart(drive: Drive) -> bool:
     """Whether the stop's goal may be sent again, once the restarted service is back."""
     return drive.status is GoalStatus.ABORTED and drive.code in RESTARTS
+
+
+# A harvest also meets a restart as a goal its restarted server does not know, and as a query
+# to perception or the simulator that went unanswered while they came back.
+HARVEST_RESTARTS = RESTARTS | {FailureCode.UNKNOWN_GOAL, FailureCode.TIMEOUT}
+
+
+def harvest_met_a_restart(code: FailureCode | None) -> bool:
+    """Whether a stop's harvest that ended with `code` may be sent again."""
+    return code in HARVEST_RESTARTS

@@ -12,6 +12,7 @@ from fabric.action import ActionClient, ClientGoal, GoalRejected
 from fabric.node import Node, RequestError
 from schemas.action import GoalStatus
 from schemas.base import Time
+from schemas.failure import FailureCode
 from schemas.perception import SceneUpdate
 from schemas.sim import ArmTrajectoryGoal, GripperAction, GripperRequest, GripperResponse
 from services.harvest import markers
@@ -22,6 +23,9 @@ from services.harvest.pick.sequence import ArmFailed, Canceled
 from services.harvest.pick.timing import TimedPath
 from services.harvest.robot_state import RobotState
 
+# what an arm goal or a gripper query ends with while the simulator restarts under it
+SIM_LOST = frozenset({FailureCode.SERVER_LOST, FailureCode.SIM_RESTARTED, FailureCode.NO_REPLY,
+                      FailureCode.UNKNOWN_GOAL, FailureCode.TIMEOUT})
 CANCEL_POLL_S = 0.01  # how often a playing arm motion looks for a cancel of the harvest
 PATH_EVERY = 5  # trajectory samples (0.02 s apart) per point of the path shown in a recording
 
@@ -44,7 +48,7 @@ class FabricArm:
         try:
             handle = self._client.send_goal(ArmTrajectoryGoal(points=trajectory.goal_points()))
         except GoalRejected as exc:
-            raise ArmFailed(f"the arm refused the trajectory: {exc}") from exc
+            raise ArmFailed(f"the arm refused the trajectory: {exc}", _restart(exc.code)) from exc
         return self._wait(handle)
 
     def _show(self, trajectory: TimedPath) -> None:
@@ -71,7 +75,8 @@ class FabricArm:
                 raise ArmFailed("the motion did not end in time")
         result = handle.result(timeout=1.0)
         if result.status is not GoalStatus.SUCCEEDED or not result.result.reached:
-            raise ArmFailed(result.reason or "the motion did not reach its end")
+            raise ArmFailed(result.reason or "the motion did not reach its end",
+                            _restart(result.code))
         return result.result.duration_s
 
     def grasp(self) -> bool:
@@ -85,4 +90,9 @@ class FabricArm:
             return self._node.request(self._node.keys.gripper, GripperRequest(action=action),
                                       GripperResponse, timeout=self._config.request_timeout_s)
         except RequestError as exc:
-            raise ArmFailed(f"the gripper did not answer: {exc}") from exc
+            raise ArmFailed(f"the gripper did not answer: {exc}", _restart(exc.code)) from exc
+
+
+def _restart(code: FailureCode | None) -> FailureCode | None:
+    """The code, where it says the simulator was lost to a restart (else None)."""
+    return code if code in SIM_LOST else None

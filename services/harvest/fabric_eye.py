@@ -9,6 +9,7 @@ from fabric.node import Node, RequestError
 from schemas.geometry import Vector3
 from schemas.perception import LocateQuery, LocateReply
 from services.harvest.config import HarvestConfig
+from services.harvest.fabric_arm import SIM_LOST
 from services.harvest.pick.scene import map_to_arm_base
 from services.harvest.pick.sequence import ArmFailed
 from services.harvest.pick.servo import Sighting
@@ -27,7 +28,8 @@ class FabricEye:
                 self._node.keys.locate, LocateQuery(min_score=self._config.servo.min_score),
                 LocateReply, timeout=self._config.request_timeout_s)
         except RequestError as exc:
-            raise ArmFailed(f"no close look from perception: {exc}") from exc
+            lost = exc.code if exc.code in SIM_LOST else None  # perception restarting
+            raise ArmFailed(f"no close look from perception: {exc}", lost) from exc
         camera = _xyz(reply.camera_map)
         points = np.array([_xyz(f.position_map) for f in reply.fruits
                            if f.position_map is not None]).reshape(-1, 3)

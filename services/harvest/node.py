@@ -168,6 +168,8 @@ class HarvestService:
                                  FabricEye(self._node, self._robot, self._config))
         except Canceled:
             return outcome("failed", "harvest canceled")
+        if result.lost_to is not None:  # the simulator (or perception) went under the pick
+            raise Aborted(f"{c.fruit_id}: {result.reason}", result.lost_to)
         seconds = spent.add(result.motion_s, result.compute_s, result.grips, result.captures)
         run.harvested += result.harvested
         kind = "harvested" if result.harvested else "failed"
@@ -182,8 +184,8 @@ class HarvestService:
         try:
             return self._node.request(self._node.keys.fruits, query, FruitList,
                                       timeout=self._config.request_timeout_s)
-        except RequestError as exc:
-            raise Aborted(f"no fruits from perception: {exc}") from exc
+        except RequestError as exc:  # its code says whether perception was restarting
+            raise Aborted(f"no fruits from perception: {exc}", exc.code) from exc
 
     def _next_best_views(self, base: Pose2D, spent: MissionClock) -> tuple:
         """The other views worth taking at this tree's stop, by what the first left unseen

@@ -17,6 +17,7 @@ from typing import Protocol
 
 import numpy as np
 
+from schemas.failure import FailureCode
 from services.harvest.pick.grasp_pose import GraspJoints, solve_grasp
 from services.harvest.pick.motion import MotionPlanningError, MotionSettings, plan_motion
 from services.harvest.pick.scene import PlanningScene
@@ -29,7 +30,12 @@ class Canceled(Exception):
 
 
 class ArmFailed(Exception):
-    """The arm did not get where it was sent."""
+    """The arm did not get where it was sent; `lost_to` where the service that moves it (or
+    sees for it) was lost to a restart, and the pick can be tried again once it is back."""
+
+    def __init__(self, text: str, lost_to: FailureCode | None = None) -> None:
+        super().__init__(text)
+        self.lost_to = lost_to
 
 
 class Arm(Protocol):
@@ -55,6 +61,7 @@ class PickOutcome:
     captures: int = 0  # images taken on the final approach (each costs capture time)
     correction_m: float | None = None  # how far the servo moved the fruit's estimate
     lost_from_view: bool = False
+    lost_to: FailureCode | None = None  # a restart under the pick (ArmFailed.lost_to)
     phases: list[str] = field(default_factory=list)
 
 
@@ -81,7 +88,7 @@ class Picker:
         except (MotionPlanningError, TimingError) as exc:
             outcome.reason = f"no motion: {exc}"
         except ArmFailed as exc:
-            outcome.reason = f"the arm failed: {exc}"
+            outcome.reason, outcome.lost_to = f"the arm failed: {exc}", exc.lost_to
         return outcome
 
     def _run(self, arm: Arm, fruit: np.ndarray, outcome: PickOutcome,

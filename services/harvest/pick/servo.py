@@ -15,19 +15,21 @@ first image shows no fruit near the estimate, it looks again from 0.45 m before 
 
 The law, k = 0, 1, ... (link0 coordinates; p the estimate, z_k the fruit located in image k):
 
-    p_{k+1} = p_k + gain * (z_k - p_k),   0 < gain <= 1
+    p_{k+1} = p_k + (gain / (k + 1)) * (z_k - p_k),   0 < gain <= 1
 
-It is PBVS's v = -gain * e on the target's position error e = p_k - z_k, applied look-then-move:
-the camera moves to the servo view of p_{k+1} and looks again. For a still fruit the error
-shrinks as (1 - gain)^k (one step when gain = 1); for a swaying one the estimate is an
-exponential average of the images, which aims the grasp at the middle of the sway. The loop ends
-when a step is smaller than `tolerance_m`, or after `max_images`. z_k is the located fruit
-nearest p_k, within `gate_m` (detections down to `min_score`: the estimate is a strong prior).
-A box whose ray passes within the gate but whose depth shows no whole fruit (a leaf between the
-camera and the fruit, measured on world 21: two of the three fruits servoing lost) confirms the
-fruit without measuring it: the loop ends and the grasp goes where the estimate is. Where
-neither is, from any standoff, the fruit is lost from view and the pick ends with that reason
-instead of grasping blind.
+It is PBVS's v = -lambda_k * e on the target's position error e = p_k - z_k, applied
+look-then-move (the camera moves to the servo view of p_{k+1} and looks again), with a gain that
+falls as 1 / (k + 1): with gain 1 the first image replaces the far views' estimate and the next
+ones average in, so p is the running mean of the close images, the least-squares centre of a
+still fruit and the middle of a swaying one's path (a constant gain would chase the sway: on
+world 1 in moderate wind, gain 0.8 closed on nothing twice where the blind grasp did once).
+The loop ends when a step is smaller than `tolerance_m`, or after `max_images`. z_k is the
+located fruit nearest p_k, within `gate_m` (detections down to `min_score`: the estimate is a
+strong prior). A box whose ray passes within the gate but whose depth shows no whole fruit (a
+leaf between the camera and the fruit, measured on world 21: two of the three fruits servoing
+lost) confirms the fruit without measuring it: the loop ends and the grasp goes where the
+estimate is. Where neither is, from any standoff, the fruit is lost from view and the pick ends
+with that reason instead of grasping blind.
 """
 
 from __future__ import annotations
@@ -60,8 +62,9 @@ class ServoSettings(Strict):
     min_score: float = Field(default=0.25, gt=0, lt=1, description="The close look's detection "
                              "threshold: the estimate is a strong prior and the gate keeps "
                              "other fruits out")
-    gain: float = Field(default=0.8, gt=0, le=1, description="Share of the measured error "
-                                                             "each image corrects")
+    gain: float = Field(default=1.0, gt=0, le=1, description="Share of the measured error "
+                                                             "the first image corrects; image k "
+                                                             "corrects gain / (k + 1) of it")
     tolerance_m: float = Field(default=0.004, gt=0, description="A step smaller than this "
                                                                 "ends the loop")
     max_images: int = Field(default=3, ge=1, le=10)
@@ -105,9 +108,10 @@ class ServoResult:
         return float(sum(self.steps_m))
 
 
-def servo_step(estimate: np.ndarray, measured: np.ndarray, gain: float) -> np.ndarray:
-    """The control law: the estimate moves by `gain` of the error the image measured."""
-    return estimate + gain * (measured - estimate)
+def servo_step(estimate: np.ndarray, measured: np.ndarray, gain: float, k: int) -> np.ndarray:
+    """The control law: after image k (from 0) the estimate moves by gain / (k + 1) of the
+    error that image measured."""
+    return estimate + gain / (k + 1) * (measured - estimate)
 
 
 def nearest_within(points: list[np.ndarray], estimate: np.ndarray, gate_m: float
@@ -192,7 +196,7 @@ class Servo:
                 standoffs.pop(0)  # not seen from here: look from farther back first
                 continue
             standoffs = standoffs[:1]  # it was seen from here: stay at this standoff
-            corrected = servo_step(result.estimate, measured, s.gain)
+            corrected = servo_step(result.estimate, measured, s.gain, len(result.steps_m))
             result.steps_m.append(float(np.linalg.norm(corrected - result.estimate)))
             result.estimate = corrected
             if result.steps_m[-1] < s.tolerance_m:

@@ -88,8 +88,9 @@ class ScriptedHarvest:
                            unreachable=[f.id for f in request.fruits])
 
 
-@pytest.fixture
-def harvest(tmp_path):
+def start_fleet(tmp_path, make_harvest=ScriptedHarvest):
+    """Control beside a scripted navigation and `make_harvest(node)`; the mission client, the
+    harvest and the transport (to close)."""
     world = tmp_path / "w.json"
     world.write_text(generate_world(2).model_dump_json())
     transport = MemoryTransport()
@@ -98,7 +99,7 @@ def harvest(tmp_path):
     ControlService(Node("control", "r", transport),
                    ControlConfig(world=str(world), look_at_stops=False))
     ScriptedNavigation(nodes["navigation"], failures=0, reason="", code=None)
-    scripted = ScriptedHarvest(nodes["harvest"])
+    scripted = make_harvest(nodes["harvest"])
     for node in nodes.values():
         node.announce()
     sim = nodes["sim"]
@@ -106,6 +107,12 @@ def harvest(tmp_path):
                 pose=generate_world(2).robot_start, velocity=Twist2D(linear=0.0, angular=0.0))
     client = ActionClient(Node("cli", "r", transport), sim.keys.mission, MissionGoal,
                           MissionFeedback, MissionResult)
+    return client, scripted, transport
+
+
+@pytest.fixture
+def harvest(tmp_path):
+    client, scripted, transport = start_fleet(tmp_path)
     yield client, scripted
     transport.close()
 

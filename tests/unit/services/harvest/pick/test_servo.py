@@ -70,10 +70,21 @@ def test_the_servo_view_puts_the_camera_on_the_approach_line_at_the_standoff(sce
     assert np.degrees(np.arccos(camera[:3, 2] @ grasp.pose.approach)) < 0.5
 
 
-def test_the_law_moves_the_estimate_by_its_gain_of_the_error() -> None:
+def test_the_law_moves_the_estimate_by_its_falling_gain_of_the_error() -> None:
     estimate, measured = np.array([0.5, 0.0, 0.7]), np.array([0.54, 0.01, 0.69])
-    np.testing.assert_allclose(servo_step(estimate, measured, 0.8),
+    np.testing.assert_allclose(servo_step(estimate, measured, 0.8, 0),
                                [0.5 + 0.8 * 0.04, 0.8 * 0.01, 0.7 - 0.8 * 0.01])
+    np.testing.assert_allclose(servo_step(estimate, measured, 1.0, 2),
+                               [0.5 + 0.04 / 3, 0.01 / 3, 0.7 - 0.01 / 3])
+
+
+def test_with_gain_one_the_estimate_is_the_running_mean_of_the_images() -> None:
+    rng = np.random.default_rng(0)
+    images = rng.normal([0.5, 0.0, 0.7], 0.02, (5, 3))  # a swaying fruit, seen five times
+    estimate = np.array([0.6, 0.1, 0.8])  # the far views' estimate, forgotten at once
+    for k, image in enumerate(images):
+        estimate = servo_step(estimate, image, 1.0, k)
+    np.testing.assert_allclose(estimate, images.mean(axis=0), atol=1e-12)
 
 
 def test_an_estimate_4_cm_off_converges_on_the_fruit_as_the_law_says(scene) -> None:
@@ -86,12 +97,18 @@ def test_an_estimate_4_cm_off_converges_on_the_fruit_as_the_law_says(scene) -> N
     def go_to(q: np.ndarray) -> None:
         arm.q = q
 
-    result = Servo(SETTINGS, scene).run(eye, start, grasp.pose.approach, grasp.pre_grasp, go_to)
+    settings = SETTINGS.model_copy(update={"gain": 0.8})
+    result = Servo(settings, scene).run(eye, start, grasp.pose.approach, grasp.pre_grasp, go_to)
     assert result is not None and not result.lost
-    # each image removes `gain` of what is left: 4 cm, then 0.8 cm, then 1.6 mm (< tolerance)
-    expected = [0.04 * SETTINGS.gain * (1 - SETTINGS.gain) ** k for k in range(3)]
+    # image k removes 0.8 / (k + 1) of what is left: 3.2 of 4 cm, then 0.4 of the 0.8 cm left
+    # (3.2 mm: under the tolerance, so the loop ends)
+    left, expected = 0.04, []
+    while not expected or expected[-1] >= settings.tolerance_m:
+        expected.append(left * 0.8 / (len(expected) + 1))
+        left -= expected[-1]
+    assert len(expected) == 2
     np.testing.assert_allclose(result.steps_m, expected, atol=2e-4)
-    assert np.linalg.norm(result.estimate - FRUIT) < 1e-3
+    assert abs(np.linalg.norm(result.estimate - FRUIT) - left) < 2e-4
 
 
 def test_the_servoed_pick_takes_a_fruit_the_fused_estimate_misses(scene) -> None:
