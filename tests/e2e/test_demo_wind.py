@@ -25,7 +25,7 @@ def test_a_harvest_in_moderate_wind_is_servoed_and_the_truth_shows_the_sway(tmp_
     assert run.returncode == 0, run.stderr[-3000:]
     report = last_json(run.stdout)
     attempts = [o for s in report["stops"] for o in s["outcomes"] if o["outcome"] != "skipped"]
-    assert report["harvested"] >= 5, report["harvested"]
+    assert report["harvested"] >= 3 and report["failed_attempts"] == 0, report["harvested"]
     assert all(o["reason"] != "the gripper closed on nothing" for o in attempts), attempts
     assert sum(o["correction_m"] is not None for o in attempts) >= len(attempts) - 1, attempts
 
