@@ -1,0 +1,83 @@
+"""Chaos in the middle of a harvest: a two-tree irm harvest (one lane), and kill -9 of one
+service the moment the simulator's log says the first fruit was grasped (the arm is carrying it
+to the bin). The supervisor brings the service back; the mission executor sends the stop's
+harvest again once it is back, and the run finishes, harvesting at least the no-fault run's
+count minus one fruit, with every recording readable."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from services.recorder.replay import summarize
+from tests.conftest import free_port
+from tests.e2e.conftest import last_json, orchard
+from tests.e2e.fleet_helpers import FLEET_SIZE, alive_pids, fleet_status, processes_mentioning
+from tests.waiting import wait_for
+
+pytestmark = pytest.mark.e2e
+TREES = "tree1,tree2"
+GRASPED = "gripper grasp: ok=True"
+
+
+def _harvest(tmp_path: Path, victim: str | None) -> tuple[dict, float | None]:
+    """The run's report, and how long the killed service took to come back."""
+    endpoint, run_dir = f"tcp/127.0.0.1:{free_port()}", tmp_path / "run"
+    up = subprocess.Popen(
+        [sys.executable, "-m", "cli", "up", "--endpoint", endpoint,
+         "--record", str(tmp_path / "chaos.mcap")], cwd=tmp_path, stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL)
+    run, restart_s, recordings = None, None, []
+    try:
+        pids = wait_for(
+            lambda: len(p := alive_pids(fleet_status(endpoint, run_dir))) == FLEET_SIZE and p,
+            90, "the fleet up")
+        run = subprocess.Popen(
+            [sys.executable, "-m", "cli", "run", "--system", "irm", "--sides", "lane",
+             "--trees", TREES, "--json", "--endpoint", endpoint, "--run-dir", str(run_dir)],
+            cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        if victim is not None:
+            sim_log = run_dir / "logs" / "sim.log"
+            wait_for(lambda: sim_log.exists() and GRASPED in sim_log.read_text(), 240,
+                     "the first fruit grasped")
+            os.kill(pids[victim], signal.SIGKILL)
+            killed = time.monotonic()
+            wait_for(lambda: alive_pids(fleet_status(endpoint, run_dir)).get(victim)
+                     not in (None, pids[victim]), 30, f"{victim} restarted")
+            restart_s = time.monotonic() - killed
+        out, err = run.communicate(timeout=420)
+        assert out.strip(), err[-3000:]
+        report = last_json(out)
+        report["exit"] = run.returncode
+        recordings = fleet_status(endpoint, run_dir).recordings
+    finally:
+        if run is not None and run.poll() is None:
+            run.kill()
+            run.wait()
+        down = orchard("down", "--endpoint", endpoint, "--run-dir", str(run_dir), timeout=60)
+        up.wait(30)
+    assert down.returncode == 0, down.stderr
+    assert processes_mentioning(endpoint) == []
+    assert recordings and all(summarize(Path(p))["message_count"] > 0 for p in recordings)
+    return report, restart_s
+
+
+@pytest.fixture(scope="module")
+def no_fault(tmp_path_factory) -> dict:
+    return _harvest(tmp_path_factory.mktemp("no_fault"), None)[0]
+
+
+@pytest.mark.parametrize("victim", ["harvest", "perception"])
+def test_a_harvest_survives_a_service_killed_mid_pick(tmp_path, no_fault, victim) -> None:
+    report, restart_s = _harvest(tmp_path, victim)
+    print(f"{victim}: back in {restart_s:.1f} s; harvested {report['harvested']} against "
+          f"{no_fault['harvested']} without the fault; exit {report['exit']}; failed stops "
+          f"{report['stops_failed']}")
+    assert report["exit"] == 0 and report["stops_failed"] == [], report["stops_failed"]
+    assert report["harvested"] >= no_fault["harvested"] - 1
