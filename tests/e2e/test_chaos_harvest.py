@@ -2,10 +2,12 @@
 service the moment the simulator's log says the first fruit was grasped (the arm is carrying it
 to the bin). The supervisor brings the service back; the mission executor sends the stop's
 harvest again once it is back, and the run finishes, harvesting at least the no-fault run's
-count minus one fruit, with every recording readable."""
+count minus one fruit, never attempting a fruit already in the bin, with every recording
+readable. (Control killed ends the run: the mission journal that would resume it is not built.)"""
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -13,6 +15,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from services.recorder.replay import summarize
@@ -24,6 +27,25 @@ from tests.waiting import wait_for
 pytestmark = pytest.mark.e2e
 TREES = "tree1,tree2"
 GRASPED = "gripper grasp: ok=True"
+
+
+def _twice_after_binned(report: dict, world: dict) -> list[str]:
+    """True fruits an attempt went to after an earlier attempt had harvested them (each
+    attempt's perceived position matched to the nearest true fruit within 5 cm)."""
+    truth = {f["id"]: np.array(f["position"]) for f in world["fruits"]}
+    binned, twice = set(), []
+    for stop in report["stops"]:
+        for o in stop["outcomes"]:
+            if o["outcome"] == "skipped":
+                continue
+            seen = np.array([o["position_map"][k] for k in "xyz"])
+            fruit, distance = min(((i, float(np.linalg.norm(p - seen))) for i, p in truth.items()),
+                                  key=lambda pair: pair[1])
+            if distance <= 0.05 and fruit in binned:
+                twice.append(fruit)
+            if o["outcome"] == "harvested" and distance <= 0.05:
+                binned.add(fruit)
+    return twice
 
 
 def _harvest(tmp_path: Path, victim: str | None) -> tuple[dict, float | None]:
@@ -55,6 +77,8 @@ def _harvest(tmp_path: Path, victim: str | None) -> tuple[dict, float | None]:
         assert out.strip(), err[-3000:]
         report = last_json(out)
         report["exit"] = run.returncode
+        world = next(p for p in (run_dir / "worlds").glob("*.json") if "surveyed" not in p.name)
+        report["twice"] = _twice_after_binned(report, json.loads(world.read_text()))
         recordings = fleet_status(endpoint, run_dir).recordings
     finally:
         if run is not None and run.poll() is None:
@@ -73,11 +97,14 @@ def no_fault(tmp_path_factory) -> dict:
     return _harvest(tmp_path_factory.mktemp("no_fault"), None)[0]
 
 
-@pytest.mark.parametrize("victim", ["harvest", "perception"])
+@pytest.mark.parametrize("victim", ["harvest", "perception", "sim", "navigation", "recorder"])
 def test_a_harvest_survives_a_service_killed_mid_pick(tmp_path, no_fault, victim) -> None:
     report, restart_s = _harvest(tmp_path, victim)
+    failed = [o["reason"] for s in report["stops"] for o in s["outcomes"]
+              if o["outcome"] == "failed"]
     print(f"{victim}: back in {restart_s:.1f} s; harvested {report['harvested']} against "
           f"{no_fault['harvested']} without the fault; exit {report['exit']}; failed stops "
-          f"{report['stops_failed']}")
+          f"{report['stops_failed']}; failed attempts {failed}")
     assert report["exit"] == 0 and report["stops_failed"] == [], report["stops_failed"]
     assert report["harvested"] >= no_fault["harvested"] - 1
+    assert report["twice"] == []
