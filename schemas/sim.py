@@ -204,6 +204,7 @@ class ArmTrajectoryResult(Strict):
 class GripperAction(StrEnum):
     GRASP = "grasp"
     RELEASE = "release"
+    STATUS = "status"  # only say whether it holds something (a restarted harvest asks first)
 
 
 class GripperRequest(Strict):

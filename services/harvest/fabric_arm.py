@@ -85,6 +85,10 @@ class FabricArm:
     def release(self) -> bool:
         return self._grip(GripperAction.RELEASE).ok
 
+    def holding(self) -> bool:
+        """Whether the gripper holds something now (it may, after a restart mid-pick)."""
+        return self._grip(GripperAction.STATUS).holding
+
     def _grip(self, action: GripperAction) -> GripperResponse:
         try:
             return self._node.request(self._node.keys.gripper, GripperRequest(action=action),

@@ -118,6 +118,7 @@ class HarvestService:
         try:
             if goal.goal.forget:
                 self._tried.clear()
+            self._empty_gripper(picker, arm, spent)
             captured = self._look_from(views, goal.goal.forget, spent, picker, arm)
             if adaptive:
                 more = self._next_best_views(base, spent)
@@ -179,6 +180,19 @@ class HarvestService:
             np.array([position.x, position.y, position.z]), kind, result.reason))
         code = FailureCode.LOST_FROM_VIEW if result.lost_from_view else None
         return outcome(kind, result.reason, seconds, code, result.correction_m)
+
+    def _empty_gripper(self, picker: Picker, arm: FabricArm, spent: MissionClock) -> None:
+        """A fruit still in the gripper (a pick cut short by a restart of this service or the
+        simulator) goes to the bin first, so the next grasp starts empty."""
+        try:
+            if not arm.holding():
+                return
+            log.warning("the gripper holds a fruit from a pick cut short: to the bin first")
+            seconds = picker.move_to(arm, np.array(self._config.drop_joints))
+            spent.add(seconds, 0.0, 1 if arm.release() else 0)
+        except (MotionPlanningError, ArmFailed) as exc:
+            raise Aborted(f"the gripper holds a fruit that could not go to the bin: {exc}",
+                          getattr(exc, "lost_to", None)) from exc
 
     def _ask_fruits(self, query: FruitQuery) -> FruitList:
         try:

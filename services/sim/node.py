@@ -372,6 +372,10 @@ class SimService:
 
     # --- gripper
     def _on_gripper(self, request: GripperRequest) -> GripperResponse:
+        if request.action is GripperAction.STATUS:
+            holding = self._on_loop(lambda: self._sim.fruits.holding is not None)
+            return GripperResponse(header=self._node.header(self._keys.gripper), ok=True,
+                                   holding=holding, reason="holding" if holding else "empty")
         act = self._sim.grasp if request.action is GripperAction.GRASP else self._sim.release
 
         def act_and_save():  # a fruit's new state is written at once, not at the next period

@@ -10,6 +10,7 @@ import time
 import numpy as np
 import pytest
 
+import description
 from fabric.action import ActionClient
 from fabric.memory import MemoryBus, MemoryTransport
 from fabric.node import Node
@@ -29,6 +30,7 @@ from schemas.world import Fruit
 from services.harvest.config import HarvestConfig
 from services.harvest.node import HarvestService
 from services.sim.config import SimConfig
+from services.sim.frames import Transform
 from services.sim.node import SimService
 from tests.sim_worlds import one_tree_world
 from tests.waiting import wait_for
@@ -171,3 +173,28 @@ def test_stations_are_planned_for_fruits_out_of_reach(fleet) -> None:
                           timeout=60)
     assert plan.stations and plan.stations[0].fruit_ids == ["far"]
     assert math.hypot(plan.stations[0].pose.x - 3.2, plan.stations[0].pose.y + 0.5) < 1.2
+
+
+def test_a_fruit_left_in_the_gripper_by_a_cut_short_pick_goes_to_the_bin_first(fleet) -> None:
+    """As after a restart of the harvest service or the simulator mid-pick: the gripper holds
+    a fruit the new goal knows nothing of."""
+    client, sim = fleet
+
+    def hold() -> None:  # f1 rides the tcp, as a grasp would leave it
+        s = sim._sim
+        s.place_bodies()
+        tcp = Transform.from_pose(*s.robot.link_pose(description.TOOL_FRAME))
+        s.fruits._carry(s.fruits.items["f1"], "in_gripper", description.TOOL_FRAME,
+                        tcp.inverse().apply(s.fruits.items["f1"].position))
+        s.fruits.holding = "f1"
+
+    wait_for(lambda: sim._on_loop(lambda: True), 20, "the simulator's loop")
+    sim._on_loop(hold)
+    result = _send(_client(client), HarvestGoal(system="basic", forget=True)).result(timeout=240)
+    assert result.status is GoalStatus.SUCCEEDED, result.reason
+    states = {f.fruit.id: f.state for f in sim._sim.fruits.items.values()}
+    assert states["f1"] == "harvested" and sim._sim.fruits.holding is None
+    # each later grasp started empty: what it believed it took is what the bin holds (the
+    # stand-in perception still reports f1, so f1's own attempt closes on nothing)
+    believed = {o.fruit_id for o in result.result.outcomes if o.outcome == "harvested"}
+    assert believed and believed == {k for k, v in states.items() if v == "harvested"} - {"f1"}
