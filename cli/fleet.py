@@ -12,7 +12,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from pydantic import ValidationError
+from pydantic import TypeAdapter, ValidationError
 from rich.console import Console
 from rich.logging import RichHandler
 
@@ -39,10 +39,14 @@ from fabric.session import ConnectError, open_client
 from schemas.action import GoalStatus
 from schemas.failure import FailureCode
 from schemas.mission import FleetStatus, MissionFeedback, MissionGoal, MissionResult
+from schemas.sim import FruitTruth
 from schemas.world import World, describe_errors, load_world
+from services.control.journal import read_journal
 from services.recorder.config import default_recording_path
 
 RUN_DIR = Path("run")
+JOURNAL_FILE = "mission-journal.json"  # the mission executor's (services/control/journal.py)
+TRUTH_BEFORE_FILE = "mission-truth-before.json"  # the judge's: the fruits at a mission's start
 GUI_REAL_TIME_FACTOR = 1.0  # a window to watch: the world at its own pace
 # The simulator gets the launch's world file; the planners (and perception, for its canopy
 # record) only its surveyed part (no fruits).
@@ -100,6 +104,9 @@ def add_parsers(subparsers) -> None:
     what = tour.add_mutually_exclusive_group(required=True)
     what.add_argument("--tour", action="store_true",
                       help="drive to every tree's nominal stop in order and look")
+    what.add_argument("--resume", action="store_true",
+                      help="go on with the mission a crash of the executor cut short (its "
+                           "journal in the run directory), reporting it as one mission")
     what.add_argument("--system", choices=("basic", "rm", "irm"), default=None,
                       help="harvest every tree with the paper's system: basic (all fruits in "
                            "the workspace), rm (the map's pick), irm (rm, then stations by "
@@ -162,10 +169,24 @@ def _run(args: argparse.Namespace, console: Console) -> int:
     credentials = cli_credentials(args.run_dir, endpoint)
     try:
         result, canceled, truth = mission(endpoint, fleet.robot, _goal(args), console,
-                                          credentials)
+                                          credentials, args.run_dir)
     except FleetError as exc:
-        raise FleetError(_with_hint(str(exc), credentials, args.run_dir, endpoint)) from exc
+        hint = _with_hint(str(exc), credentials, args.run_dir, endpoint)
+        raise FleetError(hint + _resume_hint(args.run_dir)) from exc
     return _finish(args, console, tour_report(result, canceled, truth))
+
+
+def _resume_hint(run_dir: Path) -> str:
+    """What is left of a mission whose executor went away, and how to go on with it."""
+    try:
+        journal = read_journal(run_dir / JOURNAL_FILE)
+    except ValueError:
+        return ""
+    if journal is None or journal.finished:
+        return ""
+    done = ", ".join(journal.done) or "none yet"
+    return (f"\nthe mission's journal has the parts of the tour done ({done}); "
+            "`orchard run --resume` goes on from there")
 
 
 def _cancel(args: argparse.Namespace, console: Console) -> int:
@@ -207,7 +228,9 @@ def _launch(args: argparse.Namespace) -> Launch:
 
 def _goal(args: argparse.Namespace) -> MissionGoal:
     """The tour, or a harvest with the system asked; `--trees` (argtypes.tree_ids: at least one
-    id) or None for every tree."""
+    id) or None for every tree; or the journal's mission, resumed."""
+    if getattr(args, "resume", False):
+        return MissionGoal(resume=True)
     if args.system is None:
         return MissionGoal(tree_ids=args.trees, sides=args.sides or "lane")
     return MissionGoal(kind="harvest", system=args.system, tree_ids=args.trees,
@@ -266,6 +289,7 @@ def supervisor_for(launch: Launch, endpoint: str | None = None) -> tuple[Supervi
                          "remove it or choose another --record")
     record = launch.record or default_recording_path().resolve()
     overrides["recorder"] = {"path": str(record)}
+    overrides["control"]["journal_path"] = str(launch.run_dir.resolve() / JOURNAL_FILE)
     # the simulator's restart state lives with the fleet's other run files
     overrides["sim"]["state_file"] = str(launch.run_dir.resolve() / f"sim-state-{fleet.robot}.json")
     if launch.gui:
@@ -314,7 +338,8 @@ def demo(launch: Launch, goal: MissionGoal, console: Console) -> dict:
         startup = supervisor.start()
         console.print(f"fleet up in {startup:.1f} s")
         result, canceled, truth = mission(supervisor.endpoint, supervisor.fleet.robot, goal,
-                                          console, supervisor.credentials(CLI_USER))
+                                          console, supervisor.credentials(CLI_USER),
+                                          launch.run_dir)
         recordings = supervisor.status().recordings
     except FleetStartError as exc:
         raise FleetError(str(exc)) from exc
@@ -361,12 +386,13 @@ def cli_node(endpoint: str, robot: str, credentials: Credentials | None) -> Iter
 
 
 def mission(endpoint: str, robot: str, goal: MissionGoal, console: Console,
-            credentials: Credentials | None = None
+            credentials: Credentials | None = None, run_dir: Path | None = None
             ) -> tuple[MissionResult, bool, BeforeAfter | None]:
     """Send the mission to the executor and follow it; Ctrl-C or SIGTERM cancels it. Returns
     the result, whether it was canceled (its result then ends early), and for a harvest the
     fruits' truth before and after it (the simulator's evaluation channel, the judge's; None if
-    none came)."""
+    none came). The truth before is kept in `run_dir`, so a resumed mission is judged from its
+    start."""
     with cli_node(endpoint, robot, credentials) as node:
         # the truth before: the first message the watch hears, within a second of sim time
         # (1 Hz), long before the mission's first grasp (it drives and looks first): the
@@ -376,14 +402,28 @@ def mission(endpoint: str, robot: str, goal: MissionGoal, console: Console,
                               MissionResult)
         with TourDisplay(console) as display:
             handle = _send_with_retry(client, goal, display.update)
+            before = _truth_before(truth, goal, run_dir)
             outcome = _follow(handle)
         if outcome.result is None:
             raise FleetError(f"mission {outcome.status.value}: {outcome.reason}")
         console.print(report_table(outcome.result))
-        before = truth.first() if goal.kind == "harvest" else None
-        after = truth.after(time.monotonic()) if before else None
+        harvest = outcome.result.kind == "harvest"
+        after = truth.after(time.monotonic()) if before and harvest else None
         judged = (before, after) if before and after else None
         return outcome.result, outcome.status is GoalStatus.CANCELED, judged
+
+
+def _truth_before(truth: FruitTruthWatch, goal: MissionGoal, run_dir: Path | None):
+    """The fruits' truth at the mission's start: now, or for a resumed mission the one kept
+    when it began."""
+    path = None if run_dir is None else Path(run_dir) / TRUTH_BEFORE_FILE
+    if goal.resume and path is not None and path.exists():
+        return TypeAdapter(list[FruitTruth]).validate_json(path.read_text())
+    before = truth.first()
+    if path is not None and before is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(TypeAdapter(list[FruitTruth]).dump_json(before).decode())
+    return before
 
 
 def cancel_mission(endpoint: str, robot: str, credentials: Credentials | None) -> str:

@@ -28,6 +28,9 @@ class MissionGoal(Strict):
     sides: Literal["lane", "both"] = Field(
         default="lane", description="lane: each tree from its nominal stop; both: then each "
                                     "again from the far lane beyond the row, in reverse order")
+    resume: bool = Field(default=False, description="Go on with the mission the executor's "
+                         "journal holds, which a crash cut short (the other fields are then "
+                         "the journal's)")
 
 
 class MissionFeedback(Strict):

@@ -29,6 +29,10 @@ class ControlConfig(Strict):
         description="Wall seconds to wait for a restarting service before giving up a stop")
     harvest_timeout_s: float = Field(default=900.0, gt=0, allow_inf_nan=False,
                                      description="Wall seconds one stop's harvest may take")
+    journal_path: str | None = Field(
+        default=None, description="Where the mission's journal is kept (services/control/"
+                                  "journal.py): `orchard up` puts it in its run directory; "
+                                  "null: none, and no mission can be resumed")
     look_at_stops: bool = Field(
         default=True, description="Ask the fruit service at each reached stop, so the report "
         "says how many fruits it saw and the recording shows them")

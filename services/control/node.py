@@ -6,6 +6,7 @@ import logging
 import math
 import threading
 import time
+from pathlib import Path
 
 from fabric.action import ActionClient, ActionServer, ClientGoal, GoalRejected, ServerGoal
 from fabric.node import Node, RequestError
@@ -30,12 +31,20 @@ from schemas.perception import FruitList, FruitQuery
 from schemas.sim import BaseState, Clock
 from schemas.world import load_world
 from services.control.config import ControlConfig
-from services.control.retry import SETTLE_S, Drive, harvest_met_a_restart, met_a_restart
+from services.control.journal import Journal, read_journal, write_journal
+from services.control.retry import (
+    SETTLE_S,
+    Drive,
+    harvest_met_a_restart,
+    met_a_restart,
+    orphaned,
+)
 from services.control.tour import Stop, plan_tour, stop_errors
 
 log = logging.getLogger(__name__)
 
 REQUIRED_SERVICES = ("sim", "navigation")  # a tour cannot start without them
+LIVELINESS_GRACE_S = 1.0  # how long a goal waits for a service's token before it is refused
 HARVESTERS = ("perception", "harvest")  # nor a harvest without these
 POSE_WAIT_S = 5.0  # wall seconds control waits for a first base state before it is ready
 
@@ -91,12 +100,24 @@ class ControlService:
             self._sim_time = message.sim_time
 
     def _validate(self, goal: MissionGoal) -> str | None:
+        if goal.resume:
+            try:
+                journal = self._read_journal()
+            except ValueError as exc:
+                return str(exc)
+            if journal is None or journal.finished:
+                return "no mission to resume: the journal holds none that a crash cut short"
+            goal = journal.goal
         try:
             plan_tour(self._world, goal.tree_ids, goal.sides)
         except ValueError as exc:
             return str(exc)
         required = REQUIRED_SERVICES + (HARVESTERS if goal.kind == "harvest" else ())
-        with self._lock:
+        with self._alive_changed:
+            # a token the supervisor has seen may reach this watch a moment later (measured:
+            # a demo's first goal refused under load, the fleet up and the token in flight)
+            self._alive_changed.wait_for(lambda: all(s in self._alive for s in required),
+                                         LIVELINESS_GRACE_S)
             down = [s for s in required if s not in self._alive]
             posed = self._pose is not None
         if down:
@@ -104,41 +125,74 @@ class ControlService:
                     "`orchard status` shows why")
         return None if posed else "no base state from the simulator yet"
 
+    def _read_journal(self) -> Journal | None:
+        path = self._config.journal_path
+        return None if path is None else read_journal(Path(path))
+
     def _execute(self, goal: ServerGoal[MissionGoal, MissionFeedback]) -> MissionResult:
-        stops = plan_tour(self._world, goal.goal.tree_ids, goal.goal.sides)
+        """The tour, part by part (journal.py), each written to the journal once done; a
+        resumed mission skips the parts its journal has done and goes on with its reports."""
+        journal = self._read_journal() if goal.goal.resume else None
+        journal = journal or Journal(goal=goal.goal)
+        mission, done = journal.goal, set(journal.done)
+        stops = plan_tour(self._world, mission.tree_ids, mission.sides)
         started_wall, started_sim = time.monotonic(), self._sim_time
-        harvesting = goal.goal.kind == "harvest"
+        harvesting = mission.kind == "harvest"
         # the paper's protocol: irm relocates for what the lane's stops could not see as well
-        seeking = harvesting and goal.goal.system == "irm" and goal.goal.sides == "lane"
-        if seeking:
+        seeking = harvesting and mission.system == "irm" and mission.sides == "lane"
+        if seeking and not done:
             self._canopy(CanopyQuery(reset=True))
-        reports: list[StopReport] = []
+        reports: list[StopReport] = list(journal.stops)
+        prior_sim, prior_wall = journal.sim_seconds, journal.wall_seconds
+
+        def record(part: str | None, finished: bool = False) -> None:
+            nonlocal journal
+            if part is not None:
+                done.add(part)
+            journal = journal.model_copy(update={
+                "done": journal.done + ([part] if part is not None else []),
+                "stops": list(reports), "finished": finished,
+                "sim_seconds": round(prior_sim + self._sim_time - started_sim, 3),
+                "wall_seconds": round(prior_wall + time.monotonic() - started_wall, 3)})
+            if self._config.journal_path is not None:
+                write_journal(Path(self._config.journal_path), journal)
+
+        record(None)  # a crash from here on leaves a mission to resume
         far: list[tuple[int, ViewStation]] = []  # views from the other lane, for later
         for index, stop in enumerate(stops):
             if goal.cancel_requested.is_set():
                 break
+            part = f"{stop.side}:{stop.tree_id}"
+            if part in done:
+                if seeking and f"views:{stop.tree_id}" not in done:
+                    far += [(index, station) for station in self._view_stations(stop)[1]]
+                continue
             report = self._visit(goal, index, len(stops), stop, look=not harvesting)
             reports.append(report)
             if harvesting and report.reached:
                 reports[-1] = self._harvest_here(goal, report, forget=True)
-                if goal.goal.system == "irm":
+                if mission.system == "irm":
                     reports += self._harvest_stations(goal, index, len(stops), reports[-1])
             if seeking and report.reached:
                 here, there = self._view_stations(stop)
                 for station in here:
                     reports += self._harvest_view(goal, index, len(stops), stop, station, False)
                 far += [(index, station) for station in there]
+            record(part)
         # round the row's end once, then each tree's far views in reverse order (no drive back)
-        for index, station in reversed(far):
+        back = far[::-1]
+        for k, (index, station) in enumerate(back):
             if goal.cancel_requested.is_set():
                 break
             reports += self._harvest_view(goal, index, len(stops), stops[index], station, True)
+            if k + 1 == len(back) or back[k + 1][0] != index:  # the tree's last one
+                record(f"views:{stops[index].tree_id}")
         if seeking:
             self._canopy(CanopyQuery())  # the recording's last word on what stayed unseen
-        return MissionResult(kind=goal.goal.kind,
-                             system=goal.goal.system if harvesting else None, stops=reports,
-                             sim_seconds=round(self._sim_time - started_sim, 3),
-                             wall_seconds=round(time.monotonic() - started_wall, 3))
+        record(None, finished=not goal.cancel_requested.is_set())
+        return MissionResult(kind=mission.kind, system=mission.system if harvesting else None,
+                             stops=reports, sim_seconds=journal.sim_seconds,
+                             wall_seconds=journal.wall_seconds)
 
     def _canopy(self, query: CanopyQuery) -> None:
         """Ask perception's canopy record (a reset at a new mission: it starts empty)."""
@@ -191,6 +245,8 @@ class ControlService:
                 return done
             log.warning("%s: %s; sending the harvest again (%d of %d)", report.tree_id,
                         done.reason, attempt + 1, self._config.harvest_retries)
+            if orphaned(done.code):
+                _cancel_orphan(self._harvest)
             for service in ("sim", *HARVESTERS):
                 if not self._wait_alive(service, self._config.service_return_timeout_s):
                     return done.model_copy(update={"reason": f"{done.reason}; {service} did "
@@ -309,6 +365,8 @@ class ControlService:
                 return drive
             log.warning("stop %s: %s; sending the goal again (%d of %d)", stop.tree_id,
                         drive.reason, attempt + 1, self._config.navigate_retries)
+            if orphaned(drive.code):
+                _cancel_orphan(self._navigate)
             for service in REQUIRED_SERVICES:
                 if not self._wait_alive(service, self._config.service_return_timeout_s):
                     return drive._replace(reason=f"{drive.reason}; {service} did not come back "
@@ -335,6 +393,16 @@ class ControlService:
                 return Drive(GoalStatus.CANCELED, "navigation timed out", FailureCode.TIMEOUT)
         result = handle.result(timeout=1.0)
         return Drive(result.status, result.reason, result.code)
+
+
+def _cancel_orphan(client: ActionClient) -> None:
+    """Cancel the goal a crashed executor left running on `client`'s server, and give it a
+    moment to stop."""
+    try:
+        client.cancel_active()
+    except RequestError as exc:
+        log.warning("could not cancel the orphaned goal: %s", exc)
+    time.sleep(SETTLE_S)
 
 
 def _cancel_quietly(handle: ClientGoal) -> None:

@@ -12,6 +12,9 @@ from schemas.action import GoalStatus
 from schemas.failure import FailureCode
 
 RESTARTS = frozenset({
+    # the server runs a goal nobody waits for: one a crashed executor sent before it restarted
+    # (the executor is the only client), canceled first (`orphaned`)
+    FailureCode.BUSY,
     FailureCode.SERVER_LOST,  # navigation stopped, or answers but forgot the goal: it restarted
     FailureCode.SIM_RESTARTED,  # the simulator restarted under the goal
     FailureCode.NO_REPLY,  # nobody took the goal: navigation not back on the fabric yet
@@ -28,6 +31,11 @@ class Drive(NamedTuple):
     status: GoalStatus
     reason: str = ""
     code: FailureCode | None = None
+
+
+def orphaned(code: FailureCode | None) -> bool:
+    """Whether the refusal says a goal of an executor that crashed still runs."""
+    return code is FailureCode.BUSY
 
 
 def met_a_restart(drive: Drive) -> bool:

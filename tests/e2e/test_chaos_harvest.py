@@ -3,7 +3,8 @@ service the moment the simulator's log says the first fruit was grasped (the arm
 to the bin). The supervisor brings the service back; the mission executor sends the stop's
 harvest again once it is back, and the run finishes, harvesting at least the no-fault run's
 count minus one fruit, never attempting a fruit already in the bin, with every recording
-readable. (Control killed ends the run: the mission journal that would resume it is not built.)"""
+readable. Control killed ends the run, which says how to go on: `orchard run --resume` finishes
+the mission from the executor's journal, reported as one mission."""
 
 from __future__ import annotations
 
@@ -74,9 +75,14 @@ def _harvest(tmp_path: Path, victim: str | None) -> tuple[dict, float | None]:
                      not in (None, pids[victim]), 30, f"{victim} restarted")
             restart_s = time.monotonic() - killed
         out, err = run.communicate(timeout=420)
+        if victim == "control":  # the run ends; its journal says how to go on
+            assert run.returncode == 1 and "orchard run --resume" in " ".join(err.split()), err
+            resumed = orchard("run", "--resume", "--json", "--endpoint", endpoint, "--run-dir",
+                              str(run_dir), cwd=tmp_path, timeout=420)
+            out, err = resumed.stdout, resumed.stderr
         assert out.strip(), err[-3000:]
         report = last_json(out)
-        report["exit"] = run.returncode
+        report["exit"] = resumed.returncode if victim == "control" else run.returncode
         world = next(p for p in (run_dir / "worlds").glob("*.json") if "surveyed" not in p.name)
         report["twice"] = _twice_after_binned(report, json.loads(world.read_text()))
         recordings = fleet_status(endpoint, run_dir).recordings
@@ -97,7 +103,8 @@ def no_fault(tmp_path_factory) -> dict:
     return _harvest(tmp_path_factory.mktemp("no_fault"), None)[0]
 
 
-@pytest.mark.parametrize("victim", ["harvest", "perception", "sim", "navigation", "recorder"])
+@pytest.mark.parametrize("victim", ["harvest", "perception", "sim", "navigation", "recorder",
+                                    "control"])
 def test_a_harvest_survives_a_service_killed_mid_pick(tmp_path, no_fault, victim) -> None:
     report, restart_s = _harvest(tmp_path, victim)
     failed = [o["reason"] for s in report["stops"] for o in s["outcomes"]
@@ -108,3 +115,5 @@ def test_a_harvest_survives_a_service_killed_mid_pick(tmp_path, no_fault, victim
     assert report["exit"] == 0 and report["stops_failed"] == [], report["stops_failed"]
     assert report["harvested"] >= no_fault["harvested"] - 1
     assert report["twice"] == []
+    nominal = [(s["tree_id"], s["side"]) for s in report["stops"] if not s["station"]]
+    assert nominal == [("tree1", "lane"), ("tree2", "lane")]  # one mission, each stop once

@@ -88,16 +88,16 @@ class ScriptedHarvest:
                            unreachable=[f.id for f in request.fruits])
 
 
-def start_fleet(tmp_path, make_harvest=ScriptedHarvest):
-    """Control beside a scripted navigation and `make_harvest(node)`; the mission client, the
-    harvest and the transport (to close)."""
+def start_fleet(tmp_path, make_harvest=ScriptedHarvest, **config):
+    """Control (with ControlConfig overrides `config`) beside a scripted navigation and
+    `make_harvest(node)`; the mission client, the harvest and the transport (to close)."""
     world = tmp_path / "w.json"
     world.write_text(generate_world(2).model_dump_json())
     transport = MemoryTransport()
     nodes = {name: Node(name, "r", transport)
              for name in ("sim", "navigation", "perception", "harvest")}
     ControlService(Node("control", "r", transport),
-                   ControlConfig(world=str(world), look_at_stops=False))
+                   ControlConfig(world=str(world), look_at_stops=False, **config))
     ScriptedNavigation(nodes["navigation"], failures=0, reason="", code=None)
     scripted = make_harvest(nodes["harvest"])
     for node in nodes.values():
