@@ -12,7 +12,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from pydantic import TypeAdapter, ValidationError
+from pydantic import ValidationError
 from rich.console import Console
 from rich.logging import RichHandler
 
@@ -30,7 +30,13 @@ from deploy.access import CLI_USER, find_credentials
 from deploy.client import query_status, request_shutdown
 from deploy.fleet import Fleet, FleetFileError, default_fleet_path, load_fleet
 from deploy.supervisor import FleetStartError, Supervisor, run_fleet
-from evaluation.fruit_truth import BeforeAfter, FruitTruthWatch, judge_world
+from evaluation.fruit_truth import (
+    BeforeAfter,
+    FruitTruthWatch,
+    judge_world,
+    load_fruits,
+    save_fruits,
+)
 from fabric.action import ActionClient, GoalRejected
 from fabric.config import free_endpoint
 from fabric.credentials import Credentials, CredentialsError
@@ -39,7 +45,6 @@ from fabric.session import ConnectError, open_client
 from schemas.action import GoalStatus
 from schemas.failure import FailureCode
 from schemas.mission import FleetStatus, MissionFeedback, MissionGoal, MissionResult
-from schemas.sim import FruitTruth
 from schemas.world import World, describe_errors, load_world
 from services.control.journal import read_journal
 from services.recorder.config import default_recording_path
@@ -418,11 +423,10 @@ def _truth_before(truth: FruitTruthWatch, goal: MissionGoal, run_dir: Path | Non
     when it began."""
     path = None if run_dir is None else Path(run_dir) / TRUTH_BEFORE_FILE
     if goal.resume and path is not None and path.exists():
-        return TypeAdapter(list[FruitTruth]).validate_json(path.read_text())
+        return load_fruits(path)
     before = truth.first()
     if path is not None and before is not None:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(TypeAdapter(list[FruitTruth]).dump_json(before).decode())
+        save_fruits(path, before)
     return before
 
 

@@ -10,6 +10,8 @@ import threading
 import time
 from pathlib import Path
 
+from pydantic import TypeAdapter
+
 from fabric.node import Node
 from schemas.sim import FruitTruth, GroundTruth
 from schemas.world import World, load_world
@@ -46,6 +48,19 @@ class FruitTruthWatch:
         with self._came:
             self._came.wait_for(lambda: self._at > moment, timeout)
             return self._message.fruits if self._message is not None else None
+
+
+_FRUITS = TypeAdapter(list[FruitTruth])
+
+
+def save_fruits(path: Path, fruits: list[FruitTruth]) -> None:
+    """The fruits' truth at a mission's start, kept for the judge of a resumed mission."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_bytes(_FRUITS.dump_json(fruits))
+
+
+def load_fruits(path: Path) -> list[FruitTruth]:
+    return _FRUITS.validate_json(path.read_bytes())
 
 
 def judge_world(world_file: Path | None, default_seed: int) -> World:
