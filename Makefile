@@ -1,11 +1,16 @@
 # The two commands of the README: each sets up .venv on first use, then runs.
 VENV := .venv
 PY := $(VENV)/bin/python
-STAMP := $(VENV)/.installed
+# the extras installed: `make test EXTRAS=dev,cluster` adds Ray (CI does; the tests that need it
+# are skipped, saying so, without it)
+EXTRAS ?= dev
+COMMA := ,
+STAMP := $(VENV)/.installed-$(subst $(COMMA),+,$(EXTRAS))
 CORE_MATH := services/harvest/arm/kinematics.py services/harvest/arm/ik.py \
 	services/harvest/reach/config.py services/harvest/reach/indices.py \
 	services/harvest/reach/workspace.py services/harvest/reach/build.py \
-	services/harvest/reach/map_file.py services/harvest/reach/cache.py worldmap \
+	services/harvest/reach/map_file.py services/harvest/reach/cache.py \
+	services/harvest/reach/criterion.py worldmap \
 	services/navigation/planner.py services/navigation/follower.py \
 	services/perception/camera_calibration.py services/perception/hand_eye.py \
 	services/perception/localise.py services/perception/fruit_map.py \
@@ -18,7 +23,7 @@ CORE_MATH := services/harvest/arm/kinematics.py services/harvest/arm/ik.py \
 $(STAMP): pyproject.toml
 	test -x $(PY) || python3 -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[dev]'
+	$(PY) -m pip install --quiet -e '.[$(EXTRAS)]'
 	touch $(STAMP)
 
 demo: $(STAMP)

@@ -61,6 +61,20 @@ def percentile(text: str) -> float:
     return value
 
 
+def weights(text: str) -> tuple[float, float, float]:
+    """Index weights HI:RI:MI (`5:3:2`; `0:1:0` is RI alone): three numbers, none negative, not
+    all zero."""
+    parts = text.split(":")
+    try:
+        values = tuple(float(p) for p in parts)
+    except ValueError:
+        values = ()
+    if len(values) != 3 or min(values) < 0 or sum(values) <= 0:
+        raise argparse.ArgumentTypeError(f"{_quote(text)}: weights are HI:RI:MI, three numbers "
+                                         "none negative and not all zero, e.g. 5:3:2")
+    return values  # type: ignore[return-value]
+
+
 def existing_file(text: str) -> Path:
     path = Path(text)
     if not path.is_file():

@@ -16,7 +16,7 @@ from pydantic import ValidationError
 from rich.console import Console
 from rich.logging import RichHandler
 
-from cli.argtypes import endpoint, new_file, pace, tree_ids
+from cli.argtypes import endpoint, new_file, pace, percentile, tree_ids, weights
 from cli.display import (
     TourDisplay,
     emit,
@@ -105,6 +105,15 @@ def add_parsers(subparsers) -> None:
                              "default: the fleet file's, none)")
     launch.add_argument("--servo", choices=("on", "off"), default=None,
                         help="the pick's close look before it reaches in (default on)")
+    launch.add_argument("--weights", type=weights, default=None, metavar="HI:RI:MI",
+                        help="the index weights rm and irm score fruits by (default: the map's "
+                             "CRS, 5:3:2; 0:1:0 is RI alone)")
+    launch.add_argument("--percentile", type=percentile, default=None, metavar="P",
+                        help="rm and irm attempt fruits whose score reaches the Pth percentile "
+                             "of the map's (default 40)")
+    launch.add_argument("--decision", choices=("map", "map_and_trees"), default=None,
+                        help="map: the map's verdict alone (Tables 1 and 2); map_and_trees: "
+                             "also the pick's grasp test among the trees (default)")
     tour = argparse.ArgumentParser(add_help=False)
     what = tour.add_mutually_exclusive_group(required=True)
     what.add_argument("--tour", action="store_true",
@@ -224,7 +233,10 @@ def _launch(args: argparse.Namespace) -> Launch:
     sim: dict = {} if factor is None else {"real_time_factor": factor}
     if args.wind is not None:
         sim["wind"] = args.wind
-    harvest = {} if args.servo is None else {"servo": {"enabled": args.servo == "on"}}
+    harvest: dict = {} if args.servo is None else {"servo": {"enabled": args.servo == "on"}}
+    for name in ("weights", "percentile", "decision"):
+        if getattr(args, name) is not None:
+            harvest[name] = getattr(args, name)
     return Launch(fleet_file=args.fleet, endpoint=args.endpoint, robot=args.robot, world=world,
                   record=args.record.resolve() if args.record else None,
                   default_seed=DEFAULT_WORLD_SEED, gui=args.gui, run_dir=args.run_dir,

@@ -10,12 +10,13 @@ import argparse
 
 from rich.console import Console
 
-from cli import calibrate, fleet, perception, plan, replay, world
+from cli import calibrate, experiment, fleet, perception, plan, replay, world
 from cli import map as reachability_map
 from cli.errors import FleetError, InputError
 from schemas.world import WorldFileError
 
-COMMAND_GROUPS = (world, fleet, reachability_map, plan, replay, calibrate, perception)
+COMMAND_GROUPS = (world, fleet, reachability_map, plan, replay, calibrate, perception,
+                  experiment)
 
 
 def main(argv: list[str] | None = None) -> int:

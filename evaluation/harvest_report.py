@@ -10,7 +10,11 @@ CLI alone) against what the robot decided and believed.
   the share harvested from there (not from a station or the far lane). "Could": a
   collision-free grasp of its true centre exists from the stop the robot reached (the pick's
   own IK and collision model, on the truth);
-- `hi_outcome_spearman`: the rank correlation of each attempted fruit's HI and its outcome.
+- `hi_outcome_spearman`: the rank correlation of each attempted fruit's HI and its outcome;
+- `decisions`: every fruit the robot decided on, stop by stop, with its map indices (RI, MI,
+  HI, CRS) where it stood, whether it was attempted, the true fruit it was and whether that
+  ended in the bin, and the mission seconds it cost: what the experiments' Tables 1 and 2
+  classify (`evaluation/experiment/`).
 """
 
 from __future__ import annotations
@@ -43,6 +47,7 @@ def harvest_report(result: MissionResult, before: list[FruitTruth], after: list[
     report = _figures(result, truth, None, feasible)
     trees = sorted({f.tree_id for f in truth})
     report["per_tree"] = {tree: _figures(result, truth, tree, feasible) for tree in trees}
+    report["decisions"] = _decisions(result, truth)
     report["paper"] = PAPER_TABLE_3.get(result.system or "", {})
     return report
 
@@ -75,6 +80,23 @@ def _figures(result: MissionResult, truth: list[FruitTruth], tree: str | None,
         "sim_seconds": round(sum(s.sim_seconds + s.harvest_seconds for s in stops), 2),
     }
     return figures
+
+
+def _decisions(result: MissionResult, truth: list[FruitTruth]) -> list[dict]:
+    positions = np.array([[f.position.x, f.position.y, f.position.z] for f in truth])
+    in_bin = {f.id for f in truth if f.state == "harvested"}
+    rows = []
+    for index, stop in enumerate(result.stops):
+        for o in stop.outcomes:
+            match = _match(o, truth, positions)
+            rows.append({
+                "stop": index + 1, "tree_id": stop.tree_id, "side": stop.side,
+                "station": stop.station, "fruit_id": o.fruit_id, "attempted":
+                o.outcome != "skipped", "outcome": o.outcome,
+                "code": None if o.code is None else o.code.value, "true_fruit": match,
+                "in_bin": match in in_bin, "ri": o.ri, "mi": o.mi, "hi": o.hi, "crs": o.crs,
+                "sim_seconds": o.sim_seconds})
+    return rows
 
 
 def _match(outcome: FruitOutcome, fruits: list[FruitTruth],

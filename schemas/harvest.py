@@ -50,6 +50,8 @@ class FruitOutcome(Strict):
     position_map: Vector3
     crs: float | None = Field(default=None, description="Composite reachability score there")
     hi: float | None = Field(default=None, description="Harvestability index there")
+    ri: float | None = Field(default=None, description="Reachability index there")
+    mi: float | None = Field(default=None, description="Manipulability isotropy there")
     sim_seconds: float = Field(default=0.0, ge=0, description="Spent on this fruit")
     code: FailureCode | None = Field(default=None, description="Why it was skipped or failed, "
                                      "for programs, where one is known")

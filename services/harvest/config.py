@@ -5,12 +5,13 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import Field
+from pydantic import Field, field_validator
 
 from schemas.base import Strict
 from services.harvest.pick.servo import ServoSettings
 from services.harvest.placement.ik_search import IkSearch
 from services.harvest.reach.cache import DEFAULT_MAP_PATH
+from services.harvest.reach.criterion import MapCriterion
 from services.harvest.views.config import ViewConfig
 from worldmap import FOOTPRINT_MARGIN_M
 
@@ -55,6 +56,20 @@ class HarvestConfig(Strict):
         "the pick's IK among the surveyed trunks and branches")
     percentile: float = Field(default=40.0, ge=0, le=100, description="rm and irm attempt a "
                               "fruit whose CRS reaches this percentile of the map's")
+    weights: tuple[float, float, float] | None = Field(
+        default=None, description="HI:RI:MI of the score rm and irm rank by, from the map's "
+        "stored indices (Tables 1 and 2: 0:1:0 is RI alone); None: the map's CRS as built")
+
+    @field_validator("weights")
+    @classmethod
+    def _some_weight(cls, weights):
+        if weights is not None and (min(weights) < 0 or sum(weights) <= 0):
+            raise ValueError("weights are HI:RI:MI, none negative, not all zero")
+        return weights
+
+    @property
+    def criterion(self) -> MapCriterion:
+        return MapCriterion(self.weights, self.percentile)
     station_margin_m: float = Field(
         # rounded: 0.1 + 0.05 is 0.15000000000000002 in binary, and the resolved configuration
         # is printed at start-up

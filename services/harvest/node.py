@@ -83,9 +83,9 @@ class HarvestService:
 
     def run(self) -> None:
         self._node.announce()
-        log.info("harvest ready: workspace radius %.2f m, CRS threshold %.3f (%gth pct)",
-                 self._radius, self._maps.rmap.threshold(self._config.percentile),
-                 self._config.percentile)
+        criterion = self._config.criterion
+        log.info("harvest ready: workspace radius %.2f m, rm attempts %s (%.3f)",
+                 self._radius, criterion.describe(), criterion.threshold(self._maps.rmap))
         self._node.shutdown.wait()
 
     def _validate(self, goal: HarvestGoal) -> str | None:
@@ -138,7 +138,7 @@ class HarvestService:
             lambda fruit: solve_grasp(picker.scene, fruit, arm.joints()) is not None)
         candidates = select(system, [f.id for f in fruits],
                             map_to_arm_base(points, base), tcp[0], self._maps.rmap,
-                            SHOULDER_IN_LINK0, self._radius, self._config.percentile, check)
+                            SHOULDER_IN_LINK0, self._radius, self._config.criterion, check)
         run = GoalRun(goal, {f.id: f.position_map for f in fruits}, len(candidates))
         for candidate in candidates:
             run.outcomes.append(self._attempt(run, candidate, picker, arm, spent))
@@ -152,7 +152,8 @@ class HarvestService:
                     correction_m: float | None = None) -> FruitOutcome:
             return FruitOutcome(fruit_id=c.fruit_id, outcome=kind, reason=reason,
                                 position_map=run.positions[c.fruit_id], crs=round(c.crs, 4),
-                                hi=round(c.hi, 4), sim_seconds=round(seconds, 3), code=code,
+                                hi=round(c.hi, 6), ri=round(c.ri, 6), mi=round(c.mi, 6),
+                                sim_seconds=round(seconds, 3), code=code,
                                 correction_m=None if correction_m is None
                                 else round(correction_m, 4))
 

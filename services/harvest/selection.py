@@ -2,7 +2,8 @@
 
 - basic: every fruit inside the arm's workspace boundary, a sphere about the shoulder;
 - rm and irm: only fruits whose composite reachability score (CRS, weights HI:RI:MI 5:3:2 in the
-  map) clears the percentile threshold (40th by default), the paper's best; and, unless the
+  map, or any others over its stored indices) clears the percentile threshold (40th by default),
+  the paper's best (`reach/criterion.py`: the experiments ask the same); and, unless the
   decision is the map's alone (`decision = "map"`, what Tables 1 and 2 evaluate), only those the
   pick's own IK finds a collision-free grasp for among the surveyed trunks and branches, which
   the map's model of the arm does not know.
@@ -22,6 +23,7 @@ from schemas.failure import FailureCode
 from schemas.geometry import Pose2D
 from services.harvest.arm.kinematics import arm_kinematics
 from services.harvest.pick.scene import map_to_arm_base
+from services.harvest.reach.criterion import MapCriterion
 from services.harvest.reach.map_file import ReachabilityMap
 
 
@@ -31,6 +33,8 @@ class Candidate:
     position_link0: np.ndarray
     crs: float
     hi: float
+    ri: float
+    mi: float
     attempt: bool
     reason: str = ""  # why not, when not attempted
     code: FailureCode | None = None  # the same, for programs (control plans stations for it)
@@ -44,32 +48,33 @@ def workspace_radius(rmap: ReachabilityMap, shoulder: np.ndarray) -> float:
 
 def select(system: str, ids: list[str], link0_points: np.ndarray, camera_link0: np.ndarray,
            rmap: ReachabilityMap, shoulder: np.ndarray, radius_m: float,
-           percentile: float,
+           criterion: MapCriterion,
            grasp_check: Callable[[np.ndarray], bool] | None = None) -> list[Candidate]:
     """Every fruit with its scores and whether `system` attempts it, nearest the camera first.
     `grasp_check(link0 point)`: rm's and irm's further test of a fruit the map passed."""
     points = np.atleast_2d(np.asarray(link0_points, float)).reshape(-1, 3)
-    scores = rmap.query(points) if len(points) else {"crs": np.zeros(0), "hi": np.zeros(0),
-                                                      "ri": np.zeros(0)}
-    threshold = rmap.threshold(percentile)
+    scores = rmap.query(points) if len(points) else {
+        name: np.zeros(0) for name in ("crs", "hi", "ri", "mi")}
+    threshold = criterion.threshold(rmap)
+    harvestable, score = criterion.passes(scores, threshold), criterion.scores(scores)
     order = np.argsort(np.linalg.norm(points - camera_link0, axis=1), kind="stable")
     out = []
     for i in order:
-        crs, hi = float(scores["crs"][i]), float(scores["hi"][i])
+        indices = {name: float(scores[name][i]) for name in ("crs", "hi", "ri", "mi")}
         distance = float(np.linalg.norm(points[i] - shoulder))
         if system == "basic":
             attempt, code = distance <= radius_m, FailureCode.OUTSIDE_WORKSPACE
             why = "" if attempt else (f"outside the workspace ({distance:.2f} m from the "
                                       f"shoulder, boundary {radius_m:.2f} m)")
         else:
-            attempt = bool(scores["ri"][i] > 0) and crs >= threshold
-            code = FailureCode.BELOW_THRESHOLD
-            why = "" if attempt else (f"CRS {crs:.3f} below the {percentile:g}th percentile "
+            attempt, code = bool(harvestable[i]), FailureCode.BELOW_THRESHOLD
+            why = "" if attempt else (f"score {score[i]:.3f} below {criterion.describe()} "
                                       f"({threshold:.3f})")
             if attempt and grasp_check is not None and not grasp_check(points[i]):
                 attempt, code = False, FailureCode.NO_GRASP
                 why = "no collision-free grasp from here among the surveyed trees"
-        out.append(Candidate(ids[i], points[i], crs, hi, attempt, why, None if attempt else code))
+        out.append(Candidate(ids[i], points[i], **indices, attempt=attempt, reason=why,
+                             code=None if attempt else code))
     return out
 
 

@@ -71,6 +71,7 @@ AFTER_TRUTH = [_truth(i, state) for i, state in AFTER.items()]
 def test_a_made_up_missions_figures_are_the_ones_worked_out_by_hand() -> None:
     report = harvest_report(MISSION, BEFORE, AFTER_TRUTH, lambda tree: FEASIBLE[tree])
     per_tree = report.pop("per_tree")
+    report.pop("decisions")  # next test
     assert report.pop("paper") == {"success_rate": 0.90, "sim_seconds": None}  # Table 3, irm
     assert report == {
         "fruits": 7,
@@ -110,6 +111,17 @@ def test_a_made_up_missions_figures_are_the_ones_worked_out_by_hand() -> None:
             "sim_seconds": 40.0,  # 25 + 15
         },
     }
+
+
+def test_every_decision_is_listed_with_its_true_fruit_and_whether_that_is_in_the_bin() -> None:
+    decisions = harvest_report(MISSION, BEFORE, AFTER_TRUTH)["decisions"]
+    rows = [(d["stop"], d["fruit_id"], d["attempted"], d["true_fruit"], d["in_bin"])
+            for d in decisions]
+    assert rows == [(1, "a", True, "a", True), (1, "b", True, "b", False),  # b was dropped
+                    (1, "c", False, "c", True),  # skipped here, harvested at the station
+                    (1, "ghost", True, None, False), (2, "c", True, "c", True),
+                    (3, "e", True, "e", True), (3, "f", True, "f", False)]
+    assert decisions[0]["hi"] == 0.8 and decisions[4]["station"] is True
 
 
 def test_without_an_oracle_or_an_attempt_there_is_no_recall_or_precision() -> None:

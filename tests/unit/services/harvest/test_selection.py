@@ -11,9 +11,11 @@ import description
 from schemas.failure import FailureCode
 from services.harvest.config import LOOK_JOINTS
 from services.harvest.reach.cache import load_or_build_map
+from services.harvest.reach.criterion import MapCriterion
 from services.harvest.reach.map_file import ReachabilityMap
 from services.harvest.selection import select, views_towards, workspace_radius
 
+CRS_40 = MapCriterion(percentile=40.0)  # the map's CRS as built
 SHOULDER = np.array([0.0, 0.0, 0.0775 + 0.222])  # joint0 and joint1 origins in the URDF
 
 
@@ -59,10 +61,10 @@ def test_rm_and_irm_attempt_the_reachable_fruits_at_the_40th_percentile_or_above
     rmap = _row_map()
     assert rmap.threshold(40.0) == pytest.approx(ROW_THRESHOLD)
     chosen = {c.fruit_id: c for c in select(system, ROW_IDS, ROW_POINTS, ROW_SHOULDER, rmap,
-                                            ROW_SHOULDER, ROW_RADIUS_M, 40.0)}
+                                            ROW_SHOULDER, ROW_RADIUS_M, CRS_40)}
     # CRS 0.5, 0.3 and 0.4 clear 0.26; 0.1 and 0.2 do not; v5 (0.9) has no reachable pose
     assert _attempted(chosen.values()) == ["v1", "v2", "v4"]
-    assert chosen["v0"].reason == "CRS 0.100 below the 40th percentile (0.260)"
+    assert chosen["v0"].reason == "score 0.100 below CRS at the 40th percentile (0.260)"
     assert chosen["v5"].crs == pytest.approx(0.9) and not chosen["v5"].attempt
 
 
@@ -71,7 +73,7 @@ def test_basic_measures_the_workspace_from_the_shoulder_not_the_camera() -> None
     away (inside 0.7 m) and v0 0.9 m (outside); from the shoulder they are 0.8 m and 0.3 m."""
     camera = ROW_SHOULDER + np.array([1.2, 0.0, 0.0])
     chosen = select("basic", ROW_IDS, ROW_POINTS, camera, _row_map(), ROW_SHOULDER,
-                    ROW_RADIUS_M, 40.0)
+                    ROW_RADIUS_M, CRS_40)
     assert [c.fruit_id for c in chosen] == ["v5", "v4", "v3", "v2", "v1", "v0"]  # camera first
     assert _attempted(chosen) == ["v0", "v1", "v2", "v3", "v4"]  # CRS plays no part in basic
     assert chosen[0].reason == "outside the workspace (0.80 m from the shoulder, boundary 0.70 m)"
@@ -82,7 +84,7 @@ def test_on_the_shipped_map_rm_attempts_some_but_fewer_than_basic(rmap) -> None:
     ids = [f"f{i}" for i in range(len(points))]
     camera = SHOULDER + np.array([0.35, -0.19, 0.2])  # the camera stands off the shoulder
     radius = workspace_radius(rmap, SHOULDER)
-    basic, rm = (select(system, ids, points, camera, rmap, SHOULDER, radius, 40.0)
+    basic, rm = (select(system, ids, points, camera, rmap, SHOULDER, radius, CRS_40)
                  for system in ("basic", "rm"))
     assert 0 < sum(c.attempt for c in rm) < sum(c.attempt for c in basic) < len(ids)
 
@@ -91,7 +93,7 @@ def test_fruits_come_nearest_the_camera_first(rmap) -> None:
     points = np.array([[0.6, 0.0, 0.5], [0.3, 0.0, 0.5], [0.45, 0.1, 0.5]])
     camera = np.array([0.2, 0.0, 0.5])
     order = [c.fruit_id for c in select("basic", ["far", "near", "mid"], points, camera, rmap,
-                                        SHOULDER, 1.2, 40.0)]
+                                        SHOULDER, 1.2, CRS_40)]
     assert order == ["near", "mid", "far"]
 
 
@@ -102,7 +104,7 @@ def test_a_fruit_left_out_carries_the_code_of_the_rule_that_left_it(rmap, system
     """irm plans stations for the fruits below the threshold alone: the code says which they are."""
     points = SHOULDER + np.random.default_rng(1).uniform(-1.3, 1.3, (100, 3))
     chosen = select(system, [f"f{i}" for i in range(len(points))], points, SHOULDER, rmap,
-                    SHOULDER, workspace_radius(rmap, SHOULDER), 40.0)
+                    SHOULDER, workspace_radius(rmap, SHOULDER), CRS_40)
     assert {c.code for c in chosen if c.attempt} == {None}
     assert {c.code for c in chosen if not c.attempt} == {why}
 
@@ -136,7 +138,7 @@ def test_a_station_looks_from_the_views_that_point_nearest_the_fruits(k: int) ->
 def test_a_fruit_the_map_passes_but_the_pick_cannot_grasp_is_not_attempted(system) -> None:
     blocked = ROW_POINTS[1]  # v1: CRS 0.5, the map's best
     candidates = select(system, ROW_IDS, ROW_POINTS, ROW_SHOULDER, _row_map(), ROW_SHOULDER,
-                        ROW_RADIUS_M, 40.0,
+                        ROW_RADIUS_M, CRS_40,
                         grasp_check=lambda p: not np.allclose(p, blocked))
     assert _attempted(candidates) == ["v2", "v4"]
     v1 = next(c for c in candidates if c.fruit_id == "v1")
@@ -151,5 +153,5 @@ def test_basic_asks_no_grasp_check() -> None:
         raise AssertionError("basic attempts every fruit in the workspace")
 
     candidates = select("basic", ROW_IDS, ROW_POINTS, ROW_SHOULDER, _row_map(), ROW_SHOULDER,
-                        ROW_RADIUS_M, 40.0, grasp_check=refuse)
+                        ROW_RADIUS_M, CRS_40, grasp_check=refuse)
     assert _attempted(candidates) == ["v0", "v1", "v2", "v3", "v4"]
