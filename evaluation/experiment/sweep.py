@@ -93,6 +93,7 @@ def run_sweep(specs: list[RunSpec], out: Path, code: str, runner: RunnerFactory,
                         missing.append(record["key"])
                         console.print(f"[red]{spec.name()} crashed twice: missing[/]")
                     write_record(runs / f"{record['key']}.json", record | (extra or {}))
+                    console.print(_line(spec, record), highlight=False)
                     advance(spec.name())
         finally:
             where.close()
@@ -118,6 +119,16 @@ class LocalPool(Runner):
 
 def local_pool(workers: int) -> RunnerFactory:
     return lambda code, stop, work_root, keep: LocalPool(workers, code, stop, work_root, keep)
+
+
+def _line(spec: RunSpec, record: dict) -> str:
+    """One line a finished run, for a log as much as for a terminal."""
+    if record["status"] != "done":
+        return f"{spec.name()}: {record['status']}"
+    report = record["report"]
+    return (f"{spec.name()}: {report['harvested']}/{report['fruits']} harvested, "
+            f"{report['failed_attempts']} failed, {report['mission_seconds']:.0f} s of mission "
+            f"in {record['wall_seconds']:.0f} s")
 
 
 def _record(future: Future, spec: RunSpec, code: str) -> dict | None:

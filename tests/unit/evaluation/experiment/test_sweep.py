@@ -33,7 +33,9 @@ class Scripted(Runner):
         else:
             status = "done" if outcome == "done" else "crashed"
             future.set_result({"key": spec.key(CODE), "spec": spec.as_dict(), "code": CODE,
-                               "status": status, "wall_seconds": 1.0, "error": "boom"})
+                               "status": status, "wall_seconds": 1.0, "error": "boom",
+                               "report": {"harvested": 30, "fruits": 50, "failed_attempts": 1,
+                                          "mission_seconds": 300.0}})
         return future
 
     def close(self) -> None:
