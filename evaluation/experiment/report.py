@@ -14,6 +14,7 @@ from evaluation.experiment.stats import Interval, mean_interval
 from evaluation.experiment.sweep import RUNS_DIR
 from evaluation.experiment.tables import (
     Results,
+    best_against,
     check_rows,
     estimated_rows,
     noise_rows,
@@ -56,7 +57,7 @@ def tables_of(out: Path, percentiles=PERCENTILES, ratios=TABLE2_RATIOS, rmap=Non
                       table2_configurations(ratios, percentiles))
     estimate = bool(results.passes)
     return {
-        "results": results,
+        "results": results, "rmap": rmap, "configurations": table2,
         "table1": estimated_rows(results, table1, rmap) if estimate else [],
         "table2": estimated_rows(results, table2, rmap) if estimate else [],
         "table3": table3_rows(results), "paired": paired_rows(results),
@@ -228,29 +229,44 @@ def _verdicts(tables: dict) -> list[str]:
     rm = next((r for r in tables["table3"] if (r["system"], r["sides"]) == ("rm", "lane")), None)
     if rm and rm["precision_mean"] is not None:
         out.append(f"- rm's precision (lane): {_pct(rm, 'precision')} % (the paper: 100 %).")
-    out += _best_trade_off(tables["table2"])
+    out += _best_trade_off(tables)
     return out or ["- (no finished runs to judge)"]
 
 
-def _best_trade_off(rows: list[dict]) -> list[str]:
+def _best_trade_off(tables: dict) -> list[str]:
+    rows = tables["table2"]
     if not rows:
         return []
     precise = [r for r in rows if (r["precision_mean"] or 0) >= PRECISION_BAR]
     pool = precise or rows
     best = max(pool, key=lambda r: (r["success_rate_mean"] or 0, -(r["seconds_mean"] or 0)))
+    name = f"{best['configuration']} at the {best['percentile']:g}th percentile"
+    lines = [f"- Best trade-off of Table 2 (the highest mean success with mean precision >= "
+             f"{PRECISION_BAR:.0%}{'' if precise else ': none reaches it, so of all'}): "
+             f"{name}, {_pct(best, 'success_rate')} % success, {_pct(best, 'precision')} % "
+             "precision."]
     paper = next((r for r in rows if (r["configuration"], r["percentile"]) == ("5:3:2", 40.0)),
                  None)
-    name = f"{best['configuration']} at the {best['percentile']:g}th percentile"
-    line = (f"- Best trade-off of Table 2 (the highest mean success with mean precision >= "
-            f"{PRECISION_BAR:.0%}{'' if precise else ': none reaches it, so of all'}): {name}, "
-            f"{_pct(best, 'success_rate')} % success, {_pct(best, 'precision')} % precision.")
     if paper is None:
-        return [line]
-    same = paper is best
-    return [line, f"- 5:3:2 at the 40th percentile (the paper's best): "
-                  f"{_pct(paper, 'success_rate')} % success, {_pct(paper, 'precision')} % "
-                  f"precision: " + ("again the best trade-off here." if same else
-                                    f"not the best here ({name} is).")]
+        return lines
+    verdict = f"- 5:3:2 at the 40th percentile (the paper's best): {_pct(paper, 'success_rate')} " \
+              f"% success, {_pct(paper, 'precision')} % precision: "
+    if paper is best:
+        return [*lines, verdict + "again the best trade-off here."]
+    configurations = {(c.label, c.percentile): c for c in tables["configurations"]}
+    difference = best_against(tables["results"],
+                              configurations[(best["configuration"], best["percentile"])],
+                              configurations[("5:3:2", 40.0)], tables["rmap"])
+    success, precision = difference["success_rate"], difference["precision"]
+    return [*lines, verdict + f"not the best here ({name} is: paired on the same worlds, "
+            f"{success.text(100)} points of success and {precision.text(100)} of precision"
+            f"{_within(success, precision)})."]
+
+
+def _within(*intervals: Interval) -> str:
+    spans_zero = all(i.low is not None and i.high is not None and i.low <= 0 <= i.high
+                     for i in intervals)
+    return "; both intervals hold zero: no configuration is shown better" if spans_zero else ""
 
 
 def configurations_for(percentiles, ratios) -> list[Configuration]:

@@ -98,13 +98,28 @@ def estimated_rows(results: Results, configurations: list[Configuration], rmap=N
     """One row a configuration: each figure's mean and interval over the passes' worlds."""
     rows = []
     for configuration in configurations:
-        per_world = [classify(r["report"], configuration, _threshold(r, configuration, rmap))
-                     for r in results.passes.values()]
+        per_world = list(estimated_by_world(results, configuration, rmap).values())
         rows.append(_summary({"configuration": configuration.label,
                               "percentile": configuration.percentile}, per_world,
                              ESTIMATE_METRICS, extra={"selected_unattempted": sum(
                                  w["selected_unattempted"] for w in per_world)}))
     return rows
+
+
+def estimated_by_world(results: Results, configuration: Configuration, rmap=None
+                       ) -> dict[int, dict]:
+    """The configuration's row on each world's pass (seed -> row)."""
+    return {seed: classify(r["report"], configuration, _threshold(r, configuration, rmap))
+            for seed, r in sorted(results.passes.items())}
+
+
+def best_against(results: Results, best: Configuration, other: Configuration,
+                 rmap=None) -> dict:
+    """`best - other` on the same worlds' passes: success rate and precision, paired."""
+    a, b = (estimated_by_world(results, c, rmap) for c in (best, other))
+    return {metric: paired_difference({w: r[metric] for w, r in a.items()},
+                                      {w: r[metric] for w, r in b.items()})
+            for metric in ("success_rate", "precision")}
 
 
 def table3_rows(results: Results) -> list[dict]:

@@ -1,5 +1,6 @@
-"""`orchard experiment run` killed with SIGTERM mid-way: it stops its fleet, leaves no
-half-written run file, and the same command again runs the rest and keeps what finished."""
+"""`orchard experiment run --workers 2` killed with SIGTERM mid-way: it stops both fleets,
+leaves no half-written run file, and the same command again runs the rest and keeps what
+finished."""
 
 from __future__ import annotations
 
@@ -16,7 +17,7 @@ from tests.e2e.conftest import ROOT, last_json, orchard
 pytestmark = pytest.mark.e2e
 # Table 1 on one world, one tree: its pass, the pass twice more (noise) and the two checks
 COMMAND = ("experiment", "run", "--tables", "1", "--seeds", "1", "--trees", "tree1",
-           "--percentiles", "40,50", "--json")
+           "--percentiles", "40,50", "--workers", "2", "--json")
 
 
 def _left_running(out) -> str:
@@ -33,7 +34,7 @@ def test_sigterm_stops_the_sweep_cleanly_and_a_rerun_completes_it(tmp_path) -> N
     while not list(runs.glob("*.json")) and time.monotonic() < deadline:
         assert sweep.poll() is None, sweep.stderr.read()[-3000:]
         time.sleep(0.5)
-    time.sleep(8)  # the next run's fleet is up and harvesting
+    time.sleep(8)  # the next runs' fleets are up and harvesting
     sweep.send_signal(signal.SIGTERM)
     stdout, stderr = sweep.communicate(timeout=90)
     assert sweep.returncode == 1, stderr[-3000:]
