@@ -106,11 +106,13 @@ def _run(command: list[str], cwd: Path, log, stop: threading.Event | None,
                 raise Interrupted
             if time.monotonic() > deadline:
                 _stop(process)
+                _reap(cwd)
                 break
             time.sleep(0.2)
     finally:  # Interrupted, or a KeyboardInterrupt a Ray cancel raises here
         if process.poll() is None:
             _stop(process)
+            _reap(cwd)
     reader.join(timeout=5.0)
     return process.returncode, b"".join(output).decode(errors="replace")
 
@@ -123,6 +125,37 @@ def _stop(process: subprocess.Popen) -> None:
     except subprocess.TimeoutExpired:
         _kill_group(process.pid)
         process.wait()
+
+
+def _reap(work: Path) -> None:
+    """Every process still running for this run (a service the demo started, named by the
+    run's directory in its command line: one stopped while the fleet was starting may not have
+    noticed its supervisor gone yet) is told to stop, then killed."""
+    mine = _running_under(work)
+    for pid in mine:
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(pid, signal.SIGTERM)
+    deadline = time.monotonic() + STOP_GRACE_S
+    while mine and time.monotonic() < deadline:
+        time.sleep(0.2)
+        mine = _running_under(work)
+    for pid in mine:
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(pid, signal.SIGKILL)
+
+
+def _running_under(work: Path) -> list[int]:
+    needle = str(work).encode() + b"/"
+    pids = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit() or int(entry.name) == os.getpid():
+            continue
+        try:
+            if needle in (entry / "cmdline").read_bytes():
+                pids.append(int(entry.name))
+        except OSError:  # gone meanwhile, or not ours to read
+            continue
+    return pids
 
 
 def _kill_group(pid: int) -> None:

@@ -12,7 +12,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from evaluation.experiment.classify import Configuration, classify, ratio_label, real_row
-from evaluation.experiment.plan import PERCENTILES, TABLE1_INDICES, TABLE2_RATIOS, RunSpec
+from evaluation.experiment.plan import (
+    PERCENTILES,
+    SIDES,
+    SYSTEMS,
+    TABLE1_INDICES,
+    TABLE2_RATIOS,
+    RunSpec,
+)
 from evaluation.experiment.stats import mean_interval, noise, paired_difference
 from services.harvest.reach.criterion import MapCriterion, Weights
 
@@ -125,7 +132,8 @@ def best_against(results: Results, best: Configuration, other: Configuration,
 def table3_rows(results: Results) -> list[dict]:
     rows = []
     for (system, sides), runs in sorted(results.missions.items(),
-                                        key=lambda kv: (kv[0][1], "basic rm irm".index(kv[0][0]))):
+                                        key=lambda kv: (SIDES.index(kv[0][1]),
+                                                        SYSTEMS.index(kv[0][0]))):
         per_world = [{**{m: r["report"].get(m) for m in TABLE3_METRICS},
                       "wall_seconds": r["wall_seconds"]} for r in runs.values()]
         missing = [m["spec"]["seed"] for m in results.missing

@@ -38,14 +38,15 @@ def test_workers_and_ray_are_one_or_the_other(tmp_path, capsys) -> None:
 
 def test_a_report_of_a_directory_without_runs_is_exit_2(tmp_path, capsys) -> None:
     assert orchard(["experiment", "report", str(tmp_path)]) == 2
-    assert "no runs/ here" in " ".join(capsys.readouterr().err.split())
+    assert "noruns/here" in "".join(capsys.readouterr().err.split())
 
 
 def test_a_run_file_that_is_not_json_is_named(tmp_path, capsys) -> None:
     (tmp_path / "runs").mkdir()
     (tmp_path / "runs" / "x.json").write_text("{half")
     assert orchard(["experiment", "report", str(tmp_path)]) == 2
-    assert "x.json: not a run record" in " ".join(capsys.readouterr().err.split())
+    # rich wraps long lines wherever it likes, even inside a path
+    assert "x.json:notarunrecord" in "".join(capsys.readouterr().err.split())
 
 
 def test_the_weights_parse_as_hi_ri_mi() -> None:
