@@ -17,7 +17,7 @@ from pathlib import Path
 
 from evaluation.experiment.execute import run_spec
 from evaluation.experiment.plan import RunSpec
-from evaluation.experiment.sweep import Runner, RunnerFactory
+from evaluation.experiment.sweep import RunnerFactory
 
 INSTALL_HINT = "Ray is an optional extra: pip install -e '.[cluster]'"
 
@@ -46,7 +46,7 @@ def _run_on_node(spec: dict, code: str, work_root: str, keep: bool) -> dict:
     return run_spec(RunSpec.from_dict(spec), code, root, None, keep)
 
 
-class RayRunner(Runner):
+class RayRunner:
     """One Ray task a run, one CPU each; a stop cancels them (the task's demo is told to stop
     and stops its fleet; a task Ray kills takes its demo with it)."""
 

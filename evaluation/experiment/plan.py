@@ -26,6 +26,9 @@ CHECK_SEEDS = 3
 NOISE_REPLICATES = 3
 SYSTEMS = ("basic", "rm", "irm")
 SIDES = ("lane", "both")
+# what a run's behaviour comes from, for the version outside a git checkout
+CODE_PACKAGES = ("schemas", "fabric", "deploy", "description", "worldmap", "services", "cli",
+                 "evaluation")
 
 
 @dataclass(frozen=True)
@@ -118,8 +121,9 @@ def code_version(root: Path | None = None) -> str:
         diff = _git(root, "diff", "HEAD")
     except (OSError, subprocess.CalledProcessError):
         digest = hashlib.sha256()
-        for path in sorted(root.glob("*/**/*.py")):
-            digest.update(path.read_bytes())
+        for package in CODE_PACKAGES:
+            for path in sorted((root / package).rglob("*.py")):
+                digest.update(path.read_bytes())
         return "nogit" + digest.hexdigest()
     if not diff:
         return head

@@ -16,6 +16,7 @@ from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Protocol
 
 from rich.console import Console
 from rich.progress import (
@@ -44,14 +45,12 @@ class SweepOutcome:
     wall_seconds: float
 
 
-class Runner:
+class Runner(Protocol):
     """Where runs go: `submit(spec)` starts one and returns its future; `close()` after."""
 
-    def submit(self, spec: RunSpec) -> Future:
-        raise NotImplementedError
+    def submit(self, spec: RunSpec) -> Future: ...
 
-    def close(self) -> None:
-        raise NotImplementedError
+    def close(self) -> None: ...
 
 
 RunnerFactory = Callable[[str, threading.Event, Path, bool], Runner]
@@ -102,7 +101,7 @@ def run_sweep(specs: list[RunSpec], out: Path, code: str, runner: RunnerFactory,
                         interrupted=stop.is_set(), wall_seconds=time.monotonic() - started)
 
 
-class LocalPool(Runner):
+class LocalPool:
     """`workers` runs at once on this machine, a thread minding each."""
 
     def __init__(self, workers: int, code: str, stop: threading.Event, work_root: Path,

@@ -33,3 +33,17 @@ def test_keys_differ_by_spec_and_by_code_and_survive_a_round_trip() -> None:
     assert spec.key("a" * 40) != spec.key("b" * 40)
     assert spec.key("abc123abc123+1a2b3c4d") != spec.key("abc123abc123")  # uncommitted edits
     assert len({RunSpec(1, "basic", "lane", replicate=r).key("c" * 40) for r in range(3)}) == 3
+
+
+def test_outside_a_checkout_the_version_is_a_digest_of_the_packages_code(tmp_path) -> None:
+    from evaluation.experiment.plan import code_version
+
+    (tmp_path / "services").mkdir()
+    (tmp_path / "services" / "a.py").write_text("x = 1\n")
+    (tmp_path / ".venv").mkdir()
+    (tmp_path / ".venv" / "b.py").write_text("not ours\n")
+    first = code_version(tmp_path)
+    (tmp_path / ".venv" / "b.py").write_text("still not ours\n")
+    assert first.startswith("nogit") and code_version(tmp_path) == first
+    (tmp_path / "services" / "a.py").write_text("x = 2\n")
+    assert code_version(tmp_path) != first

@@ -11,13 +11,13 @@ from rich.console import Console
 
 from evaluation.experiment.execute import Interrupted
 from evaluation.experiment.plan import RunSpec
-from evaluation.experiment.sweep import RUNS_DIR, Runner, run_sweep
+from evaluation.experiment.sweep import RUNS_DIR, run_sweep
 
 CODE = "f" * 40
 SPECS = [RunSpec(seed, "basic", "lane") for seed in (1, 2, 3)]
 
 
-class Scripted(Runner):
+class Scripted:
     """Each spec's outcomes in turn: "done", "crash", or "stop" (the run interrupted)."""
 
     def __init__(self, script: dict, stop: threading.Event) -> None:
