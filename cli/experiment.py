@@ -109,7 +109,8 @@ def _report(args: argparse.Namespace, console: Console) -> int:
     from evaluation.experiment.report import CSV_TABLES
 
     percentiles, ratios = _grid(args)
-    tables = _build(args.dir, percentiles, ratios, None, None, console)
+    # the runs' recorded thresholds first; the map only for a configuration they lack
+    tables = _build(args.dir, percentiles, ratios, _map(), None, console)
     console.print(f"report {args.dir / 'report.md'}")
     _emit(args, {"tables": {k: tables[k] for k in CSV_TABLES}})
     return 0
@@ -119,7 +120,7 @@ def _plot(args: argparse.Namespace, console: Console) -> int:
     from evaluation.experiment.plots import write_plots
 
     percentiles, ratios = _grid(args)
-    tables = _tables(args.dir, percentiles, ratios)
+    tables = _tables(args.dir, percentiles, ratios, _map())
     written = write_plots(args.dir / "plots", tables)
     console.print("\n".join(str(p) for p in written))
     _emit(args, {"plots": [str(p) for p in written]})
@@ -137,11 +138,11 @@ def _build(out: Path, percentiles, ratios, rmap, wall_seconds, console: Console)
         raise InputError(str(exc)) from exc
 
 
-def _tables(out: Path, percentiles, ratios) -> dict:
+def _tables(out: Path, percentiles, ratios, rmap) -> dict:
     from evaluation.experiment.report import tables_of
 
     try:
-        return tables_of(out, percentiles, ratios)
+        return tables_of(out, percentiles, ratios, rmap)
     except (OSError, ValueError) as exc:
         raise InputError(str(exc)) from exc
 
