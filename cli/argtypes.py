@@ -10,7 +10,7 @@ from pathlib import Path
 
 from pydantic import ValidationError
 
-from fabric.endpoint import check_endpoint
+from fabric.endpoint import check_endpoint, is_tls
 from schemas.mission import MissionGoal
 from schemas.text import shorten
 from schemas.world import MAX_SEED, describe_errors
@@ -88,6 +88,15 @@ def endpoint(text: str) -> str:
         return check_endpoint(text)
     except ValueError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def tls_endpoint(text: str) -> str:
+    """A `tls/<host>:<port>` endpoint: the only kind a fleet listens on for other hosts."""
+    checked = endpoint(text)
+    if not is_tls(checked):
+        raise argparse.ArgumentTypeError(f"{text!r}: a listener for other hosts is TLS only "
+                                         "(tls/<host>:<port>)")
+    return checked
 
 
 def seed(text: str) -> int:

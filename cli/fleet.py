@@ -16,7 +16,7 @@ from pydantic import ValidationError
 from rich.console import Console
 from rich.logging import RichHandler
 
-from cli.argtypes import endpoint, new_file, pace, percentile, tree_ids, weights
+from cli.argtypes import endpoint, new_file, pace, percentile, tls_endpoint, tree_ids, weights
 from cli.display import (
     TourDisplay,
     emit,
@@ -70,6 +70,8 @@ class Launch:
     run_dir: Path = RUN_DIR
     sim_config: dict = field(default_factory=dict)  # SimConfig overrides (the pace, ...)
     harvest_config: dict = field(default_factory=dict)  # HarvestConfig overrides
+    lan: tuple[str, ...] = ()  # the router's tls/ endpoints for other hosts
+    tls_dir: Path | None = None  # their certificates, where not made at the start
 
 
 def fleet_options() -> argparse.ArgumentParser:
@@ -131,8 +133,17 @@ def add_parsers(subparsers) -> None:
                       help="lane: each tree from its nominal stop; both: then again from the "
                            "far lane (default: both for a harvest, lane for a tour)")
 
-    subparsers.add_parser("up", parents=[fleet, launch], help="start the fleet and supervise it"
-                          ).set_defaults(handler=_up)
+    lan = argparse.ArgumentParser(add_help=False)
+    lan.add_argument("--listen", type=tls_endpoint, action="append", default=[],
+                     metavar="tls/HOST:PORT",
+                     help="also listen there for other hosts (a ground station, a remote CLI), "
+                          "over mutual TLS; repeatable. Its access bundle, to copy to them, is "
+                          "written under the run directory's auth/")
+    lan.add_argument("--tls-dir", type=Path, default=None, metavar="DIR",
+                     help="the CA and certificates for --listen (ca.pem, router.pem, "
+                          "router.key, client.pem, client.key); default: made at every start")
+    subparsers.add_parser("up", parents=[fleet, launch, lan],
+                          help="start the fleet and supervise it").set_defaults(handler=_up)
     subparsers.add_parser("down", parents=[fleet], help="stop a running fleet"
                           ).set_defaults(handler=_down)
     subparsers.add_parser("status", parents=[fleet], help="list the fleet's services"
@@ -240,7 +251,8 @@ def _launch(args: argparse.Namespace) -> Launch:
     return Launch(fleet_file=args.fleet, endpoint=args.endpoint, robot=args.robot, world=world,
                   record=args.record.resolve() if args.record else None,
                   default_seed=DEFAULT_WORLD_SEED, gui=args.gui, run_dir=args.run_dir,
-                  sim_config=sim, harvest_config=harvest)
+                  sim_config=sim, harvest_config=harvest,
+                  lan=tuple(getattr(args, "listen", ())), tls_dir=getattr(args, "tls_dir", None))
 
 
 def _goal(args: argparse.Namespace) -> MissionGoal:
@@ -314,7 +326,7 @@ def supervisor_for(launch: Launch, endpoint: str | None = None) -> tuple[Supervi
     overrides["sim"].update(launch.sim_config)
     overrides["harvest"].update(launch.harvest_config)
     supervisor = Supervisor(fleet, overrides=overrides, endpoint=endpoint or launch.endpoint,
-                            run_dir=launch.run_dir)
+                            run_dir=launch.run_dir, lan=launch.lan, tls_dir=launch.tls_dir)
     return supervisor, record
 
 

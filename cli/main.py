@@ -10,12 +10,12 @@ import argparse
 
 from rich.console import Console
 
-from cli import calibrate, experiment, fleet, perception, plan, replay, world
+from cli import calibrate, experiment, fleet, perception, plan, replay, station, world
 from cli import map as reachability_map
 from cli.errors import FleetError, InputError
 from schemas.world import WorldFileError
 
-COMMAND_GROUPS = (world, fleet, reachability_map, plan, replay, calibrate, perception,
+COMMAND_GROUPS = (world, fleet, station, reachability_map, plan, replay, calibrate, perception,
                   experiment)
 
 

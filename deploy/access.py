@@ -23,6 +23,9 @@ holds the two together.
 
 The credentials live in `<run_dir>/auth/<endpoint>/<user>.json` (directory 0700, files 0600)
 while the fleet runs; the router's `user:password` list exists only while the router opens.
+A LAN listener (`tls/host:port`, deploy/tls.py) gets its own directory, the access bundle a
+remote CLI or ground station copies: the CLI's and replay's credentials, the fleet CA's
+certificate and the remote client's certificate and key.
 """
 
 from __future__ import annotations
@@ -34,9 +37,11 @@ import secrets
 import shutil
 import tempfile
 from collections.abc import Iterable, Iterator, Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+from deploy import tls as fleet_tls
 from fabric.config import ROUTER_CONFIG, zenoh_config
 from fabric.credentials import (
     PRIVATE_DIR,
@@ -45,12 +50,15 @@ from fabric.credentials import (
     load_credentials,
     write_private,
 )
+from fabric.endpoint import endpoint_host, is_tls
 from fabric.transport import ZenohTransport
 from schemas.keys import ALL, REPLAY_ALL, Keys
 
 CLI_USER = "cli"
 REPLAY_USER = "replay"
 AUTH_DIR = "auth"
+TLS_DIR = "tls"  # the router's certificate and key of a fleet start, beside auth/
+REMOTE_USERS = (CLI_USER, REPLAY_USER)  # who may use a LAN listener
 
 # The services a service may query: the mission executor drives navigation and harvest, asks
 # the simulator for camera frames and perception for fruits; perception asks the simulator's
@@ -76,16 +84,31 @@ def auth_dir(run_dir: Path, endpoint: str) -> Path:
 
 
 def find_credentials(run_dir: Path, endpoint: str, user: str) -> Credentials | None:
-    """`user`'s credentials for the fleet on `endpoint` started from `run_dir`; None where there
+    """`user`'s credentials for the fleet on `endpoint` started from `run_dir` (or its access
+    bundle copied there), with the client certificate a `tls/` endpoint needs; None where there
     is no such fleet (or it was started from another directory)."""
-    path = auth_dir(run_dir, endpoint) / f"{user}.json"
+    directory = auth_dir(run_dir, endpoint)
+    path = directory / f"{user}.json"
     try:
-        return load_credentials(path)
+        credentials = load_credentials(path)
     except CredentialsError:
         if not path.exists():
             return None
-    # it appeared between the two looks (a fleet starting: written whole, write_private)
-    return load_credentials(path)
+        # it appeared between the two looks (a fleet starting: written whole, write_private)
+        credentials = load_credentials(path)
+    if not is_tls(endpoint):
+        return credentials
+    certificate = fleet_tls.client_files(directory)
+    missing = [p.name for p in (certificate.ca, certificate.certificate,
+                                certificate.private_key) if not p.is_file()]
+    if missing:
+        raise CredentialsError(f"{directory}: {endpoint} is a TLS endpoint but "
+                               f"{', '.join(missing)} is not there (copy the fleet's whole "
+                               "access bundle)")
+    if certificate.private_key.stat().st_mode & 0o077:
+        raise CredentialsError(f"{certificate.private_key} is readable by other users: "
+                               "`chmod 600` it (copy the bundle with its modes, scp -rp)")
+    return replace(credentials, tls=certificate)
 
 
 class FleetAuth:
@@ -99,6 +122,7 @@ class FleetAuth:
         self._credentials = {user: Credentials(user, secrets.token_urlsafe(24))
                              for user in users}
         self.directory: Path | None = None
+        self._made: list[Path] = []
 
     def credentials(self, user: str) -> Credentials:
         return self._credentials[user]
@@ -111,21 +135,42 @@ class FleetAuth:
     def access_control(self) -> dict[str, Any]:
         return access_control(self.robot, self.services)
 
-    def open_router(self, run_dir: Path, endpoint: str) -> ZenohTransport:
-        """The fleet's router on `endpoint`, refusing every connection without these credentials
-        and applying their access control; then each user's file is written (only now that the
-        endpoint is ours: a start that fails leaves a running fleet's files be). Raises
-        zenoh.ZError where it cannot listen on `endpoint`."""
+    def open_router(self, run_dir: Path, endpoint: str, lan: Sequence[str] = (),
+                    tls_dir: Path | None = None) -> ZenohTransport:
+        """The fleet's router on `endpoint` and the `tls/` endpoints `lan` (mutual TLS with the
+        certificates in `tls_dir`, or ones made for this start), refusing every connection
+        without these credentials and applying their access control; then each user's file is
+        written (only now that the endpoints are ours: a start that fails leaves a running
+        fleet's files be). Raises zenoh.ZError where it cannot listen there, TlsSetupError
+        where `tls_dir` lacks a file."""
+        tls = self._certificates(run_dir, lan, tls_dir)
         with self.users_file(run_dir) as users:
-            router = ZenohTransport(zenoh_config(ROUTER_CONFIG, listen=[endpoint],
+            router = ZenohTransport(zenoh_config(ROUTER_CONFIG, listen=[endpoint, *lan],
                                                  users_file=users,
+                                                 tls=tls.router if tls else None,
                                                  access_control=self.access_control()))
         try:
             self.write(run_dir, endpoint)
+            for remote in lan:
+                self.write_bundle(run_dir, remote, tls)
         except BaseException:
             router.close()
             raise
         return router
+
+    def _certificates(self, run_dir: Path, lan: Sequence[str],
+                      tls_dir: Path | None) -> fleet_tls.FleetTls | None:
+        plain = [e for e in lan if not is_tls(e)]
+        if plain:
+            raise fleet_tls.TlsSetupError(f"a LAN listener is TLS only, not {plain[0]}")
+        if not lan:
+            return None
+        if tls_dir is not None:
+            return fleet_tls.given(tls_dir)
+        made = Path(run_dir) / TLS_DIR
+        shutil.rmtree(made, ignore_errors=True)  # an earlier start's: its CA is refused now
+        self._made.append(made)
+        return fleet_tls.generate(made, [endpoint_host(e) for e in lan])
 
     @contextlib.contextmanager
     def users_file(self, run_dir: Path) -> Iterator[Path]:
@@ -142,16 +187,33 @@ class FleetAuth:
 
     def write(self, run_dir: Path, endpoint: str) -> Path:
         """Each user's credentials in its own 0600 file; returns the directory."""
-        _private_dir(Path(run_dir) / AUTH_DIR)  # the parent too: not even the names show
-        directory = _private_dir(auth_dir(run_dir, endpoint))
-        for user, credentials in self._credentials.items():
-            write_private(directory / f"{user}.json", credentials.to_json())
+        directory = self._write(run_dir, endpoint, self._credentials)
         self.directory = directory
         return directory
 
+    def write_bundle(self, run_dir: Path, endpoint: str,
+                     tls: fleet_tls.FleetTls | None) -> Path:
+        """The access bundle of the LAN listener `endpoint`: the remote users' credentials and
+        the client's certificate; returns its directory, the one to copy to another host."""
+        directory = self._write(run_dir, endpoint,
+                                {u: self._credentials[u] for u in REMOTE_USERS})
+        if tls is not None:
+            fleet_tls.copy_client(tls, directory)
+        return directory
+
+    def _write(self, run_dir: Path, endpoint: str,
+               credentials: dict[str, Credentials]) -> Path:
+        _private_dir(Path(run_dir) / AUTH_DIR)  # the parent too: not even the names show
+        directory = _private_dir(auth_dir(run_dir, endpoint))
+        self._made.append(directory)
+        for user, user_credentials in credentials.items():
+            write_private(directory / f"{user}.json", user_credentials.to_json())
+        return directory
+
     def remove(self) -> None:
-        directory, self.directory = self.directory, None
-        if directory is not None:
+        """Every file this start wrote: credentials, bundles, the certificates it made."""
+        made, self._made, self.directory = self._made, [], None
+        for directory in made:
             shutil.rmtree(directory, ignore_errors=True)
 
 
@@ -173,11 +235,13 @@ def access_control(robot: str, services: Iterable[str]) -> dict[str, Any]:
                    for key in _served(keys, other)]
         if targets:
             grants[service_user(name)].append(("ingress", ["query"], targets))
+    asked = [*keys.mission.queryables, keys.fleet_status, keys.fleet_shutdown]
     grants[CLI_USER] = [
         ("ingress", READ, [fleet, REPLAY_ALL]),
-        ("ingress", ["query"], [*keys.mission.queryables, keys.fleet_status,
-                                keys.fleet_shutdown]),
+        ("ingress", ["query"], asked),
         ("egress", DELIVER, [fleet, REPLAY_ALL]),
+        # a ground station's router routes the CLI's queries only to queryables it was told of
+        ("egress", ["declare_queryable"], asked),
     ]
     grants[REPLAY_USER] = [
         ("ingress", ["put", "delete"], [REPLAY_ALL]),

@@ -21,17 +21,18 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
 import zenoh
 
-from deploy.access import FleetAuth, service_user
+from deploy.access import FleetAuth, auth_dir, service_user
 from deploy.fleet import Fleet, ServiceSpec
 from deploy.logs import open_log, rotate_log
 from deploy.policy import RestartHistory
+from deploy.tls import TlsSetupError
 from fabric.credentials import ENV_VAR as CREDENTIALS_ENV_VAR
 from fabric.credentials import Credentials
 from fabric.node import Node
@@ -78,15 +79,19 @@ class Supervisor:
     def __init__(self, fleet: Fleet, overrides: dict[str, dict] | None = None,
                  endpoint: str | None = None, log_dir: Path | None = None,
                  clock: Callable[[], float] = time.monotonic,
-                 run_dir: Path | None = None) -> None:
+                 run_dir: Path | None = None, lan: Sequence[str] = (),
+                 tls_dir: Path | None = None) -> None:
         """`run_dir` holds the fleet's credentials while it runs (`auth/`, where the CLI finds
-        them) and, unless `log_dir` says otherwise, the services' logs (`logs/`)."""
+        them) and, unless `log_dir` says otherwise, the services' logs (`logs/`). `lan`: the
+        router's `tls/` endpoints for other hosts, with the certificates in `tls_dir` or ones
+        made at each start (deploy/tls.py)."""
         overrides = overrides or {}
         unknown = sorted(set(overrides) - set(fleet.services))
         if unknown:
             raise ValueError(f"configuration overrides for services not in the fleet: {unknown}")
         self.fleet = fleet
         self.endpoint = endpoint or fleet.router.listen
+        self.lan, self.tls_dir = list(lan), tls_dir
         self.run_dir = Path(run_dir) if run_dir is not None else DEFAULT_RUN_DIR
         self.log_dir = Path(log_dir) if log_dir is not None else self.run_dir / "logs"
         self.keys = Keys(fleet.robot)
@@ -185,10 +190,14 @@ class Supervisor:
 
     def _open_router(self) -> None:
         self.log_dir.mkdir(parents=True, exist_ok=True)
+        where = ", ".join([self.endpoint, *self.lan])
         try:
-            self._transport = self.auth.open_router(self.run_dir, self.endpoint)
+            self._transport = self.auth.open_router(self.run_dir, self.endpoint, self.lan,
+                                                    self.tls_dir)
+        except TlsSetupError as exc:
+            raise FleetStartError(str(exc)) from exc
         except zenoh.ZError as exc:
-            raise FleetStartError(f"cannot open the fleet's router on {self.endpoint} "
+            raise FleetStartError(f"cannot open the fleet's router on {where} "
                                   f"(is another fleet running there?): {exc}") from exc
         self._node = node = Node(SOURCE, self.fleet.robot, self._transport)
         self._declared = [self._transport.watch_liveliness(self.keys.alive_any,
@@ -199,7 +208,10 @@ class Supervisor:
         # nothing: stop only once it is sent
         node.serve(self.keys.fleet_shutdown, FleetRequest, self._on_shutdown_query,
                    after_reply=self._shutdown.set)
-        log.info("fleet router listening on %s for robot %s", self.endpoint, self.fleet.robot)
+        log.info("fleet router listening on %s for robot %s", where, self.fleet.robot)
+        for remote in self.lan:
+            log.info("%s: mutual TLS; a remote CLI or ground station copies %s", remote,
+                     auth_dir(self.run_dir, remote))
 
     def _on_recording(self, message: RecordingStarted) -> None:
         with self._lock:

@@ -22,12 +22,26 @@ class CredentialsError(ValueError):
 
 
 @dataclass(frozen=True)
+class TlsFiles:
+    """A TLS identity in files: the CA that signs the other side's certificate, this side's
+    certificate, and its private key (0600)."""
+
+    ca: Path
+    certificate: Path
+    private_key: Path
+
+
+@dataclass(frozen=True)
 class Credentials:
+    """What a client shows the fleet's router: a user and password, and over a `tls/` endpoint
+    a certificate too."""
+
     user: str
     password: str
+    tls: TlsFiles | None = None
 
     def __repr__(self) -> str:  # never the password, even in a traceback
-        return f"Credentials(user={self.user!r}, password='***')"
+        return f"Credentials(user={self.user!r}, password='***', tls={self.tls!r})"
 
     def to_json(self) -> str:
         return json.dumps({"user": self.user, "password": self.password})

@@ -48,3 +48,15 @@ def _valid_host(host: str) -> bool:
             return False
         return True
     return 0 < len(host) <= 253 and all(_LABEL.fullmatch(label) for label in host.split("."))
+
+
+def is_tls(endpoint: str) -> bool:
+    return endpoint.startswith("tls/")
+
+
+def endpoint_host(endpoint: str) -> str:
+    """The host of a checked endpoint: `tls/10.0.0.5:7450` -> `10.0.0.5`, `tls/[::1]:7450` ->
+    `[::1]`."""
+    match = _ENDPOINT.fullmatch(check_endpoint(endpoint))
+    assert match is not None  # check_endpoint accepted it
+    return match.group("host")

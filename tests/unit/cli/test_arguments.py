@@ -132,3 +132,20 @@ def test_an_unusable_fleet_or_world_file_is_exit_2(tmp_path, capsys, nothing_sta
     err = " ".join(capsys.readouterr().err.split())
     assert err.count("not a UTF-8 text file") == 2 and "Traceback" not in err
     assert not nothing_starts
+
+
+@pytest.mark.parametrize("argv", [["up", "--listen", "tcp/0.0.0.0:7450"],
+                                  ["up", "--listen", "tls/nowhere"],
+                                  ["station", "--connect", "tcp/10.0.0.5:7450"]])
+def test_a_listener_or_station_for_other_hosts_takes_tls_only(argv, capsys,
+                                                              nothing_starts) -> None:
+    err = _refused(argv, capsys, argv[1])
+    assert "tls/" in err or "endpoint" in err
+    assert not nothing_starts
+
+
+def test_a_station_without_the_fleets_bundle_says_where_to_put_it(tmp_path, capsys) -> None:
+    code = orchard(["station", "--connect", "tls/10.0.0.5:7450", "--run-dir", str(tmp_path)])
+    assert code == 1
+    err = capsys.readouterr().err
+    assert "no access bundle" in err and "tls_10.0.0.5_7" in err.replace("\n", "")

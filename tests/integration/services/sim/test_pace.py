@@ -105,8 +105,8 @@ def test_the_watchdog_stops_the_base_after_half_a_second_of_sim_time(sim_at,
 
 
 def test_unpaced_a_followers_command_applies_before_the_next_state(sim_at) -> None:
-    """A follower that answers every base state, slowly (20 ms, many steps' worth unpaced), with
-    a speed that flips between states: the simulator waits for each answer, so by the next
+    """A follower that answers every base state, slowly (50 ms, many steps' worth unpaced even
+    on a loaded machine), with a speed that flips between states: the simulator waits for each answer, so by the next
     state the base has sped up or slowed down toward it."""
     service, client = sim_at(0.0)
     answered: dict[float, float] = {}  # state time -> the speed commanded in answer
@@ -118,7 +118,7 @@ def test_unpaced_a_followers_command_applies_before_the_next_state(sim_at) -> No
         if stop.is_set() or len(answered) >= 40:
             return
         speed = 0.4 if len(answered) % 2 == 0 else 0.0
-        stop.wait(0.02)  # thinking: longer than the loop takes for a step, even on a busy machine
+        stop.wait(0.05)  # thinking: longer than the loop takes for a step, even on a busy machine
         answered[round(state.sim_time, 4)] = speed
         client.publish(client.keys.cmd_vel, BaseCommand, twist=Twist2D(linear=speed, angular=0.0),
                        state_time=state.sim_time)
