@@ -168,7 +168,7 @@ class MemoryTransport:
         self.bus = bus or MemoryBus()
         self._declared: list[_Handle] = []
 
-    def publish(self, key: str, payload: bytes) -> None:
+    def publish(self, key: str, payload: bytes, express: bool = True) -> None:
         with self.bus.lock:
             targets = [cb for pat, cb in self.bus.subscribers if key_matches(pat, key)]
         for callback in targets:

@@ -57,9 +57,10 @@ class Node:
             self._sequences[key] = seq + 1
         return Header(stamp=Time.now(), source=self.name, sequence=seq)
 
-    def publish(self, key: str, model: type[M], **fields: Any) -> M:
+    def publish(self, key: str, model: type[M], *, express: bool = True, **fields: Any) -> M:
+        """`express=False` for a message nobody waits for (transport.publish)."""
         message = model(header=self.header(key), **fields)
-        self.transport.publish(key, encode(message))
+        self.transport.publish(key, encode(message), express)
         return message
 
     def subscribe(self, key: str, model: type[M], callback: Callable[[M], None]) -> Closeable:

@@ -15,6 +15,8 @@ from schemas.failure import FailureCode
 
 log = logging.getLogger(__name__)
 
+MAX_CACHED_KEYS = 4096
+
 # The error reply Zenoh's `get` ends with when a queryable has not answered by the timeout.
 _ZENOH_TIMEOUT = b"Timeout"
 
@@ -42,7 +44,7 @@ LivelinessCallback = Callable[[str, bool], None]
 
 
 class Transport(Protocol):
-    def publish(self, key: str, payload: bytes) -> None: ...
+    def publish(self, key: str, payload: bytes, express: bool = True) -> None: ...
 
     def subscribe(self, key: str, callback: SampleCallback) -> Closeable: ...
 
@@ -65,6 +67,8 @@ class ZenohTransport:
     def __init__(self, config: zenoh.Config) -> None:
         self._session = zenoh.open(config)
         self._closed = False
+        # a key parsed once: a put with a str key re-validates it, 60 us against 39 (measured)
+        self._key_exprs: dict[str, zenoh.KeyExpr] = {}
 
     @property
     def session(self) -> zenoh.Session:
@@ -79,14 +83,22 @@ class ZenohTransport:
             time.sleep(0.02)
         return True
 
-    def publish(self, key: str, payload: bytes) -> None:
-        # BLOCK, not DROP: large payloads (images) were lost under DROP on loopback. Express:
-        # sent at once, not held to fill a batch (a follower's command waited for it). A
+    def publish(self, key: str, payload: bytes, express: bool = True) -> None:
+        """`express`: sent at once, not held to fill a batch (a follower's command waited for
+        it). A message nobody waits for goes without: a fifth of the cost (10.6 us a put
+        against 60, measured), and the next express message on the session takes it along,
+        in order (one queue per priority)."""
+        # BLOCK, not DROP: large payloads (images) were lost under DROP on loopback. A
         # declared publisher puts in half the time, but only where the router says someone
         # subscribes: behind the fleet's access control that failed a tour and the access
         # test (a subscriber to `orchard/**` was never told to the sim): session puts.
-        self._session.put(key, payload, congestion_control=zenoh.CongestionControl.BLOCK,
-                          express=True)
+        key_expr = self._key_exprs.get(key)
+        if key_expr is None:
+            if len(self._key_exprs) >= MAX_CACHED_KEYS:  # a client of unbounded keys
+                self._key_exprs.clear()
+            key_expr = self._key_exprs[key] = zenoh.KeyExpr(key)
+        self._session.put(key_expr, payload, congestion_control=zenoh.CongestionControl.BLOCK,
+                          express=express)
 
     def subscribe(self, key: str, callback: SampleCallback) -> Closeable:
         def on_sample(sample: zenoh.Sample) -> None:

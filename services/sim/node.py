@@ -247,11 +247,12 @@ class SimService:
                       thin and not self._lockstep.engaged):
             publish(keys.base_state, BaseState, **base)
             self._lockstep.state_published(sim.time)
-        publish(keys.clock, Clock, sim_time=sim.time, real_time_factor=self._stats.achieved_factor)
+        publish(keys.clock, Clock, express=False, sim_time=sim.time,
+                real_time_factor=self._stats.achieved_factor)
         if still.send("odom", (odometry["pose"], odometry["twist"]), sim.time, thin):
-            publish(keys.odom, Odometry, **odometry)
+            publish(keys.odom, Odometry, express=False, **odometry)
         if still.send("joints", (joints["position"], joints["velocity"]), sim.time, thin):
-            publish(keys.joint_states, JointState, **joints)
+            publish(keys.joint_states, JointState, express=False, **joints)
         # tf carries what changed: a transform is the same until its frame moves
         stamp, transforms = Time.now(), []
         if still.send("tf_base", (localized, odometry["pose"]), sim.time, thin):
@@ -259,7 +260,7 @@ class SimService:
         if still.send("tf_arm", joints["position"], sim.time, thin):
             transforms += messages.arm_transforms(joints["position"], stamp)
         if transforms:
-            publish(keys.tf, FrameTransforms, transforms=transforms)
+            publish(keys.tf, FrameTransforms, express=False, transforms=transforms)
         contacts = sim.contacts()
         if contacts:
             publish(keys.contacts, Contacts, sim_time=sim.time, contacts=contacts)

@@ -30,6 +30,7 @@ BRANCHES = 8
 # Up to this many systems one LAPACK call each is cheaper than the column-wise Cholesky's fixed
 # ~70 numpy calls; beyond it the per-system cost dominates (measured crossover ~300).
 LAPACK_BATCH_MAX = 256
+PARALLEL_QUERY_MIN = 1000  # KD-tree queries of at least this many targets use every core
 
 
 @dataclass(frozen=True)
@@ -203,9 +204,12 @@ class SeedTable:
         """Per branch: seeds (B, M, 6) and feature distances (B, M), inf where the branch has no
         sample within max_distance (its seed is then a placeholder)."""
         features, azimuth = self.features(positions, axes)
+        # threads pay off for a map's many targets; for a pick's few they cost ~5 ms a call
+        workers = -1 if len(features) >= PARALLEL_QUERY_MIN else 1
         seeds, distances = [], []
         for rows, tree in zip(self.branch_rows, self.branch_trees, strict=True):
-            distance, found = tree.query(features, distance_upper_bound=max_distance, workers=-1)
+            distance, found = tree.query(features, distance_upper_bound=max_distance,
+                                         workers=workers)
             found = np.where(np.isfinite(distance), found, 0)
             seeds.append(self.placed(rows[found], azimuth))
             distances.append(distance)

@@ -83,19 +83,38 @@ def solve_grasp(scene: PlanningScene, fruit: np.ndarray, current: np.ndarray,
     """The least-displacement valid joints for a fruit centre in link0, trying the pitches in
     order; None where no pitch has any."""
     current = np.asarray(current, dtype=float)
-    for pitch in pitches_deg:
-        choice = _solve_pose(scene, grasp_pose(fruit, math.radians(pitch), offset_m), current)
+    poses = [grasp_pose(fruit, math.radians(pitch), offset_m) for pitch in pitches_deg]
+    for pose, pre in zip(poses, _pre_grasps(scene.kinematics, poses, current), strict=True):
+        choice = _choose(scene, pose, pre, current)
         if choice is not None:
             return choice
     return None
 
 
-def _solve_pose(scene: PlanningScene, pose: GraspPose, current: np.ndarray) -> GraspJoints | None:
-    kinematics = scene.kinematics
-    pre = _distinct(_solutions(kinematics, _seeds(kinematics, pose, current), pose.pre_grasp,
-                               pose.approach))
+def _pre_grasps(kinematics: ArmKinematics, poses: list[GraspPose],
+                current: np.ndarray) -> list[np.ndarray]:
+    """Each pose's distinct pre-grasp IK solutions, from the current joints and the nearest
+    sample of each branch: every pose in one batched solve (rows are independent), since a
+    fruit that no pitch reaches costs all of them and a solve's cost is mostly per call."""
+    positions = np.array([pose.pre_grasp for pose in poses])
+    axes = np.array([pose.approach for pose in poses])
+    seeds, distance = seed_table(kinematics).by_branch(positions, axes, np.inf)
+    starts = [np.vstack([current[None], seeds[np.isfinite(distance[:, k]), k]])
+              for k in range(len(poses))]
+    owner = np.repeat(np.arange(len(poses)), [len(s) for s in starts])
+    solution = ik.solve(kinematics, np.vstack(starts), positions[owner], axes[owner],
+                        IK_ITERATIONS)
+    valid = solution.converged & kinematics.within_limits(solution.q)
+    return [_distinct(solution.q[valid & (owner == k)]) for k in range(len(poses))]
+
+
+def _choose(scene: PlanningScene, pose: GraspPose, pre: np.ndarray,
+            current: np.ndarray) -> GraspJoints | None:
+    """Of the pre-grasp solutions `pre`, the least-displacement one whose grasp and straight
+    approach check out, with the others as alternatives; None where none does."""
     if len(pre) == 0:
         return None
+    kinematics = scene.kinematics
     grasp = ik.solve(kinematics, pre, np.repeat(pose.fruit[None], len(pre), 0),
                      np.repeat(pose.approach[None], len(pre), 0), IK_ITERATIONS)
     pairs = []
@@ -111,19 +130,6 @@ def _solve_pose(scene: PlanningScene, pose: GraspPose, current: np.ndarray) -> G
     best = pairs[order[0]]
     return GraspJoints(pose, best[0], best[1], displacement[order[0]],
                        np.array([pairs[i][0] for i in order]))
-
-
-def _seeds(kinematics: ArmKinematics, pose: GraspPose, current: np.ndarray) -> np.ndarray:
-    seeds, distance = seed_table(kinematics).by_branch(pose.pre_grasp[None], pose.approach[None],
-                                                       np.inf)
-    return np.vstack([current[None], seeds[np.isfinite(distance[:, 0]), 0]])
-
-
-def _solutions(kinematics: ArmKinematics, seeds: np.ndarray, position: np.ndarray,
-               axis: np.ndarray) -> np.ndarray:
-    solution = ik.solve(kinematics, seeds, np.repeat(position[None], len(seeds), 0),
-                        np.repeat(axis[None], len(seeds), 0), IK_ITERATIONS)
-    return solution.q[solution.converged & kinematics.within_limits(solution.q)]
 
 
 def _distinct(q: np.ndarray) -> np.ndarray:

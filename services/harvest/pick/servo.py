@@ -143,19 +143,25 @@ def servo_view(scene: PlanningScene, fruit: np.ndarray, approach: np.ndarray,
     # the optical centre is tcp + R mount, and R's z is the approach: along it, mount[2]
     tcp_on_axis = fruit - (standoff_m + mount[2]) * approach
     turns = near[5] + (math.pi / 4) * np.array([0, 1, -1, 2, -2, 3, -3, 4])[:ROLL_STEPS]
-    for roll in turns:
-        if abs(roll) > kinematics.upper[5]:
+    turns = turns[np.abs(turns) <= kinematics.upper[5]]
+    # the nearest roll alone (it mostly serves), then the others at once: a solve's cost is
+    # mostly per call, and rows are independent
+    for rolls in (turns[:1], turns[1:]):
+        if not len(rolls):
             continue
-        q = np.array(near, float)
-        q[5] = roll
+        q = np.repeat(np.asarray(near, float)[None], len(rolls), 0)
+        q[:, 5] = rolls
+        target = np.repeat(tcp_on_axis[None], len(q), 0)
+        axes = np.repeat(approach[None], len(q), 0)
         for _ in range(VIEW_IK_ROUNDS):
-            rotation = kinematics.frames(q[None]).tool_rotation[:, :, 0]
-            side = rotation[:, :2] @ mount[:2]  # across the axis: turns with the roll
-            solved = ik.solve(kinematics, q[None], (tcp_on_axis - side)[None], approach[None],
-                              IK_ITERATIONS)
-            q = solved.q[0]
-        if solved.converged[0] and scene.valid(q):
-            return q
+            rotation = kinematics.frames(q).tool_rotation
+            side = np.einsum("ijn,j->ni", rotation[:, :2], mount[:2])  # turns with the roll
+            solved = ik.solve(kinematics, q, target - side, axes, IK_ITERATIONS)
+            q = solved.q
+        found = next((row for row, ok in zip(q, solved.converged, strict=True)
+                      if ok and scene.valid(row)), None)
+        if found is not None:
+            return found
     return None
 
 

@@ -66,6 +66,10 @@ class Detector:
         options = ort.SessionOptions()
         options.intra_op_num_threads = threads
         options.inter_op_num_threads = 1
+        # no spinning between runs: with it, each detection (19 ms) burnt another 35 ms of a
+        # core waiting for the next, on a machine the whole fleet shares (24 ms, 40 ms CPU
+        # without; measured)
+        options.add_session_config_entry("session.intra_op.allow_spinning", "0")
         self.session = ort.InferenceSession(
             str(onnx_path), options, providers=["CPUExecutionProvider"]
         )

@@ -106,8 +106,8 @@ def test_the_watchdog_stops_the_base_after_half_a_second_of_sim_time(sim_at,
 
 def test_unpaced_a_followers_command_applies_before_the_next_state(sim_at) -> None:
     """A follower that answers every base state, slowly (50 ms, many steps' worth unpaced even
-    on a loaded machine), with a speed that flips between states: the simulator waits for each answer, so by the next
-    state the base has sped up or slowed down toward it."""
+    on a loaded machine), with a speed that flips between states: the simulator waits for each
+    answer, so by the next state the base has sped up or slowed down toward it."""
     service, client = sim_at(0.0)
     answered: dict[float, float] = {}  # state time -> the speed commanded in answer
     speeds: dict[float, float] = {}  # state time -> the base's speed then
@@ -137,3 +137,38 @@ def test_unpaced_a_followers_command_applies_before_the_next_state(sim_at) -> No
         checked += 1
     assert checked >= 20
     assert service._stats.lockstep_waits > 0 and timeouts == 0
+
+
+class _ExpressLog(MemoryTransport):
+    """The in-memory fabric, noting which keys each publication went express on."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.express: dict[str, set[bool]] = {}
+
+    def publish(self, key: str, payload: bytes, express: bool = True) -> None:
+        self.express.setdefault(key.rsplit("/", 1)[-1], set()).add(express)
+        super().publish(key, payload, express)
+
+
+def test_what_a_follower_waits_for_goes_express_and_the_rest_is_batched(tmp_path) -> None:
+    """The base state (the follower's lockstep) and the scan go at once; the clock, odometry,
+    joints and transforms, which nobody waits for, ride with them (a fifth of a put's cost)."""
+    world = tmp_path / "world.json"
+    world.write_text(one_tree_world(fruits=[]).model_dump_json())
+    transport = _ExpressLog()
+    node, client = Node("sim", "r", transport), Node("client", "r", transport)
+    service = SimService(node, SimConfig(world=str(world), real_time_factor=0.0,
+                                         state_file=None))
+    thread = threading.Thread(target=service.run, name="sim-run")
+    thread.start()
+    try:
+        client.publish(client.keys.cmd_vel, BaseCommand, twist=Twist2D(linear=0.2, angular=0.0))
+        wait_for(lambda: {"base_state", "scan", "clock", "odom", "joint_states", "tf"}
+                 <= transport.express.keys(), timeout=10, what="every state published")
+    finally:
+        node.shutdown.set()
+        thread.join(10)
+    assert transport.express["base_state"] == {True} and transport.express["scan"] == {True}
+    for key in ("clock", "odom", "joint_states", "tf"):
+        assert transport.express[key] == {False}, key

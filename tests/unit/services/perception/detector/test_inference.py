@@ -55,3 +55,11 @@ def test_perfect_detections_score_map_one_and_misplaced_ones_zero() -> None:
     assert coco_map(*coco_files(truth, none, truth, scores, (512, 384))) == (1.0, 1.0)
     away = [truth[0] + 200]
     assert coco_map(*coco_files(truth, none, away, scores, (512, 384))) == (0.0, 0.0)
+
+
+def test_the_detector_leaves_the_cores_to_the_fleet_between_images() -> None:
+    """ONNX Runtime's threads spin after a run by default, each detection then burning about
+    as much CPU again waiting: on a machine the whole fleet shares, off."""
+    options = Detector().session.get_session_options()
+    assert options.get_session_config_entry("session.intra_op.allow_spinning") == "0"
+    assert options.intra_op_num_threads == 2
