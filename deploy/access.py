@@ -144,17 +144,22 @@ class FleetAuth:
         fleet's files be). Raises zenoh.ZError where it cannot listen there, TlsSetupError
         where `tls_dir` lacks a file."""
         tls = self._certificates(run_dir, lan, tls_dir)
-        with self.users_file(run_dir) as users:
-            router = ZenohTransport(zenoh_config(ROUTER_CONFIG, listen=[endpoint, *lan],
-                                                 users_file=users,
-                                                 tls=tls.router if tls else None,
-                                                 access_control=self.access_control()))
+        try:
+            with self.users_file(run_dir) as users:
+                router = ZenohTransport(zenoh_config(ROUTER_CONFIG, listen=[endpoint, *lan],
+                                                     users_file=users,
+                                                     tls=tls.router if tls else None,
+                                                     access_control=self.access_control()))
+        except BaseException:
+            self.remove()  # the certificates made for a start that did not happen
+            raise
         try:
             self.write(run_dir, endpoint)
             for remote in lan:
                 self.write_bundle(run_dir, remote, tls)
         except BaseException:
             router.close()
+            self.remove()
             raise
         return router
 

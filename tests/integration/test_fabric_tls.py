@@ -199,3 +199,17 @@ def test_a_ca_of_ones_own_serves_as_the_one_made_per_start(tmp_path) -> None:
         router.close()
         auth.remove()
     assert own.router.private_key.exists()  # the site's own files are never removed
+
+
+def test_a_start_that_cannot_listen_leaves_no_key_behind(tmp_path) -> None:
+    taken = free_endpoint()
+    holder = FleetAuth(ROBOT, SERVICES)
+    router = holder.open_router(tmp_path / "first", taken)
+    try:
+        second = FleetAuth(ROBOT, SERVICES)
+        with pytest.raises(Exception):  # noqa: B017  # zenoh.ZError: the port is taken
+            second.open_router(tmp_path / "second", taken, [f"tls/127.0.0.1:{free_port()}"])
+        assert not list((tmp_path / "second").rglob("*.key"))
+    finally:
+        router.close()
+        holder.remove()
