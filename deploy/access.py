@@ -44,10 +44,10 @@ from typing import Any
 from deploy import tls as fleet_tls
 from fabric.config import ROUTER_CONFIG, zenoh_config
 from fabric.credentials import (
-    PRIVATE_DIR,
     Credentials,
     CredentialsError,
     load_credentials,
+    private_dir,
     write_private,
 )
 from fabric.endpoint import endpoint_host, is_tls
@@ -181,7 +181,7 @@ class FleetAuth:
     def users_file(self, run_dir: Path) -> Iterator[Path]:
         """The router's `user:password` list, in a 0600 file that exists only inside the
         `with` (Zenoh reads it once, when the router opens)."""
-        parent = _private_dir(Path(run_dir) / AUTH_DIR)
+        parent = private_dir(Path(run_dir) / AUTH_DIR)
         fd, name = tempfile.mkstemp(prefix=".users-", dir=parent)  # mode 0600
         try:
             with os.fdopen(fd, "w") as stream:
@@ -208,8 +208,8 @@ class FleetAuth:
 
     def _write(self, run_dir: Path, endpoint: str,
                credentials: dict[str, Credentials]) -> Path:
-        _private_dir(Path(run_dir) / AUTH_DIR)  # the parent too: not even the names show
-        directory = _private_dir(auth_dir(run_dir, endpoint))
+        private_dir(Path(run_dir) / AUTH_DIR)  # the parent too: not even the names show
+        directory = private_dir(auth_dir(run_dir, endpoint))
         self._made.append(directory)
         for user, user_credentials in credentials.items():
             write_private(directory / f"{user}.json", user_credentials.to_json())
@@ -276,9 +276,3 @@ def _served(keys: Keys, name: str) -> list[str]:
     if name != "sim":
         return [keys.of(name, "**")]
     return [keys.of("sim", "*"), keys.of("sim", "camera", "**"), keys.of("sim", "arm", "**")]
-
-
-def _private_dir(path: Path) -> Path:
-    path.mkdir(parents=True, exist_ok=True, mode=PRIVATE_DIR)
-    path.chmod(PRIVATE_DIR)
-    return path

@@ -27,7 +27,7 @@ from cryptography.hazmat.primitives import hashes, serialization
 from cryptography.hazmat.primitives.asymmetric import ec
 from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
 
-from fabric.credentials import PRIVATE_DIR, TlsFiles, write_private
+from fabric.credentials import TlsFiles, private_dir, write_private
 
 CA_FILE = "ca.pem"
 ROUTER = "router"
@@ -56,7 +56,7 @@ def generate(directory: Path, hosts: Sequence[str]) -> FleetTls:
     """A fresh CA, and certificates signed by it for the router (named by each of `hosts`, and
     this machine's names for a wildcard) and for a remote client, written to `directory`
     (0700)."""
-    directory = _private_dir(directory)
+    directory = private_dir(directory)
     ca_key = ec.generate_private_key(ec.SECP256R1())
     ca_name = _name("orchard fleet CA")
     ca = _sign(_builder(ca_name, ca_name, ca_key.public_key())
@@ -88,7 +88,7 @@ def given(directory: Path) -> FleetTls:
 def copy_client(tls: FleetTls, directory: Path) -> TlsFiles:
     """The remote client's files, copied into `directory` (the access bundle a ground station
     takes): the CA's certificate, the client's certificate, and its key 0600."""
-    directory = _private_dir(directory)
+    directory = private_dir(directory)
     copied = client_files(directory)
     shutil.copyfile(tls.client.ca, copied.ca)
     shutil.copyfile(tls.client.certificate, copied.certificate)
@@ -176,9 +176,3 @@ def _general_names(names: Iterable[str]) -> list[x509.GeneralName]:
 def _write_public(path: Path, certificate: x509.Certificate) -> None:
     path.write_bytes(certificate.public_bytes(serialization.Encoding.PEM))
     path.chmod(PUBLIC_FILE)
-
-
-def _private_dir(path: Path) -> Path:
-    path.mkdir(parents=True, exist_ok=True, mode=PRIVATE_DIR)
-    path.chmod(PRIVATE_DIR)
-    return path

@@ -79,3 +79,11 @@ def write_private(path: Path, text: str) -> None:
     except BaseException:
         temp.unlink(missing_ok=True)
         raise
+
+
+def private_dir(path: Path) -> Path:
+    """`path` as a directory only its owner can enter (made, or its mode set), for credentials
+    and keys."""
+    path.mkdir(parents=True, exist_ok=True, mode=PRIVATE_DIR)
+    path.chmod(PRIVATE_DIR)
+    return path
