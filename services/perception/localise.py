@@ -1,9 +1,12 @@
 """A detection's box and the depth image to a fruit's centre in the camera's optical frame.
 
 Only the box's core counts (its inscribed ellipse, shrunk), so the box's corners, which show
-leaves and background, mostly fall away. Of the depths left, the densest band (a fruit's visible
-cap is at most its diameter deep, widened for the sensor's noise at that distance) is the fruit:
-a leaf in front or the canopy behind lies outside it. Those pixels are back-projected through the
+leaves and background, mostly fall away. Of the depths left, the densest band is the fruit: a
+sphere's visible cap is at most its radius deep, and a fruit that fills the box at depth z has
+radius z tan(half the box's angle), so the band starting at z is that deep (and a quarter more,
+widened for the sensor's noise at z). A leaf in front, the canopy behind, or another fruit in
+front of part of the box lies outside it: a band a fruit's diameter deep took in a fruit 9 cm in
+front of the one boxed and put the centre between the two. Those pixels are back-projected through the
 calibrated lens (undistorted rays) and a sphere of the box's radius is fitted to them, so the
 estimate is the fruit's centre, not its near surface, even when a leaf hides part of it. The fit
 compares depths along each pixel's ray, where the sensor's noise lies (a D435i's grows with z^2):
@@ -22,6 +25,7 @@ CORE_SHARE = 0.8  # of the box's half-sizes
 MIN_POINTS = 8
 MAX_FIT_POINTS = 400
 RADIUS_M = (0.02, 0.08)  # what a fruit's radius may be; outside it the box is not one fruit
+BAND_DEPTH_SHARE = 1.25  # of the radius: how deep a fruit's depths lie (polygons, a tilted box)
 
 
 @dataclass(frozen=True)
@@ -53,16 +57,16 @@ def localise(box: tuple[float, float, float, float], depth_m: np.ndarray, rays: 
     if core is None:
         return None
     ray_xy, z = core
-    band = _densest_band(z, noise_per_m2)
+    # the silhouette's half-angle at the near surface's distance: a little small for a true
+    # sphere (6 % at 0.6 m), but about right for the simulator's polygon spheres, whose outline
+    # lies inside the true one (measured: 3.8 mm median error against 7.3 mm at the centre's)
+    tan_angle = max(box[2] - box[0], box[3] - box[1]) / 2 / rays.focal
+    band = _densest_band(z, tan_angle, noise_per_m2)
     ray_xy, z = ray_xy[band], z[band]
     if len(z) < MIN_POINTS:
         return None
     surface = float(np.median(z))
-    # the silhouette's half-angle at the near surface's distance: a little small for a true
-    # sphere (6 % at 0.6 m), but about right for the simulator's polygon spheres, whose outline
-    # lies inside the true one (measured: 3.8 mm median error against 7.3 mm at the centre's)
-    angle = np.arctan(max(box[2] - box[0], box[3] - box[1]) / 2 / rays.focal)
-    radius = float(surface * np.tan(angle))
+    radius = surface * tan_angle
     if not RADIUS_M[0] <= radius <= RADIUS_M[1]:
         return None
     centre = _fit_centre(ray_xy, z, radius)
@@ -87,13 +91,15 @@ def _core_rays(box, depth_m: np.ndarray, rays: Rays) -> tuple[np.ndarray, np.nda
     return rays.xy[rows[0]:rows[-1] + 1, cols[0]:cols[-1] + 1][keep], z[keep]
 
 
-def _densest_band(z: np.ndarray, noise_per_m2: float) -> np.ndarray:
-    """Mask of the depths in the window holding most of them."""
+def _densest_band(z: np.ndarray, tan_angle: float, noise_per_m2: float) -> np.ndarray:
+    """Mask of the depths in the window holding most of them, a window starting at depth s
+    being as deep as the cap of the fruit the box would show there."""
     order = np.sort(z)
-    width = 2 * RADIUS_M[1] * 0.75 + 3 * noise_per_m2 * float(np.median(z)) ** 2
-    counts = np.searchsorted(order, order + width, side="right") - np.arange(len(order))
-    start = order[int(np.argmax(counts))]
-    return (z >= start) & (z <= start + width)
+    widths = (BAND_DEPTH_SHARE * np.minimum(order * tan_angle, RADIUS_M[1])
+              + 3 * noise_per_m2 * order ** 2)
+    counts = np.searchsorted(order, order + widths, side="right") - np.arange(len(order))
+    best = int(np.argmax(counts))
+    return (z >= order[best]) & (z <= order[best] + widths[best])
 
 
 def _fit_centre(ray_xy: np.ndarray, z: np.ndarray, radius: float) -> np.ndarray:

@@ -94,3 +94,15 @@ def test_a_box_without_depth_or_of_no_fruit_size_is_refused() -> None:
     assert localise(_box(c, r), np.zeros((H, W)), RAYS) is None
     huge = _box(c, 0.3)  # a box 0.6 m wide at 1 m: no fruit
     assert localise(huge, _depth([(c, 0.3)]), RAYS, noise_per_m2=0.0) is None
+
+
+def test_a_fruit_in_front_of_the_boxed_one_is_not_averaged_with_it() -> None:
+    # world 1's tree3-f25 and -f26 from the servo view 0.3 m away: the nearer fruit covers a
+    # third of the farther one's box, 9 cm in front of it; one band holding both put the
+    # centre between them, 4 cm from either, and the gripper closed on nothing
+    front, front_r = np.array([-0.022, 0.013, 0.30]), 0.031
+    rear, rear_r = np.array([0.010, 0.012, 0.39]), 0.042
+    depth = _depth([(front, front_r), (rear, rear_r)])
+    fruit = localise(_box(rear, rear_r), depth, RAYS, noise_per_m2=0.01)
+    assert fruit is not None
+    assert min(np.linalg.norm(fruit.centre - c) for c in (front, rear)) < 0.01
