@@ -18,7 +18,15 @@ CALIBRATION = Path(deploy.__file__).resolve().parent / "calibration"
 class PerceptionConfig(Strict):
     model: str = Field(default=str(MODEL_PATH), description="The detector (ONNX)")
     score_threshold: float = Field(default=0.5, gt=0, lt=1,
-                                   description="A detection counts from this score")
+                                   description="A fruit is reported once its fused confidence "
+                                               "(1 - prod(1 - score) over its views) reaches "
+                                               "this: one detection of this score, or several "
+                                               "weaker ones")
+    evidence_score: float = Field(
+        default=0.3, gt=0, lt=1, description="Detections from this score are fused as "
+        "evidence (a fruit half behind leaves scores 0.3-0.5 in view after view: measured on "
+        "world 21, 0.43, 0.47 and 0.34 from one stop); at or above score_threshold: only "
+        "single detections that reach it")
     iou_threshold: float = Field(default=IOU_THRESHOLD, gt=0, lt=1, description="NMS overlap")
     threads: int = Field(default=2, ge=1, le=16, description="ONNX Runtime threads")
     camera_info: str | None = Field(

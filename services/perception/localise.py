@@ -6,11 +6,12 @@ sphere's visible cap is at most its radius deep, and a fruit that fills the box 
 radius z tan(half the box's angle), so the band starting at z is that deep (and a quarter more,
 widened for the sensor's noise at z). A leaf in front, the canopy behind, or another fruit in
 front of part of the box lies outside it: a band a fruit's diameter deep took in a fruit 9 cm in
-front of the one boxed and put the centre between the two. Those pixels are back-projected through the
-calibrated lens (undistorted rays) and a sphere of the box's radius is fitted to them, so the
-estimate is the fruit's centre, not its near surface, even when a leaf hides part of it. The fit
-compares depths along each pixel's ray, where the sensor's noise lies (a D435i's grows with z^2):
-fitting distances to the centre instead lets that noise push the sphere away, by 15 mm at 1.5 m.
+front of the one boxed and put the centre between the two. Those pixels are back-projected
+through the calibrated lens (undistorted rays) and a sphere of the box's radius is fitted to
+them, so the estimate is the fruit's centre, not its near surface, even when a leaf hides part
+of it. The fit compares depths along each pixel's ray, where the sensor's noise lies (a D435i's
+grows with z^2): fitting distances to the centre instead lets that noise push the sphere away,
+by 15 mm at 1.5 m.
 """
 
 from __future__ import annotations

@@ -40,6 +40,7 @@ from services.perception.camera_rays import CameraRays, LensMismatch
 from services.perception.canopy import CanopyRecords, CanopySettings, surveyed_trees
 from services.perception.config import PerceptionConfig
 from services.perception.detector.inference import Detection, Detector
+from services.perception.evidence import evidence
 from services.perception.fruit_map import FruitMap, Observation, TrackedFruit
 from services.perception.localise import Fruit3D, Rays, localise
 from services.perception.mount_file import read_mount
@@ -106,6 +107,10 @@ class PerceptionService:
         with self._lock:
             fused = self._fuse(job)
         return self._reply(query, fused, started)
+
+    def _confirmed(self) -> list[TrackedFruit]:
+        """The fused fruits sure enough to report; the rest are evidence that may grow."""
+        return [f for f in self._fruits.fruits if f.confidence >= self._config.score_threshold]
 
     def _take_image(self, query: FruitQuery, started: float) -> _Image:
         frame = self._capture()
@@ -177,7 +182,9 @@ class PerceptionService:
         frame = job.frame
         rgb, depth = self._decode(frame)
         detected = time.monotonic()
-        detections = self._detector.detect(rgb)
+        detections = evidence(self._detector.detect(rgb, min(self._config.evidence_score,
+                                                             self._config.score_threshold)),
+                              self._config.score_threshold)
         detect_ms = (time.monotonic() - detected) * 1000
         if job.forget:
             self._fruits.forget()
@@ -188,8 +195,9 @@ class PerceptionService:
         stamp = frame.header.stamp
         self._publish_detections(stamp, detections)
         self._node.publish(self._node.keys.fruit_markers, SceneUpdate,
-                           **markers.scene_update(stamp, self._fruits.fruits, MAP))
-        fused = _Fused(frame, job.base_from_map, seen, len(detections), detect_ms, job.started)
+                           **markers.scene_update(stamp, self._confirmed(), MAP))
+        confident = sum(d.score >= self._config.score_threshold for d in detections)
+        fused = _Fused(frame, job.base_from_map, seen, confident, detect_ms, job.started)
         self._last = fused
         report = self._reply(FruitQuery(), fused, job.started)
         self._node.publish(self._node.keys.fruit_reports, FruitList,
@@ -198,7 +206,7 @@ class PerceptionService:
 
     def _reply(self, query: FruitQuery, fused: _Fused, started: float) -> FruitList:
         stamp = fused.frame.header.stamp
-        fruits = [f for f in self._fruits.fruits if f.confidence >= query.min_confidence]
+        fruits = [f for f in self._confirmed() if f.confidence >= query.min_confidence]
         return FruitList(
             header=self._node.header(self._node.keys.fruits), image_stamp=stamp,
             sim_time=fused.frame.sim_time, detections=fused.detections,

@@ -25,6 +25,7 @@ from schemas.sim import (
     TrajectoryPoint,
 )
 from services.perception.config import PerceptionConfig
+from services.perception.detector.inference import Detection, Detector
 from services.perception.node import PerceptionService
 from services.sim.config import SimConfig
 from services.sim.node import SimService
@@ -152,3 +153,21 @@ def test_a_deferred_image_that_cannot_be_fused_is_told_to_the_next_query(fleet,
         client.request(client.keys.fruits, FruitQuery(capture=False), FruitList, 10)
     monkeypatch.setattr(PerceptionService, "_fuse", service_fuse)
     assert _fruits(client).fruits is not None  # and the service goes on
+
+
+def test_weak_detections_report_a_fruit_once_their_views_together_are_sure(fleet,
+                                                                          monkeypatch) -> None:
+    client, _ = fleet
+    _fruits(client)
+    _look_ahead(client)
+    detect = Detector.detect
+
+    def half_hidden(self, rgb, min_score=None):
+        # every fruit as a fruit half behind leaves scores: 0.4, under the 0.5 threshold
+        return [Detection(d.box, 0.4) for d in detect(self, rgb, min_score)]
+
+    monkeypatch.setattr(Detector, "detect", half_hidden)
+    assert _fruits(client, forget=True).fruits == []  # one view: 0.4, not yet sure
+    twice = _fruits(client)  # two: 1 - 0.6 * 0.6 = 0.64
+    assert len(twice.fruits) == len(FRUITS)
+    assert all(f.confidence == pytest.approx(0.64) for f in twice.fruits)
