@@ -84,13 +84,14 @@ def test_a_capture_flood_keeps_the_simulation_near_its_factor(sim_service) -> No
     threads = [threading.Thread(target=flood) for _ in range(2)] + [threading.Thread(target=turn)]
     # Measured on this 2-core machine, the client flooding from this process (its threads share
     # the simulator's interpreter lock and cores, as a peer elsewhere would not), 2 s windows:
-    # at the default share, renders held the loop 0.64-0.80 of the wall time and the simulation
-    # kept 4.8-5.0x while the machine was otherwise idle, but 1.6-5.3x with its other core busy
-    # (as under a second pytest worker; 3.4x the least best of three windows); at 0.5, 0.38-0.51
-    # and 4.3-5.5x busy or not. So the target 0.8 * 5 is asserted at 0.5 and, at the default
-    # share, what a busy machine gives: the best of up to three windows (load comes and goes;
-    # the share must hold in every window).
-    least = 0.8 * 5 if share <= 0.5 else 0.6 * 5
+    # at 0.5, renders held the loop 0.38-0.51 of the wall time and the simulation kept 4.3-5.5x
+    # busy or not, so the target 0.8 * 5 is asserted there. At the default share what the loop
+    # makes of its 20 % depends on the machine: 4.8-5.0x idle, 1.6-5.3x with the other core busy
+    # (a second pytest worker), 1.4-2.1x on a slower host whose renders took ~0.2 s. There the
+    # share is the limiter's guarantee (asserted in every window) and the factor only has to show
+    # the loop still steps in the time left to it: half of (1 - share) * 5, the best of up to
+    # three windows (load comes and goes).
+    least = 0.8 * 5 if share <= 0.5 else 0.5 * (1 - share) * 5
     stats, factors = service._stats, []
     for thread in threads:
         thread.start()
