@@ -93,11 +93,15 @@ def test_a_capture_flood_keeps_the_simulation_near_its_factor(sim_service) -> No
     # three windows (load comes and goes).
     least = 0.8 * 5 if share <= 0.5 else 0.5 * (1 - share) * 5
     stats, factors = service._stats, []
+    took: list[float] = []  # every render's wall seconds, as the limiter is told them
+    told = service._limiter.rendered
+    service._limiter.rendered = lambda frame, took_s: (took.append(took_s), told(frame, took_s))
     for thread in threads:
         thread.start()
     try:
         for _ in range(3):
             sim0, renders0, held0 = service._sim.time, stats.renders, stats.render_seconds
+            first = len(took)
             wall0 = time.monotonic()
             time.sleep(2.0)
             sim1, renders1, held1 = service._sim.time, stats.renders, stats.render_seconds
@@ -106,8 +110,11 @@ def test_a_capture_flood_keeps_the_simulation_near_its_factor(sim_service) -> No
             factors.append((sim1 - sim0) / wall)
             print(f"share {share}: factor {factors[-1]:.2f}, {renders} renders holding the loop "
                   f"{held:.3f} of the wall time")
-            # renders held the loop for at most their share (and one render, the window's edge)
-            assert renders and held <= share + (held1 - held0) / renders / wall + 0.01, held
+            # renders held the loop for at most their share, and the window's edges one render:
+            # each render ending in it is followed by a gap of d (1 - s) / s, so their sum is at
+            # most s * wall + the longest (renders vary under load: not the mean)
+            longest = max(took[max(0, first - 1):], default=0.0)
+            assert renders and held <= share + longest / wall + 0.01, (held, longest)
             if factors[-1] > least:
                 break
     finally:
