@@ -50,6 +50,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/mission.py
 	$(PY) benchmarks/pace.py
 	$(PY) benchmarks/lidar.py
+	$(PY) benchmarks/render.py
 
 # Mutation testing of the core math and the restart policy (pyproject's [tool.mutmut]); not
 # part of CI. Bounded by MUTATE_SECONDS; a later run goes on where the last one stopped.

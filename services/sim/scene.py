@@ -124,15 +124,19 @@ class SceneBuilder:
         self.look = draw_appearance(world) if appearance is None else appearance
         self.scene.appearance = self.look
         self._leaves = iter(self.look.leaves)
-        self._ground(world)
-        self._backdrop(world)
-        for tree in world.trees:
-            self._tree(tree)
+        # TinyRenderer draws bodies in the order they were made and shades a pixel only where
+        # it is nearer than what is drawn there: what hides the most goes first, the ground and
+        # the backdrop, behind nearly everything, last. The images are the same in any order
+        # (bit for bit); the renders took 9-13 % less than ground first (benchmarks/render.py).
         with tempfile.TemporaryDirectory(prefix="orchard-skins-") as folder:
             for fruit in world.fruits:
                 self._fruit(fruit, Path(folder))
+        for tree in world.trees:
+            self._tree(tree)
         for obstacle in world.obstacles:
             self._obstacle(obstacle)
+        self._ground(world)
+        self._backdrop(world)
         return self.scene
 
     def _add(self, body: int, name: str, group: int) -> int:

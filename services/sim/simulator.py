@@ -65,8 +65,9 @@ class Simulator:
     def __init__(self, world: World, config: SimConfig) -> None:
         self.config = config
         self.client = BulletClient(pybullet.GUI if config.gui else pybullet.DIRECT)
-        self.scene = SceneBuilder(self.client).build(world)
+        # the robot first: its links nearest the camera are drawn first (scene.py's build)
         self.robot = Robot(self.client, world.robot_start, description.STOW_JOINTS)
+        self.scene = SceneBuilder(self.client).build(world)
         self.drive = DiffDrive(world.robot_start, config.cmd_timeout_s)
         self.bumper = Bumper(world)
         # what the base was stopped at, reported as a contact until it has moved clear of it
