@@ -54,6 +54,8 @@ class Ceiling:
     per_tree: dict[str, tuple[int, int, int]]  # tree id: (visible, reachable, fruits)
     bases: int
     views: int
+    visible_ids: tuple[str, ...] = ()  # which fruits: to compare a run's harvest with, fruit by
+    reachable_ids: tuple[str, ...] = ()  # fruit
 
     @property
     def share(self) -> float:
@@ -64,7 +66,8 @@ class Ceiling:
                 "reachable": self.reachable,
                 "per_tree": {t: {"visible": v, "reachable": r, "fruits": f}
                              for t, (v, r, f) in self.per_tree.items()},
-                "bases": self.bases, "views": self.views}
+                "bases": self.bases, "views": self.views,
+                "visible_ids": list(self.visible_ids), "reachable_ids": list(self.reachable_ids)}
 
 
 def _footprint(world: World) -> Footprint:
@@ -117,7 +120,8 @@ def visibility_ceiling(world: World, sim_seed: int = 0, rule: LabelRule = RULE,
     per_tree = {t.id: tuple(sum(1 for f in world.fruits if f.tree_id == t.id and f.id in ids)
                             for ids in (seen, reachable, {f.id for f in world.fruits}))
                 for t in world.trees}
-    return Ceiling(len(world.fruits), len(seen), len(reachable), per_tree, bases, views)
+    return Ceiling(len(world.fruits), len(seen), len(reachable), per_tree, bases, views,
+                   tuple(sorted(seen)), tuple(sorted(reachable)))
 
 
 def _reachable(world: World, fruits) -> set[str]:

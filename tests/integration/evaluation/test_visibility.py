@@ -24,3 +24,5 @@ def test_what_shows_and_what_the_arm_reaches_are_counted_apart() -> None:
     assert ceiling.visible == 2  # the clump's fruit hides from every view
     assert ceiling.reachable == 1  # 1.7 m up, a metre above the shoulder: out of reach
     assert ceiling.per_tree == {"tree1": (2, 1, 3)}
+    assert ceiling.visible_ids == ("front", "too_high") and ceiling.reachable_ids == ("front",)
+    assert ceiling.as_dict()["reachable_ids"] == ["front"]
