@@ -19,8 +19,10 @@ class InboxClosed(RuntimeError):
 
 class Inbox:
     def __init__(self) -> None:
-        self._queue: queue.SimpleQueue[tuple[Callable[[], object], Future | None]] = (
-            queue.SimpleQueue())
+        # not a SimpleQueue: in CPython 3.11 its get(timeout) waits forever when a signal's
+        # handler runs past the deadline (the rest of the wait goes negative, which means no
+        # limit), and the loop's waits are milliseconds: a SIGINT hung the simulator so
+        self._queue: queue.Queue[tuple[Callable[[], object], Future | None]] = queue.Queue()
         self._closed = False
         # Closing and handing in exclude each other: work queued after close() drained the
         # queue would otherwise wait for its whole timeout.

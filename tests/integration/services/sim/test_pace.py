@@ -5,6 +5,7 @@ answer (the pieces: tests/unit/services/sim/test_loop.py, test_lockstep.py)."""
 
 from __future__ import annotations
 
+import queue
 import threading
 
 import numpy as np
@@ -112,21 +113,36 @@ def test_unpaced_a_followers_command_applies_before_the_next_state(sim_at) -> No
     answered: dict[float, float] = {}  # state time -> the speed commanded in answer
     speeds: dict[float, float] = {}  # state time -> the base's speed then
     stop = threading.Event()
+    heard: queue.SimpleQueue[BaseState] = queue.SimpleQueue()
 
     def follow(state: BaseState) -> None:
+        # the in-memory fabric delivers on the publisher's thread: the answer is thought out on
+        # the follower's own, as over Zenoh, so the simulator's loop truly has to wait for it
         speeds[round(state.sim_time, 4)] = state.velocity.linear
-        if stop.is_set() or len(answered) >= 40:
-            return
-        speed = 0.4 if len(answered) % 2 == 0 else 0.0
-        stop.wait(0.05)  # thinking: longer than the loop takes for a step, even on a busy machine
-        answered[round(state.sim_time, 4)] = speed
-        client.publish(client.keys.cmd_vel, BaseCommand, twist=Twist2D(linear=speed, angular=0.0),
-                       state_time=state.sim_time)
+        heard.put(state)
 
+    def answer() -> None:
+        while not stop.is_set():
+            try:
+                state = heard.get(timeout=0.1)
+            except queue.Empty:
+                continue
+            if len(answered) >= 40:
+                continue
+            speed = 0.4 if len(answered) % 2 == 0 else 0.0
+            stop.wait(0.05)  # thinking: longer than the loop takes for a step, even when busy
+            answered[round(state.sim_time, 4)] = speed
+            client.publish(client.keys.cmd_vel, BaseCommand,
+                           twist=Twist2D(linear=speed, angular=0.0), state_time=state.sim_time)
+
+    follower = threading.Thread(target=answer, name="follower")
+    follower.start()
     client.subscribe(client.keys.base_state, BaseState, follow)
     wait_for(lambda: len(answered) >= 40, timeout=20, what="forty answers")
     timeouts = service._lockstep.timeouts  # before the follower goes quiet
+    waits = service._stats.lockstep_waits
     stop.set()
+    follower.join(5)
     period = 1 / service._config.state_rate_hz
     checked = 0
     for state_time, speed in sorted(answered.items())[5:35]:
@@ -136,7 +152,7 @@ def test_unpaced_a_followers_command_applies_before_the_next_state(sim_at) -> No
         assert np.sign(later - now) == np.sign(speed - now), state_time
         checked += 1
     assert checked >= 20
-    assert service._stats.lockstep_waits > 0 and timeouts == 0
+    assert waits >= 30 and timeouts == 0  # a wait for (nearly) every answer
 
 
 class _ExpressLog(MemoryTransport):

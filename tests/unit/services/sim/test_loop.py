@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import os
+import signal
 import threading
+import time
 
 import pytest
 
@@ -102,3 +105,21 @@ def test_closed_inbox_fails_waiting_callers() -> None:
     assert errors and not thread.is_alive()
     with pytest.raises(InboxClosed):
         inbox.call(lambda: None, timeout=1.0)
+
+
+def test_a_signal_whose_handler_outlasts_the_wait_does_not_stall_the_loop() -> None:
+    """A SIGINT's handler (a log line on a busy machine) may end after the loop's short wait
+    was due: the wait still ends (with 3.11's SimpleQueue it never did, until work came)."""
+    inbox = Inbox()
+    previous = signal.signal(signal.SIGUSR1, lambda *_: time.sleep(0.1))
+    rescue = threading.Timer(2.0, lambda: inbox.post(lambda: None))  # ends a stalled wait
+    try:
+        threading.Timer(0.02, lambda: os.kill(os.getpid(), signal.SIGUSR1)).start()
+        rescue.start()
+        started = time.monotonic()
+        inbox.run_pending(wait_s=0.05)
+        waited = time.monotonic() - started
+    finally:
+        rescue.cancel()
+        signal.signal(signal.SIGUSR1, previous)
+    assert waited < 1.0, waited
