@@ -54,8 +54,9 @@ class Ceiling:
     per_tree: dict[str, tuple[int, int, int]]  # tree id: (visible, reachable, fruits)
     bases: int
     views: int
-    visible_ids: tuple[str, ...] = ()  # which fruits: to compare a run's harvest with, fruit by
-    reachable_ids: tuple[str, ...] = ()  # fruit
+    # which fruits, sorted: to hold a run's harvest against, fruit by fruit
+    visible_ids: tuple[str, ...] = ()
+    reachable_ids: tuple[str, ...] = ()
 
     @property
     def share(self) -> float:
