@@ -69,6 +69,16 @@ def quaternion_matrix(quaternion_xyzw) -> np.ndarray:
         [s * (x * z - y * w), s * (y * z + x * w), 1 - s * (x * x + y * y)]])
 
 
+def quaternion_product(a, b) -> tuple[float, float, float, float]:
+    """The Hamilton product a * b of two quaternions (x, y, z, w): b's rotation, then a's."""
+    ax, ay, az, aw = a
+    bx, by, bz, bw = b
+    return (aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+            aw * bw - ax * bx - ay * by - az * bz)
+
+
 def matrix_quaternion(matrix: np.ndarray) -> np.ndarray:
     """The unit quaternion (x, y, z, w) of a rotation matrix, with w >= 0. Shepperd's method:
     from the largest of the four diagonal combinations, so no division by a small number."""
@@ -94,19 +104,3 @@ def matrix_quaternion(matrix: np.ndarray) -> np.ndarray:
 def joint_origin(joint: UrdfJoint) -> Transform:
     """Parent link to child link at the joint's zero (computed once per joint)."""
     return Transform(np.array(joint.xyz), Rotation.from_euler("xyz", joint.rpy))
-
-
-def joint_transform(joint: UrdfJoint, position: float) -> Transform:
-    """Parent link to child link of a revolute joint turned to `position`."""
-    return joint_origin(joint) * Transform(np.zeros(3), _axis_turn(joint.axis, position))
-
-
-def _axis_turn(axis, angle: float) -> np.ndarray:
-    """Rodrigues' formula: the rotation by the vector `axis * angle` (as the URDF reads it)."""
-    norm = math.sqrt(sum(a * a for a in axis))
-    x, y, z = (a / norm for a in axis)
-    c, s = math.cos(angle * norm), math.sin(angle * norm)
-    k = 1 - c
-    return np.array([[c + x * x * k, x * y * k - z * s, x * z * k + y * s],
-                     [y * x * k + z * s, c + y * y * k, y * z * k - x * s],
-                     [z * x * k - y * s, z * y * k + x * s, c + z * z * k]])

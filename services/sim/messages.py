@@ -2,14 +2,15 @@
 
 from __future__ import annotations
 
-from functools import lru_cache
+import math
+from functools import cache
 from typing import Any
 
 import description
 from schemas.base import Time
 from schemas.geometry import FrameTransform, Pose2D, Quaternion, Vector3
 from schemas.sim import ARM_JOINTS, FruitTruth
-from services.sim.frames import Transform, joint_origin, joint_transform
+from services.sim.frames import Transform, joint_origin, quaternion_product
 from services.sim.lidar import Scan
 from services.sim.simulator import Simulator
 
@@ -38,18 +39,35 @@ def base_transforms(sim: Simulator, localized: Pose2D, stamp: Time) -> list[Fram
             frame_transform(ODOM, description.BASE_FRAME, odom_to_base, stamp)]
 
 
-def arm_transforms(positions: list[float], stamp: Time) -> list[FrameTransform]:
-    """Each arm joint's, parent link to child link."""
-    return [t.model_copy(update={"timestamp": stamp}) for t in _arm_transforms(tuple(positions))]
+def arm_transforms(positions: list[float], stamp: Time) -> list[dict[str, Any]]:
+    """Each arm joint's, parent link to child link, as FrameTransform fields. The arm moves at
+    every state while it plays a motion: a revolute joint's rotation is its origin's quaternion
+    times the turn about its axis, composed here in floats, and pydantic validates the fields in
+    one pass (pydantic models built one by one, through 3x3 matrices, cost ~0.27 ms a message)."""
+    out = []
+    for (parent, child, translation, origin, axis), angle in zip(_arm_joints(), positions,
+                                                                  strict=True):
+        s, c = math.sin(angle / 2), math.cos(angle / 2)
+        x, y, z, w = quaternion_product(origin, (axis[0] * s, axis[1] * s, axis[2] * s, c))
+        out.append({"timestamp": stamp, "parent_frame_id": parent, "child_frame_id": child,
+                    "translation": translation, "rotation": {"x": x, "y": y, "z": z, "w": w}})
+    return out
 
 
-@lru_cache(maxsize=1)
-def _arm_transforms(positions: tuple[float, ...]) -> list[FrameTransform]:
-    """Each arm joint's transform: the same while the arm is still (most of the time)."""
+@cache
+def _arm_joints() -> tuple[tuple[str, str, dict[str, float], tuple[float, ...],
+                                 tuple[float, ...]], ...]:
+    """Per arm joint: parent, child, the origin's translation and quaternion, the unit axis."""
     joints = description.urdf_joints()
-    return [frame_transform(joints[name].parent, joints[name].child,
-                            joint_transform(joints[name], position), Time(sec=0, nsec=0))
-            for name, position in zip(ARM_JOINTS, positions, strict=True)]
+    out = []
+    for name in ARM_JOINTS:
+        joint = joints[name]
+        origin = joint_origin(joint)
+        x, y, z = origin.translation.tolist()
+        norm = math.sqrt(sum(a * a for a in joint.axis))
+        out.append((joint.parent, joint.child, {"x": x, "y": y, "z": z},
+                    tuple(origin.quaternion.tolist()), tuple(a / norm for a in joint.axis)))
+    return tuple(out)
 
 
 def base_state(sim: Simulator, localized: Pose2D) -> dict[str, Any]:

@@ -7,8 +7,11 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from description import urdf_joints
-from schemas.geometry import Pose2D
-from services.sim.frames import Transform, joint_transform, matrix_quaternion
+from schemas.base import Time
+from schemas.geometry import FrameTransform, Pose2D
+from schemas.sim import ARM_JOINTS
+from services.sim.frames import Transform, matrix_quaternion, quaternion_product
+from services.sim.messages import arm_transforms
 
 RNG = np.random.default_rng(7)
 ROTATIONS = Rotation.random(200, random_state=11)
@@ -52,10 +55,26 @@ def test_a_planar_pose_is_a_turn_about_z() -> None:
     assert np.allclose(transform.translation, [1.0, -2.0, 0.3])
 
 
-def test_a_revolute_joint_turns_about_its_axis() -> None:
-    for joint in (j for j in urdf_joints().values() if j.type == "revolute"):
-        turned = joint_transform(joint, 0.7)
-        origin = Rotation.from_euler("xyz", joint.rpy)
-        expected = origin * Rotation.from_rotvec(np.array(joint.axis) * 0.7)
-        assert np.allclose(turned.matrix, expected.as_matrix(), atol=1e-12)
-        assert np.allclose(turned.translation, joint.xyz)
+@pytest.mark.parametrize("index", range(0, 200, 23))
+def test_a_quaternion_product_composes_as_scipy_does(index: int) -> None:
+    a, b = ROTATIONS[index], ROTATIONS[(index + 1) % 200]
+    product = Rotation.from_quat(quaternion_product(a.as_quat(), b.as_quat()))
+    assert np.allclose(product.as_matrix(), (a * b).as_matrix(), atol=1e-12)
+
+
+def test_each_arm_joint_turns_its_link_about_the_joints_axis() -> None:
+    joints = urdf_joints()
+    positions = RNG.uniform(-3.0, 3.0, size=len(ARM_JOINTS)).tolist()
+    stamp = Time(sec=3, nsec=5)
+    sent = [FrameTransform.model_validate(t) for t in arm_transforms(positions, stamp)]
+    for name, position, transform in zip(ARM_JOINTS, positions, sent, strict=True):
+        joint = joints[name]
+        assert (transform.parent_frame_id, transform.child_frame_id) == (joint.parent, joint.child)
+        assert transform.timestamp == stamp
+        expected = Rotation.from_euler("xyz", joint.rpy) * Rotation.from_rotvec(
+            np.array(joint.axis) / np.linalg.norm(joint.axis) * position)
+        q = transform.rotation
+        assert np.allclose(Rotation.from_quat([q.x, q.y, q.z, q.w]).as_matrix(),
+                           expected.as_matrix(), atol=1e-12)
+        t = transform.translation
+        assert np.allclose([t.x, t.y, t.z], joint.xyz, atol=1e-12)
