@@ -15,7 +15,8 @@ CORE_MATH := services/harvest/arm/kinematics.py services/harvest/arm/ik.py \
 	services/perception/camera_calibration.py services/perception/hand_eye.py \
 	services/perception/localise.py services/perception/fruit_map.py \
 	services/harvest/selection.py services/harvest/pick \
-	services/sim/drive.py services/sim/trajectory.py services/perception/canopy.py \
+	services/sim/drive.py services/sim/trajectory.py services/sim/clearance.py \
+	services/perception/canopy.py \
 	services/harvest/views
 
 .PHONY: demo test lint typecheck bench mutate clean

@@ -199,8 +199,10 @@ class SimService:
             if not announced:  # only once the first state is out is the simulator serving
                 self._node.announce()
                 announced = True
-        log.info("loop totals: %s; %d steps held for a follower, %d timed out",
-                 stats.total.describe(), stats.lockstep_waits, self._lockstep.timeouts)
+        log.info("loop totals: %s; %d steps held for a follower, %d timed out; contact queries: "
+                 "%d asked, %d known clear without asking", stats.total.describe(),
+                 stats.lockstep_waits, self._lockstep.timeouts, sim.contact_queries,
+                 sim.contact_queries_skipped)
 
     def _mode(self) -> Mode:
         sim = self._sim

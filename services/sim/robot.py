@@ -34,7 +34,7 @@ class Robot:
         self._base = start
         self._arm = np.array(arm, float)
         self._arm_velocities = np.zeros(len(self.arm_indices))
-        self._stale = True
+        self._base_stale = self._arm_stale = True
         self.sync()
 
     # The loop moves the robot a hundred times a simulated second, but PyBullet is read far less
@@ -42,29 +42,36 @@ class Robot:
     # PyBullet only when it is read (`sync`), which gives the same readings for less.
     def set_base(self, pose: Pose2D) -> None:
         """base_link at (x, y) on the ground plane's wheel height, turned by yaw."""
-        self._base = pose
-        self._stale = True
+        if pose is not self._base:  # the drive keeps its pose object while it stands
+            self._base = pose
+            self._base_stale = True
 
     def set_arm(self, positions: Sequence[float], velocities: Sequence[float] | None = None
                 ) -> None:
         self._arm = np.array(positions, float)
         self._arm_velocities = (np.zeros(len(self._arm)) if velocities is None
                                 else np.array(velocities, float))
-        self._stale = True
+        self._arm_stale = True
 
     def sync(self) -> None:
-        """Put PyBullet's robot where the simulation has it (before anything reads PyBullet)."""
-        if not self._stale:
-            return
-        pose = self._base
-        half = pose.yaw / 2
-        self.client.resetBasePositionAndOrientation(
-            self.body, [pose.x, pose.y, description.BASE_LINK_HEIGHT],
-            [0.0, 0.0, math.sin(half), math.cos(half)])
-        for index, q, dq in zip(self.arm_indices, self._arm.tolist(),
-                                self._arm_velocities.tolist(), strict=True):
-            self.client.resetJointState(self.body, index, q, dq)
-        self._stale = False
+        """Put PyBullet's robot where the simulation has it (before anything reads PyBullet):
+        what moved only, the arm's joints in one call (a quarter of six calls' time)."""
+        if self._base_stale:
+            pose = self._base
+            half = pose.yaw / 2
+            self.client.resetBasePositionAndOrientation(
+                self.body, [pose.x, pose.y, description.BASE_LINK_HEIGHT],
+                [0.0, 0.0, math.sin(half), math.cos(half)])
+            self._base_stale = False
+        if self._arm_stale:
+            self.client.resetJointStatesMultiDof(
+                self.body, self.arm_indices, [[q] for q in self._arm.tolist()],
+                [[dq] for dq in self._arm_velocities.tolist()])
+            self._arm_stale = False
+
+    @property
+    def base(self) -> Pose2D:
+        return self._base
 
     def arm_positions(self) -> np.ndarray:
         return self._arm.copy()

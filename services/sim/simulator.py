@@ -22,6 +22,7 @@ from schemas.sim import Contact, TrajectoryPoint
 from schemas.world import World
 from services.sim.bumper import Bumper
 from services.sim.camera import Capture
+from services.sim.clearance import ContactClearance, RobotReach
 from services.sim.config import SimConfig
 from services.sim.drive import DiffDrive, WheelOdometry
 from services.sim.frames import Transform
@@ -90,6 +91,9 @@ class Simulator:
         self.wind = wind_for(world.fruits, config.wind, int(wind_seed.generate_state(1)[0]))
         self._swayed_at: float | None = None  # the sim time the fruits on the trees were put at
         self.lidar = LidarCaster(self.scene, config.lidar)
+        self._clearance = ContactClearance(
+            RobotReach(self.client, self.robot.body, self.robot.arm_indices),
+            np.array([self.client.getAABB(body) for body in sorted(self.scene.solids)]))
         self.bin_box = description.bin_box()
         self.time = 0.0
         self.arm_motion: ArmMotion | None = None
@@ -278,13 +282,25 @@ class Simulator:
                                  normal_force=0.0, penetration_m=0.0, blocked=True))
         return found + self._unless_still("contacts", self._link_contacts)
 
+    @property
+    def contact_queries(self) -> int:
+        return self._clearance.queries
+
+    @property
+    def contact_queries_skipped(self) -> int:
+        return self._clearance.skipped
+
     def _link_contacts(self) -> list[Contact]:
         """Robot links touching or in a trunk, branch or obstacle. Only the solids whose bounds
         come near the robot's are asked, pair by pair: the whole world's collision detection
-        cost ~1.3 ms in an orchard, each pair some tens of µs."""
+        cost ~1.3 ms in an orchard, each pair some tens of µs. None is asked at all while the
+        robot has not moved across the gap the last query left (clearance.py)."""
+        base, arm = self.robot.base, self.robot.arm_positions()
+        if not self._clearance.must_query(base, arm):
+            return []
         self.robot.sync()  # fruits collide with nothing the robot is: they may wait
         found = []
-        for other in self._solids_near_robot():
+        for other in self._solids_near_robot(base, arm):
             for point in self.client.getClosestPoints(bodyA=self.robot.body, bodyB=other,
                                                       distance=0.0):
                 found.append(Contact(body_a=self.robot.link_names[point[3]],
@@ -294,11 +310,12 @@ class Simulator:
                                      normal_force=0.0, penetration_m=max(0.0, -point[8])))
         return found
 
-    def _solids_near_robot(self) -> list[int]:
+    def _solids_near_robot(self, base: Pose2D, arm: np.ndarray) -> list[int]:
         """The trunks, branches and obstacles whose bounds are within CONTACT_SEARCH_M of the
-        robot's bounding box (a broadphase query)."""
+        robot's bounding box (a broadphase query), the robot synced at (base, arm)."""
         boxes = np.array([self.client.getAABB(self.robot.body, link)
-                          for link in self.robot.links.values()]).reshape(-1, 2, 3)
+                          for link in self._clearance.reach.links])  # those with shapes
+        self._clearance.queried(base, arm, boxes)
         low = boxes[:, 0].min(axis=0) - CONTACT_SEARCH_M
         high = boxes[:, 1].max(axis=0) + CONTACT_SEARCH_M
         near = self.client.getOverlappingObjects(low.tolist(), high.tolist()) or ()
