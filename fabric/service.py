@@ -3,13 +3,15 @@
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import logging
 import os
 import signal
 import sys
 import threading
-from collections.abc import Callable
+import time
+from collections.abc import Callable, Sequence
 from typing import Protocol, TypeVar
 
 from pydantic import BaseModel, ValidationError
@@ -24,6 +26,7 @@ log = logging.getLogger(__name__)
 # A thread woken by a message (a command, a query) waits for the one holding the interpreter lock
 # at most this long: Python's default 5 ms is a lap of the sim loop's lockstep many times over
 SWITCH_INTERVAL_S = 0.0005
+LOWEST_PRIORITY = 19  # nice
 
 
 class Service(Protocol):
@@ -47,10 +50,12 @@ def service_arguments(name: str) -> argparse.ArgumentParser:
 
 
 def run_service(name: str, config_model: type[C], service: Callable[[Node, C], Service],
-                argv: list[str] | None = None) -> int:
+                argv: list[str] | None = None, preload: Sequence[str] = ()) -> int:
     """Parse arguments, open the session, build `service(node, config)` and run it until a
     signal stops it. Building is inside the session's try: a constructor that refuses the world
-    file exits with status 2, and the session still closes."""
+    file exits with status 2, and the session still closes. The `preload` modules are imported
+    in the background once the service is built: what it needs only later does not delay its
+    start."""
     args = service_arguments(name).parse_args(argv)
     sys.setswitchinterval(SWITCH_INTERVAL_S)
     logging.basicConfig(level=args.log_level.upper(),
@@ -76,7 +81,9 @@ def run_service(name: str, config_model: type[C], service: Callable[[Node, C], S
     _stop_on_signals(node)
     _stop_when_orphaned(node)
     try:
-        service(node, config).run()
+        built = service(node, config)
+        import_in_background(preload)
+        built.run()
     except WorldFileError as exc:  # every service that reads the world says so the same way
         log.error("%s", exc)
         return 2
@@ -84,6 +91,27 @@ def run_service(name: str, config_model: type[C], service: Callable[[Node, C], S
         node.close()
         transport.close()
     return 0
+
+
+def import_in_background(modules: Sequence[str]) -> threading.Thread:
+    """Import `modules` on a daemon thread at the lowest CPU priority (Linux gives each thread
+    its own), so that it takes only time the fleet leaves idle. A module the service imports
+    meanwhile waits on Python's import lock for this thread; one that fails to import here fails
+    again, with its error, where the service imports it."""
+
+    def load() -> None:
+        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), LOWEST_PRIORITY)
+        began = time.monotonic()
+        for module in modules:
+            try:
+                importlib.import_module(module)
+            except ImportError as exc:
+                log.warning("preloading %s: %s", module, exc)
+        log.info("preloaded %d modules in %.1f s", len(modules), time.monotonic() - began)
+
+    thread = threading.Thread(target=load, name="preload", daemon=True)
+    thread.start()
+    return thread
 
 
 def _stop_when_orphaned(node: Node, period_s: float = 0.5) -> None:

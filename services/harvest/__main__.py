@@ -1,5 +1,5 @@
 from fabric.service import run_service
 from services.harvest.config import HarvestConfig
-from services.harvest.node import HarvestService
+from services.harvest.node import PRELOAD, HarvestService
 
-raise SystemExit(run_service("harvest", HarvestConfig, HarvestService))
+raise SystemExit(run_service("harvest", HarvestConfig, HarvestService, preload=PRELOAD))

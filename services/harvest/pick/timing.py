@@ -19,11 +19,12 @@ import itertools
 import logging
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import toppra
-import toppra.algorithm
-import toppra.constraint
+
+if TYPE_CHECKING:
+    import toppra
 
 from schemas.sim import TrajectoryPoint
 from services.harvest.pick.scene import PlanningScene
@@ -69,6 +70,8 @@ def time_path(scene: PlanningScene, path: np.ndarray, max_velocities: np.ndarray
     path = np.asarray(path, dtype=float)
     if np.allclose(path, path[0]):  # nowhere to go
         return TimedPath(np.zeros(1), path[:1].copy(), np.zeros((1, path.shape[1])))
+    import toppra  # here: the harvest's start is the fleet's (node.PRELOAD)
+
     velocities = np.asarray(max_velocities)
     try:
         splines = [_clear_spline(scene, path, check_step_rad)]
@@ -107,6 +110,8 @@ def _clear_spline(scene: PlanningScene, path: np.ndarray,
 
 def _spline(path: np.ndarray, spacing: float) -> toppra.SplineInterpolator:
     """A cubic spline through the polyline resampled every `spacing` (chord length)."""
+    import toppra
+
     points = [path[:1]]
     for a, b in itertools.pairwise(path):
         count = max(1, math.ceil(float(np.linalg.norm(b - a)) / spacing))
@@ -117,6 +122,9 @@ def _spline(path: np.ndarray, spacing: float) -> toppra.SplineInterpolator:
 
 
 def _toppra(spline: toppra.SplineInterpolator, max_velocities: np.ndarray, max_accel: float):
+    import toppra.algorithm
+    import toppra.constraint
+
     velocity = toppra.constraint.JointVelocityConstraint(max_velocities)
     acceleration = toppra.constraint.JointAccelerationConstraint(
         np.full(len(max_velocities), max_accel))

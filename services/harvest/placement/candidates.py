@@ -22,7 +22,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import fftconvolve
 from scipy.spatial.transform import Rotation
 
 from description import BASE_LINK_HEIGHT, FOOTPRINT_LENGTH, FOOTPRINT_WIDTH
@@ -181,6 +180,8 @@ class FootprintTest:
     """
 
     def __init__(self, grid: Grid, margin: float, yaws: np.ndarray) -> None:
+        from scipy.signal import fftconvolve  # here: the harvest's start is the fleet's
+
         self.grid = grid
         self.footprint = Footprint(grid, FOOTPRINT_LENGTH, FOOTPRINT_WIDTH, margin)
         self.yaws = wrap_angles(yaws)

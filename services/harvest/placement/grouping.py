@@ -32,7 +32,6 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import ConvexHull, Delaunay, QhullError
-from sklearn.cluster import KMeans
 
 from services.harvest.placement.candidates import wrap_angles
 from services.harvest.placement.config import BasePlanConfig
@@ -142,6 +141,8 @@ def group(cloud: CandidateCloud, config: BasePlanConfig, fruit_count: int,
     """The paper's grouping; `singles` holds each fruit's own best pose, used for what is left.
     Every fruit of a group passes `reachable` at the group's pose (`fruit_positions`: (F, 3),
     world frame, indexed as the cloud's fruits)."""
+    from sklearn.cluster import KMeans  # here: the harvest's start is the fleet's
+
     clusters = np.zeros(len(cloud.xy), dtype=np.int64)
     k = len(np.unique(cloud.fruit))
     if k >= 2 and len(cloud.xy) > k:
