@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from cli.calibrate import offline_sim
+from cli.calibration_run import offline_sim
 from evaluation.calibration import CameraReport, CameraTruthWatch, HandEyeReport
 from services.perception.calibration_procedure import (
     CAMERA_VIEWS,
