@@ -52,6 +52,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/pace.py
 	$(PY) benchmarks/lidar.py
 	$(PY) benchmarks/render.py
+	$(PY) benchmarks/depth_png.py
 
 # Mutation testing of the core math and the restart policy (pyproject's [tool.mutmut]); not
 # part of CI. Bounded by MUTATE_SECONDS; a later run goes on where the last one stopped.

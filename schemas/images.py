@@ -21,11 +21,15 @@ def encode_jpeg(rgb: np.ndarray, quality: int) -> str:
 def encode_depth_png(depth_m: np.ndarray) -> str:
     """16-bit PNG of depth in millimetres (0: no depth)."""
     millimetres = np.clip(np.round(depth_m * 1000.0), 0, 65535).astype(np.uint16)
-    # Huffman coding alone: as small as OpenCV's default on depth images (within 1 %), in
-    # ~60 % of its time (13.8 against 24.3 ms on a view into a tree); a capture waits for it
+    # A capture waits for this. Each row as differences from its left neighbour (PNG's Sub
+    # filter, not libpng's per-row search over all five) and runs of equal bytes coded (RLE):
+    # over 18 of the default orchard's views 15.9 ms and 455 kB, against 25.5 ms and 470 kB
+    # with the search and Huffman coding alone (benchmarks/depth_png.py), decoding no slower
     ok, data = cv2.imencode(".png", millimetres, [cv2.IMWRITE_PNG_COMPRESSION, 1,
                                                   cv2.IMWRITE_PNG_STRATEGY,
-                                                  cv2.IMWRITE_PNG_STRATEGY_HUFFMAN_ONLY])
+                                                  cv2.IMWRITE_PNG_STRATEGY_RLE,
+                                                  cv2.IMWRITE_PNG_FILTER,
+                                                  cv2.IMWRITE_PNG_FILTER_SUB])
     if not ok:
         raise RuntimeError("PNG encoding failed")
     return base64.b64encode(data.tobytes()).decode()
