@@ -82,7 +82,8 @@ def run_service(name: str, config_model: type[C], service: Callable[[Node, C], S
     _stop_when_orphaned(node)
     try:
         built = service(node, config)
-        import_in_background(preload)
+        if preload:
+            import_in_background(preload)
         built.run()
     except WorldFileError as exc:  # every service that reads the world says so the same way
         log.error("%s", exc)

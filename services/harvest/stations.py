@@ -4,7 +4,9 @@ what perception's canopy record has not seen (`harvest/view_stations`)."""
 
 from __future__ import annotations
 
+import logging
 import math
+import time
 
 import numpy as np
 
@@ -34,6 +36,8 @@ from services.harvest.views.stations import (
     view_cameras_in_base,
 )
 
+log = logging.getLogger(__name__)
+
 
 class StationPlanner:
     """Answers both station queryables from the surveyed world, the maps and the robot's pose;
@@ -50,6 +54,7 @@ class StationPlanner:
             node.serve(node.keys.view_stations, ViewStationRequest, self.on_view_stations)]
 
     def on_stations(self, request: StationRequest) -> StationPlan:
+        began = time.perf_counter()
         base = self._robot.base()
         start = (base.x, base.y) if base is not None else None
         fruits = [FruitTarget(f.id, (f.position_map.x, f.position_map.y, f.position_map.z))
@@ -77,6 +82,10 @@ class StationPlanner:
                 served.setdefault(found, []).append(u["id"])
         stations = [Station(pose=Pose2D(x=b[0], y=b[1], yaw=b[2]), fruit_ids=ids)
                     for b, ids in served.items()]
+        log.info("stations for %d fruits: %d stations, %d by the pick's IK search, %d "
+                 "unreachable, in %.2f s", len(fruits), len(stations),
+                 len(plan.unreachable) - len(unreachable), len(unreachable),
+                 time.perf_counter() - began)
         return StationPlan(header=self._node.header(self._node.keys.stations), stations=stations,
                            unreachable=unreachable)
 

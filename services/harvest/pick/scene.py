@@ -75,19 +75,24 @@ def map_to_arm_base(points: np.ndarray, base: Pose2D) -> np.ndarray:
 def tree_obstacles(trees: Sequence[Tree], base: Pose2D, reach_m: float = REACH_M) -> list[Rod]:
     """The trunks and branches of `trees` (in `map`) that the arm at `base` could touch, in
     link0."""
-    rods = []
+    shapes, ends = [], []  # (name, radius, capped) and the two ends in `map`, of every rod
     for tree in trees:
         trunk = tree.trunk
-        bottom, top = (*trunk.position, 0.0), (*trunk.position, trunk.height)
-        rods.append(_rod(f"{tree.id}/trunk", (bottom, top), trunk.radius, False, base))
-        rods += [_rod(f"{tree.id}/branch_{i}", (b.start, b.end), b.radius, True, base)
-                 for i, b in enumerate(tree.branches)]
+        shapes.append((f"{tree.id}/trunk", trunk.radius, False))
+        ends += [(*trunk.position, 0.0), (*trunk.position, trunk.height)]
+        for i, b in enumerate(tree.branches):
+            shapes.append((f"{tree.id}/branch_{i}", b.radius, True))
+            ends += [b.start, b.end]
+    # All at once, as a base planner asks for the scenes of tens of poses per fruit: a rod
+    # whose bounding sphere is out of reach is surely out, the others are measured exactly
+    local = map_to_arm_base(np.array(ends, float).reshape(-1, 3), base)
+    starts, stops = local[0::2], local[1::2]
+    radii = np.array([radius for _, radius, _ in shapes])
+    beyond = (np.linalg.norm((starts + stops) / 2, axis=1)
+              - np.linalg.norm(stops - starts, axis=1) / 2 - radii)
+    rods = [Rod(shapes[k][0], starts[k], stops[k], shapes[k][1], shapes[k][2])
+            for k in np.flatnonzero(beyond <= reach_m + 1e-6)]
     return [r for r in rods if r.distance_to(np.zeros(3)) <= reach_m + r.radius]
-
-
-def _rod(name: str, ends: tuple, radius: float, capped: bool, base: Pose2D) -> Rod:
-    start, end = map_to_arm_base(np.array(ends, float), base)
-    return Rod(name, start, end, radius, capped)
 
 
 class PlanningScene:

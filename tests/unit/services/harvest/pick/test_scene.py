@@ -9,7 +9,13 @@ import pinocchio as pin
 
 import description
 from schemas.geometry import Pose2D
-from services.harvest.pick.scene import PlanningScene, Rod, map_to_arm_base, tree_obstacles
+from services.harvest.pick.scene import (
+    PlanningScene,
+    Rod,
+    arm_base_to_map,
+    map_to_arm_base,
+    tree_obstacles,
+)
 from services.sim.worldgen import generate_world
 
 
@@ -59,3 +65,36 @@ def test_verdicts_agree_with_every_pair_checked(orchard) -> None:
     assert all(v == (not scene.colliding_pairs(x)) for v, x in zip(verdicts, q, strict=True))
     trees = {pair[1].split("/")[0] for x in q for pair in scene.colliding_pairs(x)}
     assert "tree1" in trees
+
+
+def _segment_distance(point: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    t = np.clip(np.dot(point - a, b - a) / np.dot(b - a, b - a), 0.0, 1.0)
+    return float(np.linalg.norm(point - (a + t * (b - a))))
+
+
+def test_the_wood_kept_is_all_within_reach_measured_in_the_map() -> None:
+    """Distances in `map`, from link0's origin placed there by arm_base_to_map, over poses all
+    around the trees and reaches from short to long."""
+    rng = np.random.default_rng(5)
+    checked = kept = 0
+    for seed in (1, 2, 11):
+        world = generate_world(seed)
+        rods = {f"{t.id}/trunk": ((*t.trunk.position, 0.0), (*t.trunk.position, t.trunk.height),
+                                  t.trunk.radius) for t in world.trees}
+        rods |= {f"{t.id}/branch_{i}": (b.start, b.end, b.radius) for t in world.trees
+                 for i, b in enumerate(t.branches)}
+        for _ in range(60):
+            tree = world.trees[rng.integers(len(world.trees))]
+            base = Pose2D(x=tree.trunk.position[0] + rng.uniform(-2.5, 2.5),
+                          y=tree.trunk.position[1] + rng.uniform(-2.5, 2.5),
+                          yaw=rng.uniform(-math.pi, math.pi))
+            reach = rng.uniform(0.3, 2.0)
+            origin = arm_base_to_map(np.zeros((1, 3)), base)[0]
+            gaps = {name: _segment_distance(origin, np.array(a, float), np.array(b, float)) - r
+                    for name, (a, b, r) in rods.items()}
+            expected = {name for name, gap in gaps.items() if gap <= reach}
+            got = {r.name for r in tree_obstacles(world.trees, base, reach)}
+            borderline = {name for name, gap in gaps.items() if abs(gap - reach) < 1e-9}
+            assert got - borderline == expected - borderline
+            checked, kept = checked + 1, kept + len(got)
+    assert kept > checked  # near wood is in most scenes, so both verdicts are tested
