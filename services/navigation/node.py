@@ -136,6 +136,8 @@ class NavigationService:
                            f"margin) overlaps {contact.describe()}", FailureCode.NOT_REACHABLE)
 
     def _execute(self, goal: ServerGoal[NavigateGoal, NavigateFeedback]) -> NavigateResult:
+        # counted before planning: a simulator started while the plan is made is a restart too
+        sim_starts = self._sim_starts.count
         count, state = self._states.latest()
         if state is None:
             raise Aborted("no base state", FailureCode.NO_BASE_STATE)
@@ -151,17 +153,17 @@ class NavigationService:
                  len(plan.waypoints), plan.length_m, plan.seconds * 1e3, plan.attempts)
         self._node.publish(self._node.keys.path, Path, poses=list(plan.waypoints))
         try:
-            return self._follow(goal, plan, count, state)
+            return self._follow(goal, plan, count, state, sim_starts)
         finally:
             self._command(_STOP)
 
     def _follow(self, goal: ServerGoal[NavigateGoal, NavigateFeedback], plan: Plan, count: int,
-                state: BaseState) -> NavigateResult:
+                state: BaseState, sim_starts: int) -> NavigateResult:
+        """From the `count`th base state `state`, `sim_starts` simulators having started."""
         request, config = goal.goal, self._config
         tolerances = Tolerances(request.position_tolerance_m, request.yaw_tolerance_rad)
         follower = PathFollower(plan.waypoints, tolerances, config.follower, plan.reversing)
         started, previous, next_feedback = state.sim_time, state.sim_time, 0.0
-        sim_starts = self._sim_starts.count
         while True:
             newer = self._states.wait_after(count, config.base_state_timeout_s,
                                             goal.cancel_requested)

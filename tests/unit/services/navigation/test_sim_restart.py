@@ -76,3 +76,29 @@ def test_a_clock_going_back_ends_the_goal(driving) -> None:
     assert outcome.status is GoalStatus.ABORTED
     assert outcome.reason.startswith(f"{SIM_RESTARTED}: its clock went back")
     assert outcome.code is FailureCode.SIM_RESTARTED
+
+
+def test_a_simulator_started_while_the_plan_is_made_ends_the_goal(tmp_path) -> None:
+    """The plan was made from the old simulator's robot: following it would be wrong too."""
+    service, _, sim = navigation(tmp_path)
+    token = sim.transport.declare_token(sim.keys.alive("sim"))
+    base = StandingBase(sim)
+    wait_for(lambda: base.steps > 2)
+    planned = service._planner.plan
+
+    def plan_while_the_simulator_restarts(*args, **kwargs):
+        token.close()
+        sim.transport.declare_token(sim.keys.alive("sim"))
+        return planned(*args, **kwargs)
+
+    service._planner.plan = plan_while_the_simulator_restarts
+    client = ActionClient(Node("control", "r", sim.transport), sim.keys.navigate, NavigateGoal,
+                          NavigateFeedback, NavigateResult)
+    try:
+        handle = client.send_goal(GOAL, lambda _: None, timeout=5.0)
+        assert handle.wait(5.0)
+        outcome = handle.result(timeout=2.0)
+        assert outcome.status is GoalStatus.ABORTED
+        assert outcome.code is FailureCode.SIM_RESTARTED
+    finally:
+        base.close()
