@@ -384,16 +384,18 @@ def demo(launch: Launch, goal: MissionGoal, console: Console) -> dict:
 
 
 def ensure_map(console: Console) -> float:
-    """Load the reachability map, building it first if there is none for this URDF (the cache is
-    keyed by the URDF's and the map code's sha256); returns the seconds it took."""
-    # Pinocchio and the map code load only for the commands that need them.
-    from services.harvest.reach.cache import load_or_build_map
-    from services.harvest.reach.map_file import DEFAULT_MAP_PATH
+    """Make sure the reachability map fits this URDF and map code (the cache is keyed by their
+    sha256), building it first where it does not; returns the seconds it took."""
+    # Only its meta is read to check it; Pinocchio and the map code load for a build alone.
+    from services.harvest.reach.map_file import DEFAULT_MAP_PATH, stored_map_fits
 
     started = time.monotonic()
-    with console.status(f"reachability map {DEFAULT_MAP_PATH.name}: loading, or building "
-                        "once for this URDF"):
-        load_or_build_map()
+    if not stored_map_fits(DEFAULT_MAP_PATH):
+        from services.harvest.reach.cache import load_or_build_map
+
+        with console.status(f"reachability map {DEFAULT_MAP_PATH.name}: building it once for "
+                            "this URDF"):
+            load_or_build_map()
     return time.monotonic() - started
 
 

@@ -6,8 +6,6 @@ by the same map code (the sha256 of the modules its values come from, `MAP_SOURC
 
 from __future__ import annotations
 
-import json
-from dataclasses import asdict
 from pathlib import Path
 
 from description import URDF_PATH
@@ -17,8 +15,8 @@ from services.harvest.reach.map_file import (
     DEFAULT_MAP_PATH,
     MapFileError,
     ReachabilityMap,
-    code_sha256,
     load_map,
+    stored_map_fits,
 )
 
 
@@ -29,13 +27,11 @@ def load_or_build_map(path: Path | None = None, urdf_path: Path = URDF_PATH,
     otherwise build it, save it there and return it."""
     path = Path(path) if path is not None else DEFAULT_MAP_PATH
     config = config or MapConfig()
-    try:
-        cached = load_map(path, urdf_path)
-        same_config = cached.meta.get("config") == json.loads(json.dumps(asdict(config)))
-        if same_config and cached.meta.get("code_sha256") == code_sha256():
-            return cached
-    except MapFileError:
-        pass
+    if stored_map_fits(path, urdf_path, config):
+        try:
+            return load_map(path, urdf_path)
+        except MapFileError:  # changed or damaged since the check: built again below
+            pass
     built = build_map(config, urdf_path, progress)
     built.save(path)
     return built

@@ -196,13 +196,36 @@ def _rounded(values: np.ndarray) -> list[float]:
 
 def load_map(path: Path, urdf_path: Path = URDF_PATH) -> ReachabilityMap:
     """Read a map file; MapFileError if it is missing, malformed or for another URDF."""
+    return ReachabilityMap(*_read(path, urdf_path, ARRAYS))
+
+
+def read_meta(path: Path, urdf_path: Path = URDF_PATH) -> dict:
+    """A map file's meta alone, its arrays left on disk; MapFileError as load_map."""
+    return _read(path, urdf_path, ())[1]
+
+
+def stored_map_fits(path: Path, urdf_path: Path = URDF_PATH,
+                    config: MapConfig | None = None) -> bool:
+    """Whether the map at `path` was built from this URDF, with `config` (default: the
+    default), by this map code: then it need not be built again."""
+    try:
+        meta = read_meta(path, urdf_path)
+    except MapFileError:
+        return False
+    config_json = json.loads(json.dumps(asdict(config or MapConfig())))
+    return meta.get("config") == config_json and meta.get("code_sha256") == code_sha256()
+
+
+def _read(path: Path, urdf_path: Path,
+          names: tuple[str, ...]) -> tuple[dict[str, np.ndarray], dict]:
     path = Path(path)
     if not path.is_file():
         raise MapFileError(f"no map file at {path} (build one with `orchard map build`)")
     try:
+        # an .npz member is read when it is asked for: the meta alone costs no arrays
         with np.load(path, allow_pickle=False) as data:
             meta = json.loads(str(data["meta"]))
-            arrays = {name: data[name] for name in ARRAYS}
+            arrays = {name: data[name] for name in names}
     except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as exc:
         raise MapFileError(f"{path} is not a reachability map: {exc}") from None
     expected = urdf_sha256(urdf_path)
@@ -210,4 +233,4 @@ def load_map(path: Path, urdf_path: Path = URDF_PATH) -> ReachabilityMap:
         raise MapFileError(
             f"{path} was built for {meta.get('urdf')} sha256 {meta.get('urdf_sha256', '?')[:12]}, "
             f"not {Path(urdf_path).name} sha256 {expected[:12]}: rebuild it")
-    return ReachabilityMap(arrays, meta)
+    return arrays, meta

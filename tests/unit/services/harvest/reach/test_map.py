@@ -95,6 +95,28 @@ def test_load_or_build_uses_the_cache(map_file, monkeypatch):
     assert load_or_build_map(map_file, config=SMALL).reachable_poses > 0
 
 
+def test_a_stored_map_fits_only_its_urdf_config_and_code(map_file, tmp_path, monkeypatch):
+    assert rmap_module.stored_map_fits(map_file, config=SMALL)
+    assert not rmap_module.stored_map_fits(map_file)  # built with another configuration
+    assert not rmap_module.stored_map_fits(tmp_path / "missing.npz", config=SMALL)
+    other = tmp_path / "other.urdf"
+    other.write_text(rmap_module.URDF_PATH.read_text() + "<!-- changed -->\n")
+    assert not rmap_module.stored_map_fits(map_file, urdf_path=other, config=SMALL)
+    monkeypatch.setattr(rmap_module, "code_sha256", lambda: "0" * 64)
+    assert not rmap_module.stored_map_fits(map_file, config=SMALL)
+
+
+def test_a_map_whose_arrays_are_damaged_is_built_again(map_file, tmp_path, monkeypatch,
+                                                        small_map):
+    damaged = tmp_path / "damaged.npz"
+    with np.load(map_file) as data:
+        np.savez(damaged, meta=data["meta"], ri=data["ri"])  # the meta fits, the arrays are gone
+    rebuilt = []
+    monkeypatch.setattr(cache, "build_map", lambda *a, **k: rebuilt.append(1) or small_map)
+    load_or_build_map(damaged, config=SMALL)
+    assert rebuilt == [1]
+
+
 def test_verify_agrees_with_the_oracle(small_map):
     report = verify_map(small_map, samples=150, seed=3, restarts=64)
     assert report["map_solutions_honest"] == report["map_reachable"]
@@ -171,6 +193,7 @@ def test_show_writes_a_png(map_file, tmp_path):
 def test_a_change_to_the_map_code_rebuilds_the_cached_map(map_file, monkeypatch, small_map):
     rebuilt = []
     monkeypatch.setattr(cache, "build_map", lambda *a, **k: rebuilt.append(1) or small_map)
-    monkeypatch.setattr(cache, "code_sha256", lambda: "0" * 64)  # as if indices.py had changed
+    # as if indices.py had changed
+    monkeypatch.setattr(rmap_module, "code_sha256", lambda: "0" * 64)
     load_or_build_map(map_file, config=SMALL)
     assert rebuilt == [1]
