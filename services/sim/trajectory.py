@@ -104,14 +104,6 @@ class HermiteSegment:
         m0, m1 = self.start_velocity, self.end_velocity
         return 3 * (m0 + m1) - 6 * slope, 6 * slope - 4 * m0 - 2 * m1, m0
 
-    def peak_speed(self) -> np.ndarray:
-        """Each joint's largest |velocity| on the segment: at an end or at the parabola's
-        vertex."""
-        a, b, c = self._velocity_coefficients()
-        vertex = np.clip(-b / np.where(np.abs(a) > 1e-12, 2 * a, np.inf), 0.0, 1.0)
-        at_vertex = a * vertex**2 + b * vertex + c
-        return np.max(np.abs([c, a + b + c, at_vertex]), axis=0)
-
 
 class Trajectory:
     """Waypoints (first one: where the arm is now) timed under per-joint speed and accel limits."""
@@ -134,14 +126,11 @@ class Trajectory:
 
 
 class TimedTrajectory(Trajectory):
-    """From `start` at rest at t = 0 through positions (N, 6) at times (N,), strictly
-    increasing, with velocities (N, 6): cubic Hermite between points."""
+    """Through knots: positions (N, 6) at times (N,), from 0 and strictly increasing, with
+    velocities (N, 6), the first the arm at rest where it is: cubic Hermite between knots."""
 
-    def __init__(self, start: np.ndarray, times: np.ndarray, positions: np.ndarray,
+    def __init__(self, times: np.ndarray, positions: np.ndarray,
                  velocities: np.ndarray) -> None:
-        times = np.concatenate(([0.0], np.asarray(times, float)))
-        positions = np.vstack([np.asarray(start, float), np.asarray(positions, float)])
-        velocities = np.vstack([np.zeros(positions.shape[1]), np.asarray(velocities, float)])
         self.hermite = [HermiteSegment(positions[i], positions[i + 1], velocities[i],
                                        velocities[i + 1], float(times[i + 1] - times[i]))
                         for i in range(len(times) - 1)]
@@ -185,23 +174,45 @@ def timing_violation(points: Sequence[TrajectoryPoint], max_speeds: Sequence[flo
     if not points or points[0].time_from_start_s is None:
         return None
     allowed = (1.0 + tolerance) * np.asarray(max_speeds, float)
-    trajectory = _timed(np.zeros(6) if start is None else np.asarray(start, float), points)
-    for i, (point, segment) in enumerate(zip(points, trajectory.hermite, strict=True)):
-        if i == 0 and start is None:
-            continue
-        speed = np.maximum(segment.peak_speed(), np.abs(segment.end_velocity))
-        joint = int(np.argmax(speed / allowed))
-        if speed[joint] > allowed[joint]:
-            return (f"point {i} (t = {point.time_from_start_s:.3f} s): {ARM_JOINTS[joint]} would "
-                    f"move at {speed[joint]:.3f} rad/s, over its limit {max_speeds[joint]:.3f} "
-                    f"rad/s by more than {tolerance:.0%}")
-    return None
+    origin = np.zeros(6) if start is None else np.asarray(start, float)
+    times, positions, velocities = _knots(origin, points)
+    speed = np.maximum(_peak_speeds(times, positions, velocities), np.abs(velocities[1:]))
+    joints = np.argmax(speed / allowed, axis=1)
+    over = speed[np.arange(len(points)), joints] > allowed[joints]
+    if start is None:
+        over[0] = False
+    if not over.any():
+        return None
+    i = int(np.argmax(over))
+    joint, point = int(joints[i]), points[i]
+    return (f"point {i} (t = {point.time_from_start_s:.3f} s): {ARM_JOINTS[joint]} would "
+            f"move at {speed[i, joint]:.3f} rad/s, over its limit {max_speeds[joint]:.3f} "
+            f"rad/s by more than {tolerance:.0%}")
+
+
+def _knots(start: np.ndarray, points: Sequence[TrajectoryPoint]
+           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Times, positions and velocities of the arm at rest at `start` at t = 0 and of the points."""
+    times = np.array([p.time_from_start_s for p in points], float)
+    positions = np.array([p.positions for p in points], float)
+    velocities = _velocities(start, times, positions, points)
+    return (np.concatenate(([0.0], times)), np.vstack([start, positions]),
+            np.vstack([np.zeros(positions.shape[1]), velocities]))
+
+
+def _peak_speeds(times: np.ndarray, positions: np.ndarray, velocities: np.ndarray) -> np.ndarray:
+    """Each joint's largest |velocity| on each cubic between consecutive knots (one row a
+    segment): at an end or at the vertex of the velocity's parabola in s = t / duration."""
+    slope = np.diff(positions, axis=0) / np.diff(times)[:, None]
+    m0, m1 = velocities[:-1], velocities[1:]
+    a, b = 3 * (m0 + m1) - 6 * slope, 6 * slope - 4 * m0 - 2 * m1
+    vertex = np.clip(-b / np.where(np.abs(a) > 1e-12, 2 * a, np.inf), 0.0, 1.0)
+    at_vertex = a * vertex**2 + b * vertex + m0
+    return np.max(np.abs([m0, a + b + m0, at_vertex]), axis=0)
 
 
 def _timed(start: np.ndarray, points: Sequence[TrajectoryPoint]) -> TimedTrajectory:
-    times = np.array([p.time_from_start_s for p in points], float)
-    positions = np.array([p.positions for p in points], float)
-    return TimedTrajectory(start, times, positions, _velocities(start, times, positions, points))
+    return TimedTrajectory(*_knots(start, points))
 
 
 def _velocities(start: np.ndarray, times: np.ndarray, positions: np.ndarray,

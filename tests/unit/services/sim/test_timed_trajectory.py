@@ -3,6 +3,8 @@ simulator playing one: tests/integration/services/sim/test_timed_trajectory.py).
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pydantic
 import pytest
@@ -113,3 +115,37 @@ def test_the_schema_takes_timed_or_untimed_goals_never_a_mix() -> None:
                   {"positions": q, "time_from_start_s": 1.0, "velocities": [0.0] * 5}):
         with pytest.raises(pydantic.ValidationError):
             TrajectoryPoint.model_validate(point)
+
+
+def _random_points(rng: np.random.Generator, n: int) -> list[TrajectoryPoint]:
+    times = np.cumsum(rng.uniform(0.02, 0.3, n))
+    positions = START + np.cumsum(rng.normal(0.0, 0.08, (n, 6)), axis=0)
+    velocities = rng.normal(0.0, 0.6, (n, 6))
+    return [TrajectoryPoint(positions=p.tolist(), velocities=v.tolist(), time_from_start_s=t)
+            for p, v, t in zip(positions, velocities, times, strict=True)]
+
+
+def test_a_goal_is_judged_by_the_fastest_the_played_cubics_move() -> None:
+    rng = np.random.default_rng(7)
+    for _ in range(10):
+        points = _random_points(rng, int(rng.integers(2, 30)))
+        trajectory = build_trajectory(START, points, 100 * VMAX, AMAX)  # played, not judged
+        # the played velocity, sampled densely: its peak per joint, an independent measure
+        knots = [0.0] + [p.time_from_start_s for p in points]
+        dense = np.concatenate([np.linspace(a, b, 100) for a, b in itertools.pairwise(knots)])
+        sampled = np.max(np.abs([trajectory.sample(float(t))[1] for t in dense]), axis=0)
+        share = float(np.max(sampled / VMAX))
+        # a limit the sampled peak passes is refused; one a little above the true peak is not
+        assert timing_violation(points, sampled / share * (share - 1e-6), START, 0.0)
+        assert timing_violation(points, sampled * 1.01, START, 0.0) is None
+
+
+def test_the_first_point_too_fast_is_named() -> None:
+    times = np.arange(1, 11) * 0.5
+    positions, velocities = _wave(times / 10.0)  # slow: 0.2 of the wave's speed at most
+    velocities = velocities / 10.0
+    velocities[[3, 7], 4] = 2.0 * VMAX[4]  # joint4 too fast at the 4th and the 8th point
+    points = [TrajectoryPoint(positions=p.tolist(), velocities=v.tolist(), time_from_start_s=t)
+              for p, v, t in zip(positions, velocities, times, strict=True)]
+    reason = timing_violation(points, VMAX, START)
+    assert reason is not None and reason.startswith("point 3 ") and "joint4" in reason
