@@ -15,10 +15,15 @@ from schemas.mission import FleetStatus, MissionFeedback, MissionResult
 class TourDisplay:
     """A progress bar over the stops, with the current tree, phase and distance to go."""
 
+    # the elapsed time shows whole seconds: redrawn at rich's 10 Hz, the bar took a tenth of
+    # a core of a machine the fleet shares (measured)
+    REFRESH_HZ = 1.0
+
     def __init__(self, console: Console) -> None:
         self._progress = Progress(
             TextColumn("[bold]{task.description}"), BarColumn(), TextColumn("{task.fields[info]}"),
-            TimeElapsedColumn(), console=console, transient=False)
+            TimeElapsedColumn(), console=console, transient=False,
+            refresh_per_second=self.REFRESH_HZ)
         self._task = self._progress.add_task("tour", total=None, info="starting")
 
     def __enter__(self) -> TourDisplay:

@@ -28,7 +28,12 @@ class PerceptionConfig(Strict):
         "world 21, 0.43, 0.47 and 0.34 from one stop); at or above score_threshold: only "
         "single detections that reach it")
     iou_threshold: float = Field(default=IOU_THRESHOLD, gt=0, lt=1, description="NMS overlap")
-    threads: int = Field(default=2, ge=1, le=16, description="ONNX Runtime threads")
+    threads: int = Field(default=2, ge=1, le=16,
+                         description="ONNX Runtime threads for an image its asker waits for")
+    deferred_threads: int = Field(
+        default=1, ge=1, le=16, description="ONNX Runtime threads for a deferred image, fused "
+        "while the simulator moves the arm to the next view: on two cores one thread leaves the "
+        "simulator its core (a second would take turns on it)")
     camera_info: str | None = Field(
         default=str(CALIBRATION / "camera_info.yaml"),
         description="Intrinsics and distortion (ROS camera_info YAML, `orchard calibrate "

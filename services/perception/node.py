@@ -54,8 +54,9 @@ RETRY_S = 0.05
 class PerceptionService:
     def __init__(self, node: Node, config: PerceptionConfig) -> None:
         self._node, self._config = node, config
-        self._detector = Detector(config.model, config.score_threshold, config.iou_threshold,
-                                  config.threads)
+        self._detector, self._deferred_detector = (
+            Detector(config.model, config.score_threshold, config.iou_threshold, threads)
+            for threads in (config.threads, config.deferred_threads))
         self._rays = CameraRays(None if config.camera_info is None
                                 else read_camera_info(Path(config.camera_info)))
         self._camera_in_tcp = (nominal_camera_in_tcp() if config.hand_eye is None
@@ -105,7 +106,7 @@ class PerceptionService:
                              detections=0, fruits=[], detect_ms=0.0, pending=True,
                              total_ms=round((time.monotonic() - started) * 1000, 2))
         with self._lock:
-            fused = self._fuse(job)
+            fused = self._fuse(job, self._detector)
         return self._reply(query, fused, started)
 
     def _confirmed(self) -> list[TrackedFruit]:
@@ -127,7 +128,7 @@ class PerceptionService:
             if job is None:
                 return
             try:
-                self._fuse(job)
+                self._fuse(job, self._deferred_detector)
             except Rejected as exc:
                 self._failed.append(str(exc))
             except Exception as exc:  # told to the next asker, as a handler's error would be
@@ -178,11 +179,11 @@ class PerceptionService:
         except ImageDecodeError as exc:
             raise Rejected(f"the camera's frame is unreadable: {exc}") from exc
 
-    def _fuse(self, job: _Image) -> _Fused:
+    def _fuse(self, job: _Image, detector: Detector) -> _Fused:
         frame = job.frame
         rgb, depth = self._decode(frame)
         detected = time.monotonic()
-        detections = evidence(self._detector.detect(rgb, min(self._config.evidence_score,
+        detections = evidence(detector.detect(rgb, min(self._config.evidence_score,
                                                              self._config.score_threshold)),
                               self._config.score_threshold)
         detect_ms = (time.monotonic() - detected) * 1000

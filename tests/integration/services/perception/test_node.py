@@ -144,7 +144,7 @@ def test_a_deferred_image_that_cannot_be_fused_is_told_to_the_next_query(fleet,
     _fruits(client)
     service_fuse = PerceptionService._fuse
 
-    def broken(self, job):
+    def broken(self, job, detector):
         raise Rejected("the frame is unreadable")
 
     monkeypatch.setattr(PerceptionService, "_fuse", broken)
@@ -171,3 +171,23 @@ def test_weak_detections_report_a_fruit_once_their_views_together_are_sure(fleet
     twice = _fruits(client)  # two: 1 - 0.6 * 0.6 = 0.64
     assert len(twice.fruits) == len(FRUITS)
     assert all(f.confidence == pytest.approx(0.64) for f in twice.fruits)
+
+
+def test_a_deferred_image_is_detected_on_the_threads_set_for_it(fleet, monkeypatch) -> None:
+    """Deferred, the detection runs while the simulator moves the arm on: it gets its own,
+    fewer threads; a waited one all the service's."""
+    threads: list[int] = []
+    detect = Detector.detect
+
+    def noted(self, rgb, min_score=None):
+        threads.append(self.session.get_session_options().intra_op_num_threads)
+        return detect(self, rgb, min_score)
+
+    monkeypatch.setattr(Detector, "detect", noted)
+    client, _ = fleet
+    _fruits(client)
+    _fruits(client, defer=True)
+    _fruits(client, capture=False)  # the deferred image fused before this answer
+    config = PerceptionConfig()
+    assert threads == [config.threads, config.deferred_threads]
+    assert config.threads != config.deferred_threads
