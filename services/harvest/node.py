@@ -61,7 +61,7 @@ log = logging.getLogger(__name__)
 SHOULDER_IN_LINK0 = np.array([0.0, 0.0, description.SHOULDER_HEIGHT_IN_LINK0])
 # Solvers first needed at a tree, not at start (1.5 s of imports; the harvest is the fleet's last
 # to be ready without them): their modules import them where used, and these load once it serves
-PRELOAD = ("toppra", "toppra.algorithm", "toppra.constraint", "sklearn.cluster", "scipy.signal")
+PRELOAD = ("toppra", "toppra.algorithm", "toppra.constraint", "sklearn.cluster")
 
 
 class HarvestService:

@@ -180,8 +180,6 @@ class FootprintTest:
     """
 
     def __init__(self, grid: Grid, margin: float, yaws: np.ndarray) -> None:
-        from scipy.signal import fftconvolve  # here: the harvest's start is the fleet's
-
         self.grid = grid
         self.footprint = Footprint(grid, FOOTPRINT_LENGTH, FOOTPRINT_WIDTH, margin)
         self.yaws = wrap_angles(yaws)
@@ -189,8 +187,8 @@ class FootprintTest:
         occupied = np.pad(grid.occupied, reach, constant_values=True).astype(float)
         self.pad = reach
         self.free = np.array([
-            fftconvolve(occupied, _footprint_kernel(self.footprint, grid.resolution, reach,
-                                                    yaw)[::-1, ::-1], mode="same") <= 0.5
+            correlate_counts(occupied, _footprint_kernel(self.footprint, grid.resolution,
+                                                         reach, yaw)) <= 0.5
             for yaw in self.yaws])  # (yaws, rows, columns)
 
     def clear(self, x: np.ndarray, y: np.ndarray, k: np.ndarray) -> np.ndarray:
@@ -315,6 +313,18 @@ def _footprint_kernel(footprint: Footprint, resolution: float, reach: int,
             & (np.abs(dx) <= resolution + hl * abs(c) + hw * abs(s))
             & (np.abs(dy) <= resolution + hl * abs(s) + hw * abs(c)))
     return near.astype(float)
+
+
+def correlate_counts(image: np.ndarray, kernel: np.ndarray) -> np.ndarray:
+    """At each cell of `image`, the sum of `kernel` (odd-sized) times the cells it covers
+    centred there (zero beyond the border), by FFT: counts, to within 1e-12 or so. numpy's FFT,
+    not SciPy's fftconvolve: importing scipy.signal cost the harvest's start 1.3 s."""
+    rows, cols = image.shape[0] + kernel.shape[0] - 1, image.shape[1] + kernel.shape[1] - 1
+    flipped = kernel[::-1, ::-1]  # a correlation is a convolution with the kernel flipped
+    full = np.fft.irfft2(np.fft.rfft2(image, (rows, cols)) * np.fft.rfft2(flipped, (rows, cols)),
+                         (rows, cols))
+    top, left = (kernel.shape[0] - 1) // 2, (kernel.shape[1] - 1) // 2
+    return full[top:top + image.shape[0], left:left + image.shape[1]]
 
 
 def wrap_angles(angle: np.ndarray) -> np.ndarray:

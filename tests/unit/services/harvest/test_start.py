@@ -11,4 +11,4 @@ def test_the_harvest_starts_without_the_solvers_it_preloads():
     loaded = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
                             check=True).stdout.split()
     assert loaded == []
-    assert {"toppra", "sklearn.cluster", "scipy.signal"} <= set(PRELOAD)
+    assert {"toppra", "sklearn.cluster"} <= set(PRELOAD)
