@@ -129,7 +129,8 @@ def test_each_service_publishes_only_its_own_keys(fleet: Fleet) -> None:
     for name in ("recorder", "control", "sim"):
         fleet.service(name).publish(KEYS.cmd_vel, b"spoofed")
     delivered(lambda: navigation.publish(KEYS.cmd_vel, b"legit"), at_sim, b"legit")
-    assert b"legit" in at_recorder
+    # the recorder's copy goes its own way through the router: at the sim first, under load
+    wait_for(lambda: b"legit" in at_recorder, 5, "the recorder's copy")
     time.sleep(0.3)
     assert b"spoofed" not in at_sim and b"spoofed" not in at_recorder
 
