@@ -7,7 +7,7 @@ import logging
 import signal
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -362,10 +362,16 @@ def demo(launch: Launch, goal: MissionGoal, console: Console) -> dict:
     """up + run + down in one process; picks a free port unless an endpoint is given."""
     supervisor, record = supervisor_for(launch, endpoint=launch.endpoint or free_endpoint())
     map_seconds = ensure_map(console)
+    world = judge_world(launch.world, launch.default_seed)
     started = time.monotonic()
+    oracle = None
     try:
         startup = supervisor.start()
         console.print(f"fleet up in {startup:.1f} s")
+        if goal.kind == "harvest":  # the judge's own grasp checks, while the robot works
+            from evaluation.harvest_report import grasp_oracle_in_background
+
+            oracle = grasp_oracle_in_background(world)
         result, canceled, truth = mission(supervisor.endpoint, supervisor.fleet.robot, goal,
                                           console, supervisor.credentials(CLI_USER),
                                           launch.run_dir)
@@ -374,7 +380,7 @@ def demo(launch: Launch, goal: MissionGoal, console: Console) -> dict:
         raise FleetError(str(exc)) from exc
     finally:
         supervisor.stop()
-    report = tour_report(result, canceled, truth, judge_world(launch.world, launch.default_seed))
+    report = tour_report(result, canceled, truth, world, oracle)
     report["recordings"] = recordings  # more than one where the recorder restarted
     report["map_seconds"] = round(map_seconds, 2)
     report["fleet_startup_seconds"] = round(startup, 2)
@@ -501,8 +507,9 @@ def _follow(handle):
 
 
 def tour_report(result: MissionResult, canceled: bool = False,
-                truth: BeforeAfter | None = None,
-                world: World | None = None) -> dict:
+                truth: BeforeAfter | None = None, world: World | None = None,
+                oracle: Callable[[str], set[str]] | None = None) -> dict:
+    """`oracle`: `world`'s grasp oracle where it is being worked out already."""
     report = {
         "kind": result.kind, "system": result.system,
         "stops": [s.model_dump(mode="json") for s in result.stops],
@@ -517,10 +524,11 @@ def tour_report(result: MissionResult, canceled: bool = False,
         "wall_seconds": result.wall_seconds,
     }
     if result.kind == "harvest" and truth is not None:
-        # scipy's statistics and the pick's IK load only for a harvest's report
+        # the pick's IK loads only for a harvest's report
         from evaluation.harvest_report import grasp_oracle, harvest_report
 
-        oracle = grasp_oracle(world) if world is not None else None
+        if oracle is None and world is not None:
+            oracle = grasp_oracle(world)
         judged = harvest_report(result, *truth, oracle)
         report |= {k: v for k, v in judged.items() if k != "sim_seconds"}
         report["mission_seconds"] = judged["sim_seconds"]

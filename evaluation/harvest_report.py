@@ -19,17 +19,20 @@ CLI alone) against what the robot decided and believed.
 
 from __future__ import annotations
 
+import logging
 import math
+import os
+import threading
 from collections.abc import Callable
 
 import numpy as np
-from scipy.stats import spearmanr
 
 from schemas.harvest import FruitOutcome
 from schemas.mission import MissionResult
 from schemas.sim import FruitTruth
 
 MATCH_M = 0.05
+LOWEST_PRIORITY = 19  # nice
 PAPER_TABLE_3 = {  # section 5.4, Table 3
     "basic": {"success_rate": 0.66, "sim_seconds": 596.06},
     "rm": {"success_rate": 0.58, "sim_seconds": 413.65},
@@ -132,8 +135,23 @@ def _spearman(attempts, in_bin: set[str]) -> float | None:
     outcomes = [float(match in in_bin) for o, match, _ in attempts if o.hi is not None]
     if len(his) < 3 or len(set(outcomes)) < 2 or len(set(his)) < 2:
         return None
-    rho = spearmanr(his, outcomes).statistic
-    return None if math.isnan(rho) else round(float(rho), 4)
+    rho = spearman_rho(np.array(his, float), np.array(outcomes, float))
+    return None if math.isnan(rho) else round(rho, 4)
+
+
+def spearman_rho(a: np.ndarray, b: np.ndarray) -> float:
+    """Spearman's rank correlation, ties at their mean rank (numpy: scipy.stats cost every
+    demo's report 1.3 s to import)."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return float(np.corrcoef(_ranks(a), _ranks(b))[0, 1])
+
+
+def _ranks(values: np.ndarray) -> np.ndarray:
+    order = np.argsort(values, kind="stable")
+    _, first, counts = np.unique(values[order], return_index=True, return_counts=True)
+    ranks = np.empty(len(values))
+    ranks[order] = np.repeat(first + (counts + 1) / 2, counts)  # 1-based, mean over a tie
+    return ranks
 
 
 def grasp_oracle(world) -> Callable[[str], set[str]]:
@@ -148,5 +166,35 @@ def grasp_oracle(world) -> Callable[[str], set[str]]:
         stop = next(t for t in world.trees if t.id == tree_id).nominal_stop
         return {f.id for f in world.fruits if f.tree_id == tree_id
                 and check((stop.x, stop.y, stop.yaw), np.array(f.position))}
+
+    return feasible
+
+
+def grasp_oracle_in_background(world) -> Callable[[str], set[str]]:
+    """`grasp_oracle`'s verdicts on every tree, worked out on a daemon thread at the lowest CPU
+    priority (while a mission runs, in time the fleet leaves idle: its report then waits for
+    none of it); `feasible` waits for them, and works out itself any the thread could not."""
+    verdicts: dict[str, set[str]] = {}
+    done = threading.Event()
+
+    def work() -> None:
+        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), LOWEST_PRIORITY)
+        try:
+            feasible = grasp_oracle(world)
+            for tree in world.trees:
+                verdicts[tree.id] = feasible(tree.id)
+        except Exception:  # the report works it out again, and meets the error there
+            logging.getLogger(__name__).warning("the grasp oracle's thread failed",
+                                                exc_info=True)
+        finally:
+            done.set()
+
+    threading.Thread(target=work, name="grasp-oracle", daemon=True).start()
+
+    def feasible(tree_id: str) -> set[str]:
+        done.wait()
+        if tree_id not in verdicts:  # the thread failed: its error comes again, here
+            verdicts[tree_id] = grasp_oracle(world)(tree_id)
+        return verdicts[tree_id]
 
     return feasible

@@ -21,11 +21,22 @@ from __future__ import annotations
 
 import math
 
-from evaluation.harvest_report import harvest_report
+import numpy as np
+import pytest
+from scipy.stats import spearmanr
+
+import evaluation.harvest_report as report_module
+from evaluation.harvest_report import (
+    grasp_oracle,
+    grasp_oracle_in_background,
+    harvest_report,
+    spearman_rho,
+)
 from schemas.geometry import Pose2D, Vector3
 from schemas.harvest import FruitOutcome
 from schemas.mission import MissionResult, StopReport
 from schemas.sim import FruitTruth
+from services.sim.worldgen import generate_world
 
 WHERE = {"a": (1.0, -0.5, 1.0), "b": (1.2, -0.5, 1.2), "c": (1.4, -0.5, 1.0),
          "d": (0.8, -0.5, 1.4), "e": (4.0, -0.5, 1.0), "f": (4.2, -0.5, 1.2),
@@ -133,3 +144,34 @@ def test_without_an_oracle_or_an_attempt_there_is_no_recall_or_precision() -> No
     assert (report["attempts"], report["precision"], report["detected"]) == (0, None, 1)
     assert report["recall"] == 0.0  # {a, b, d} were feasible, none was harvested
     assert report["paper"] == {"success_rate": 0.66, "sim_seconds": 596.06}  # Table 3, basic
+
+
+def test_spearman_rho_is_scipys_with_ties_and_without() -> None:
+    rng = np.random.default_rng(2)
+    for n in (3, 7, 40):
+        for a, b in ((rng.random(n), rng.random(n)),
+                     (rng.integers(0, 4, n).astype(float), rng.integers(0, 2, n).astype(float))):
+            if len(set(b)) < 2 or len(set(a)) < 2:
+                continue
+            assert spearman_rho(a, b) == pytest.approx(spearmanr(a, b).statistic, abs=1e-12)
+    assert math.isnan(spearman_rho(np.ones(4), np.arange(4.0)))  # no spread: no rank order
+
+
+def test_the_oracle_worked_out_in_the_background_is_the_oracles(monkeypatch) -> None:
+    world = generate_world(11)
+    world = world.model_copy(update={"trees": world.trees[:2], "fruits": [
+        f for f in world.fruits if f.tree_id in {t.id for t in world.trees[:2]}]})
+    direct = grasp_oracle(world)
+    expected = {t.id: direct(t.id) for t in world.trees}
+    feasible = set().union(*expected.values())
+    assert 0 < len(feasible) < len(world.fruits)
+    assert {t.id: grasp_oracle_in_background(world)(t.id) for t in world.trees} == expected
+    failing = iter([RuntimeError("the thread's try fails")])
+
+    def flaky(w):
+        for error in failing:
+            raise error
+        return grasp_oracle(w)
+
+    monkeypatch.setattr(report_module, "grasp_oracle", flaky)
+    assert {t.id: grasp_oracle_in_background(world)(t.id) for t in world.trees} == expected
