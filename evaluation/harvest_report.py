@@ -21,18 +21,17 @@ from __future__ import annotations
 
 import logging
 import math
-import os
 import threading
 from collections.abc import Callable
 
 import numpy as np
 
+from fabric.service import lowest_priority_for_this_thread
 from schemas.harvest import FruitOutcome
 from schemas.mission import MissionResult
 from schemas.sim import FruitTruth
 
 MATCH_M = 0.05
-LOWEST_PRIORITY = 19  # nice
 PAPER_TABLE_3 = {  # section 5.4, Table 3
     "basic": {"success_rate": 0.66, "sim_seconds": 596.06},
     "rm": {"success_rate": 0.58, "sim_seconds": 413.65},
@@ -178,7 +177,7 @@ def grasp_oracle_in_background(world) -> Callable[[str], set[str]]:
     done = threading.Event()
 
     def work() -> None:
-        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), LOWEST_PRIORITY)
+        lowest_priority_for_this_thread()
         try:
             feasible = grasp_oracle(world)
             for tree in world.trees:

@@ -94,14 +94,20 @@ def run_service(name: str, config_model: type[C], service: Callable[[Node, C], S
     return 0
 
 
+def lowest_priority_for_this_thread() -> None:
+    """Run the calling thread at the lowest CPU priority (Linux gives each thread its own): it
+    then takes only time the others leave idle."""
+    os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), LOWEST_PRIORITY)
+
+
 def import_in_background(modules: Sequence[str]) -> threading.Thread:
-    """Import `modules` on a daemon thread at the lowest CPU priority (Linux gives each thread
-    its own), so that it takes only time the fleet leaves idle. A module the service imports
+    """Import `modules` on a daemon thread at the lowest CPU priority, so that it takes only
+    time the fleet leaves idle. A module the service imports
     meanwhile waits on Python's import lock for this thread; one that fails to import here fails
     again, with its error, where the service imports it."""
 
     def load() -> None:
-        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), LOWEST_PRIORITY)
+        lowest_priority_for_this_thread()
         began = time.monotonic()
         for module in modules:
             try:
