@@ -102,9 +102,9 @@ def lowest_priority_for_this_thread() -> None:
 
 def import_in_background(modules: Sequence[str]) -> threading.Thread:
     """Import `modules` on a daemon thread at the lowest CPU priority, so that it takes only
-    time the fleet leaves idle. A module the service imports
-    meanwhile waits on Python's import lock for this thread; one that fails to import here fails
-    again, with its error, where the service imports it."""
+    time the fleet leaves idle. A module the service imports meanwhile waits on Python's import
+    lock for this thread; one that fails to import here fails again, with its error, where the
+    service imports it."""
 
     def load() -> None:
         lowest_priority_for_this_thread()
