@@ -33,6 +33,10 @@ class HarvestGoal(Strict):
     views: list[int] | None = Field(
         default=None, max_length=64, description="Look from only these of the service's views "
         "(indices, in this order: a view station's); None: as the service chooses")
+    base_after_sim_s: float | None = Field(
+        default=None, ge=0, description="Begin from a base state at least this new (when "
+        "navigation found the stop reached): one that comes late from the last metres or the "
+        "last turn is not the stop's pose")
 
 
 class HarvestFeedback(Strict):

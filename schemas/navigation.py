@@ -32,6 +32,9 @@ class NavigateResult(Strict):
     yaw_error_deg: float
     path_length_m: float
     sim_seconds: float
+    sim_time: float | None = Field(default=None, ge=0,
+                                   description="The simulated time of the base state final_pose "
+                                               "is from")
 
 
 class Path(Message):

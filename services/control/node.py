@@ -47,6 +47,9 @@ REQUIRED_SERVICES = ("sim", "navigation")  # a tour cannot start without them
 LIVELINESS_GRACE_S = 1.0  # how long a goal waits for a service's token before it is refused
 HARVESTERS = ("perception", "harvest")  # nor a harvest without these
 POSE_WAIT_S = 5.0  # wall seconds control waits for a first base state before it is ready
+# wall seconds the pose a stop is judged by may take to catch up with the state navigation
+# ended the goal on (unpaced, one that lags by a few ms is decimetres behind)
+SETTLED_WAIT_S = 2.0
 
 
 class ControlService:
@@ -57,6 +60,9 @@ class ControlService:
         self._world = load_world(config.world)
         self._lock = threading.Lock()
         self._pose: Pose2D | None = None
+        self._pose_time = -1.0  # the sim time of the base state self._pose is from
+        self._pose_changed = threading.Condition(self._lock)
+        self._settled_sim_s: float | None = None  # when the last drive ended, for the harvest
         self._posed = threading.Event()
         self._sim_time = 0.0
         self._base_states = node.subscribe(node.keys.base_state, BaseState, self._on_base_state)
@@ -92,7 +98,8 @@ class ControlService:
 
     def _on_base_state(self, message: BaseState) -> None:
         with self._lock:
-            self._pose = message.pose
+            self._pose, self._pose_time = message.pose, message.sim_time
+            self._pose_changed.notify_all()
         self._posed.set()
 
     def _on_clock(self, message: Clock) -> None:
@@ -259,7 +266,7 @@ class ControlService:
     def _harvest_once(self, goal: ServerGoal, report: StopReport, forget: bool,
                       fruit_ids: list[str] | None, views: list[int] | None) -> StopReport:
         request = HarvestGoal(system=goal.goal.system, fruit_ids=fruit_ids, forget=forget,
-                              views=views)
+                              views=views, base_after_sim_s=self._settled_sim_s)
         try:
             handle = self._harvest.send_goal(request)
         except GoalRejected as exc:
@@ -329,8 +336,13 @@ class ControlService:
         started = self._sim_time
         log.info("stop %d/%d: %s at %s", index + 1, count, stop.tree_id, stop.target)
         drive = self._drive(goal, stop, relay)
+        settled = drive.settled_sim_s
         with self._lock:
-            pose = self._pose
+            if settled is not None and not self._pose_changed.wait_for(
+                    lambda: self._pose_time >= settled, SETTLED_WAIT_S):
+                log.warning("no base state from sim time %.2f s within %g s: judging the stop by "
+                            "the one from %.2f s", settled, SETTLED_WAIT_S, self._pose_time)
+            pose, self._settled_sim_s = self._pose, settled
         assert pose is not None  # the goal was validated only once a pose had come
         position_error, yaw_error = stop_errors(pose, stop.target)
         reached = (drive.status is GoalStatus.SUCCEEDED
@@ -392,7 +404,8 @@ class ControlService:
                     return Drive(GoalStatus.CANCELED, "mission canceled")
                 return Drive(GoalStatus.CANCELED, "navigation timed out", FailureCode.TIMEOUT)
         result = handle.result(timeout=1.0)
-        return Drive(result.status, result.reason, result.code)
+        return Drive(result.status, result.reason, result.code,
+                     None if result.result is None else result.result.sim_time)
 
 
 def _cancel_orphan(client: ActionClient) -> None:

@@ -31,6 +31,7 @@ class Drive(NamedTuple):
     status: GoalStatus
     reason: str = ""
     code: FailureCode | None = None
+    settled_sim_s: float | None = None  # the sim time of the state the goal ended on
 
 
 def orphaned(code: FailureCode | None) -> bool:

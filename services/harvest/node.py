@@ -62,6 +62,9 @@ SHOULDER_IN_LINK0 = np.array([0.0, 0.0, description.SHOULDER_HEIGHT_IN_LINK0])
 # Solvers first needed at a tree, not at start (1.5 s of imports; the harvest is the fleet's last
 # to be ready without them): their modules import them where used, and these load once it serves
 PRELOAD = ("toppra", "toppra.algorithm", "toppra.constraint", "sklearn.cluster")
+# wall seconds a goal waits for the base state its stop was reached on (unpaced, one that lags
+# by a few ms is decimetres or degrees behind: the picks would aim beside the fruits)
+SETTLED_WAIT_S = 2.0
 
 
 class HarvestService:
@@ -99,10 +102,20 @@ class HarvestService:
         return None if ready else "no joint or base state from the simulator yet"
 
     # --- harvesting
+    def _settled_base(self, after_sim_s: float | None) -> Pose2D:
+        if after_sim_s is None:
+            base = self._robot.base()
+        else:
+            base, fresh = self._robot.base_after(after_sim_s, SETTLED_WAIT_S)
+            if not fresh:
+                log.warning("no base state from sim time %.2f s within %g s: harvesting from "
+                            "the latest", after_sim_s, SETTLED_WAIT_S)
+        assert base is not None  # the goal was accepted only once a base state had come
+        return base
+
     def _execute(self, goal: ServerGoal[HarvestGoal, HarvestFeedback]) -> HarvestResult:
         spent = MissionClock(self._config)
-        base = self._robot.base()
-        assert base is not None
+        base = self._settled_base(goal.goal.base_after_sim_s)
         arm = FabricArm(self._node, self._arm, self._robot, self._config, goal.cancel_requested)
         picker = Picker(PlanningScene(tree_obstacles(self._world.trees, base)),
                         np.array(self._config.drop_joints), MotionSettings(

@@ -25,4 +25,4 @@ def result(request: NavigateGoal, plan: Plan, state: BaseState, started: float) 
                and yaw_error <= request.yaw_tolerance_rad)
     return NavigateResult(reached=reached, final_pose=pose, position_error_m=position_error,
                           yaw_error_deg=math.degrees(yaw_error), path_length_m=plan.length_m,
-                          sim_seconds=state.sim_time - started)
+                          sim_seconds=state.sim_time - started, sim_time=state.sim_time)

@@ -135,6 +135,8 @@ def test_goal_around_an_obstacle_is_reached(rig: Rig) -> None:
     assert math.degrees(abs(wrap_angle(pose.yaw - AROUND_THE_CRATE.yaw))) <= 5.0
     assert result.position_error_m <= 0.05 and result.yaw_error_deg <= 2.0
     assert result.path_length_m > 7.0 and result.sim_seconds > 0
+    # the state the goal ended on: what the executor waits for before judging the stop
+    assert result.sim_time is not None and result.sim_time >= result.sim_seconds
     wait_for(lambda: rig.paths, what="the path")
     assert min(p.y for p in rig.paths[-1].poses) < -1.5 - 0.3 - 0.385  # passed outside the crate
     wait_for(lambda: any(f.phase == "done" for f in feedback), what="the last feedback")
