@@ -103,8 +103,8 @@ def add_parsers(subparsers) -> None:
                              "the GUI); default 0: unpaced, as fast as the machine goes while "
                              "something moves (1 with --gui)")
     launch.add_argument("--wind", choices=("none", "light", "moderate"), default=None,
-                        help="fruits sway on their stems in seeded gusts (the README's levels; "
-                             "default: the fleet file's, none)")
+                        help="fruits sway on their stems in seeded gusts (the levels: "
+                             "docs/simulation.md; default: the fleet file's, none)")
     launch.add_argument("--servo", choices=("on", "off"), default=None,
                         help="the pick's close look before it reaches in (default on)")
     launch.add_argument("--weights", type=weights, default=None, metavar="HI:RI:MI",

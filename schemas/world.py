@@ -28,7 +28,7 @@ from worldmap.shapes import Box, Circle
 
 WORLD_FORMAT = "orchard-world/1"
 
-# --- limits: what the fleet can run (documented in the README, "Faults and bad input")
+# --- limits: what the fleet can run (documented in docs/operations.md, "The world file's limits")
 MAX_WORLD_FILE_BYTES = 16 * 1024 * 1024  # a world at every count limit is about 1.5 MB
 MAX_TREES = 50
 MAX_FRUITS = 1000

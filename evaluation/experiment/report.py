@@ -129,8 +129,8 @@ def _estimate_section(title: str, rows: list[dict], paper: dict) -> list[str]:
     if not rows:
         return []
     lines = ["", f"## {title}", "",
-             "Classified from each world's exhaustive pass (basic in the lane alone; README, "
-             "Experiments): harvested, success and error rates of the world's fruits, "
+             "Classified from each world's exhaustive pass (basic in the lane alone; "
+             "docs/experiments.md): harvested, success and error rates of the world's fruits, "
              "precision, recall against what the pass harvested, estimated mission time.", "",
              "| configuration | percentile | harvested | success % | error % | precision % "
              "| recall % | time s | paper |", "|---|---|---|---|---|---|---|---|---|"]
@@ -173,7 +173,7 @@ def _table3_section(rows: list[dict], paired: list[dict]) -> list[str]:
         return []
     lines = ["", "## Table 3: basic, rm, irm", "",
              "Real missions; `lane` is the paper's protocol. Recall as the harvest report "
-             "defines it (README, Harvesting).", "",
+             "defines it (docs/experiments.md).", "",
              "| system | sides | worlds | harvested | success % | failed attempts | precision % "
              "| recall % | mission s | wall s | paper |", "|---" * 11 + "|"]
     for r in rows:

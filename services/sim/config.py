@@ -118,7 +118,7 @@ class SimConfig(Strict):
     lidar: LidarConfig = LidarConfig()
     wind: WindLevel = Field(
         default="none", description="Fruits sway on their stems in seeded gusts "
-                                    "(services/sim/wind.py; the levels in the README); the "
+                                    "(services/sim/wind.py; the levels in docs/simulation.md); the "
                                     "motion shows only in images and on the evaluation key")
     grasp_radius_m: float = Field(default=0.03, gt=0)
     arm_accel_limit: float = Field(default=ARM_MAX_ACCEL, gt=0,

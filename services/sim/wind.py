@@ -8,7 +8,7 @@ DAMPING: in steady state each gust component comes out scaled by the pendulum's 
 That makes the motion a closed form of the sim time: the same seed gives the same motion, and a
 restarted simulator needs no saved state to go on swaying. The sizes are then scaled so that the
 largest a fruit can be from rest is the level's amplitude (times a seeded share of it, since
-fruits on stiff spurs move less): the README justifies the levels' figures.
+fruits on stiff spurs move less): docs/simulation.md justifies the levels' figures.
 
 The centre moves on the pendulum's sphere: sideways by the horizontal sway h, up by
 L - sqrt(L^2 - h^2).

@@ -1,10 +1,12 @@
-"""Chaos in the middle of a harvest: a two-tree irm harvest (one lane), and kill -9 of one
-service the moment the simulator's log says the first fruit was grasped (the arm is carrying it
-to the bin). The supervisor brings the service back; the mission executor sends the stop's
-harvest again once it is back, and the run finishes, harvesting at least the no-fault run's
-count minus one fruit, never attempting a fruit already in the bin, with every recording
-readable. Control killed ends the run, which says how to go on: `orchard run --resume` finishes
-the mission from the executor's journal, reported as one mission."""
+"""Chaos in the middle of a harvest: irm on one tree in the paper's protocol (its lane stop,
+then the view and grasp stations it relocates to), and kill -9 of one service the moment the
+simulator's log says the first fruit was grasped (the arm is carrying it to the bin). The
+supervisor brings the service back; the mission executor sends the stop's harvest again once it
+is back, and the run finishes, harvesting at least the no-fault run's count minus one fruit,
+never attempting a fruit already in the bin, with every recording readable. Control killed ends
+the run, which says how to go on: `orchard run --resume` finishes the mission from the
+executor's journal, reported as one mission. Each victim gets a fleet of its own: a kill leaves
+the bin and the robot where the fault left them."""
 
 from __future__ import annotations
 
@@ -26,7 +28,7 @@ from tests.e2e.fleet_helpers import FLEET_SIZE, alive_pids, fleet_status, proces
 from tests.waiting import wait_for
 
 pytestmark = pytest.mark.e2e
-TREES = "tree1,tree2"
+TREE = "tree1"  # the no-fault run is the session's `lane_irm_tree1`
 GRASPED = "gripper grasp: ok=True"
 
 
@@ -49,11 +51,11 @@ def _twice_after_binned(report: dict, world: dict) -> list[str]:
     return twice
 
 
-def _harvest(tmp_path: Path, victim: str | None) -> tuple[dict, float | None]:
+def _harvest(tmp_path: Path, world: Path, victim: str) -> tuple[dict, float | None]:
     """The run's report, and how long the killed service took to come back."""
     endpoint, run_dir = f"tcp/127.0.0.1:{free_port()}", tmp_path / "run"
     up = subprocess.Popen(
-        [sys.executable, "-m", "cli", "up", "--endpoint", endpoint,
+        [sys.executable, "-m", "cli", "up", "--endpoint", endpoint, "--world", str(world),
          "--record", str(tmp_path / "chaos.mcap")], cwd=tmp_path, stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL)
     run, restart_s, recordings = None, None, []
@@ -63,17 +65,16 @@ def _harvest(tmp_path: Path, victim: str | None) -> tuple[dict, float | None]:
             90, "the fleet up")
         run = subprocess.Popen(
             [sys.executable, "-m", "cli", "run", "--system", "irm", "--sides", "lane",
-             "--trees", TREES, "--json", "--endpoint", endpoint, "--run-dir", str(run_dir)],
+             "--trees", TREE, "--json", "--endpoint", endpoint, "--run-dir", str(run_dir)],
             cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        if victim is not None:
-            sim_log = run_dir / "logs" / "sim.log"
-            wait_for(lambda: sim_log.exists() and GRASPED in sim_log.read_text(), 240,
-                     "the first fruit grasped")
-            os.kill(pids[victim], signal.SIGKILL)
-            killed = time.monotonic()
-            wait_for(lambda: alive_pids(fleet_status(endpoint, run_dir)).get(victim)
-                     not in (None, pids[victim]), 30, f"{victim} restarted")
-            restart_s = time.monotonic() - killed
+        sim_log = run_dir / "logs" / "sim.log"
+        wait_for(lambda: sim_log.exists() and GRASPED in sim_log.read_text(), 240,
+                 "the first fruit grasped")
+        os.kill(pids[victim], signal.SIGKILL)
+        killed = time.monotonic()
+        wait_for(lambda: alive_pids(fleet_status(endpoint, run_dir)).get(victim)
+                 not in (None, pids[victim]), 30, f"{victim} restarted")
+        restart_s = time.monotonic() - killed
         out, err = run.communicate(timeout=420)
         if victim == "control":  # the run ends; its journal says how to go on
             assert run.returncode == 1 and "orchard run --resume" in " ".join(err.split()), err
@@ -83,7 +84,6 @@ def _harvest(tmp_path: Path, victim: str | None) -> tuple[dict, float | None]:
         assert out.strip(), err[-3000:]
         report = last_json(out)
         report["exit"] = resumed.returncode if victim == "control" else run.returncode
-        world = next(p for p in (run_dir / "worlds").glob("*.json") if "surveyed" not in p.name)
         report["twice"] = _twice_after_binned(report, json.loads(world.read_text()))
         recordings = fleet_status(endpoint, run_dir).recordings
     finally:
@@ -98,15 +98,12 @@ def _harvest(tmp_path: Path, victim: str | None) -> tuple[dict, float | None]:
     return report, restart_s
 
 
-@pytest.fixture(scope="module")
-def no_fault(tmp_path_factory) -> dict:
-    return _harvest(tmp_path_factory.mktemp("no_fault"), None)[0]
-
-
 @pytest.mark.parametrize("victim", ["harvest", "perception", "sim", "navigation", "recorder",
                                     "control"])
-def test_a_harvest_survives_a_service_killed_mid_pick(tmp_path, no_fault, victim) -> None:
-    report, restart_s = _harvest(tmp_path, victim)
+def test_a_harvest_survives_a_service_killed_mid_pick(tmp_path, default_world, lane_irm_tree1,
+                                                      victim) -> None:
+    no_fault = lane_irm_tree1[0]
+    report, restart_s = _harvest(tmp_path, default_world, victim)
     failed = [o["reason"] for s in report["stops"] for o in s["outcomes"]
               if o["outcome"] == "failed"]
     print(f"{victim}: back in {restart_s:.1f} s; harvested {report['harvested']} against "
@@ -116,4 +113,5 @@ def test_a_harvest_survives_a_service_killed_mid_pick(tmp_path, no_fault, victim
     assert report["harvested"] >= no_fault["harvested"] - 1
     assert report["twice"] == []
     nominal = [(s["tree_id"], s["side"]) for s in report["stops"] if not s["station"]]
-    assert nominal == [("tree1", "lane"), ("tree2", "lane")]  # one mission, each stop once
+    assert nominal == [(TREE, "lane")]  # one mission, its stop once
+    assert any(s["station"] for s in report["stops"])  # and the relocation after the fault

@@ -11,21 +11,15 @@ from tests.e2e.conftest import last_json, orchard
 pytestmark = pytest.mark.e2e
 
 
-def _demo(tmp_path, system: str, recording) -> dict:
-    world = tmp_path / "w.json"
-    if not world.exists():
-        assert orchard("world", "generate", "--seed", "11", "--out", str(world)).returncode == 0
-    run = orchard("demo", "--system", system, "--sides", "lane", "--trees", "tree1", "--world",
-                  str(world), "--record", str(recording), "--json", cwd=tmp_path, timeout=420)
+def test_irm_looks_from_the_other_lane_and_harvests_more_than_rm(tmp_path, default_world,
+                                                                 lane_irm_tree1) -> None:
+    run = orchard("demo", "--system", "rm", "--sides", "lane", "--trees", "tree1", "--world",
+                  str(default_world), "--record", str(tmp_path / "rm.mcap"), "--json",
+                  cwd=tmp_path, timeout=420)
     assert run.returncode == 0, run.stderr[-3000:]
-    return last_json(run.stdout)
-
-
-def test_irm_looks_from_the_other_lane_and_harvests_more_than_rm(tmp_path) -> None:
-    rm = _demo(tmp_path, "rm", tmp_path / "rm.mcap")
+    rm = last_json(run.stdout)
     assert [s["station"] for s in rm["stops"]] == [False]
-    recording = tmp_path / "irm.mcap"
-    irm = _demo(tmp_path, "irm", recording)
+    irm, recording = lane_irm_tree1
     sides = [(s["side"], s["station"]) for s in irm["stops"]]
     assert sides[0] == ("lane", False) and ("far", True) in sides, sides
     assert irm["harvested"] > rm["harvested"], (irm["harvested"], rm["harvested"])

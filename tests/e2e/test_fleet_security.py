@@ -39,7 +39,7 @@ from tests.e2e.conftest import last_json, orchard
 from tests.e2e.fleet_helpers import FLEET_SIZE
 from tests.waiting import wait_for
 
-pytestmark = pytest.mark.e2e
+pytestmark = [pytest.mark.e2e, pytest.mark.xdist_group("fleet_security")]  # one fleet, one worker
 
 ROBOT = "husky1"  # the fleet file's
 KEYS = Keys(ROBOT)

@@ -17,7 +17,7 @@ from tests.e2e.conftest import last_json, orchard
 from tests.e2e.fleet_helpers import FLEET_SIZE, alive_pids, fleet_status, missions_started
 from tests.waiting import wait_for
 
-pytestmark = pytest.mark.e2e
+pytestmark = [pytest.mark.e2e, pytest.mark.xdist_group("mission_cancel")]  # one fleet, one worker
 
 INTO_THE_TOUR_S = 1.0
 

@@ -90,7 +90,7 @@ def test_killed_service_is_restarted_with_a_new_pid(supervisors) -> None:
     latency = time.monotonic() - killed_at
     assert after.restarts == 1 and running(after.pid)
     assert service(supervisor.status(), "b").restarts == 0
-    # not before its first backoff (0.5 s by default), and well within the 5 s the README promises
+    # not before its first backoff (0.5 s by default), and well within 5 s
     assert supervisor.fleet.services["a"].backoff_s <= latency < 5.0, latency
 
 

@@ -32,7 +32,7 @@ def test_the_simulated_camera_then_its_mount_are_calibrated(seed, tmp_path) -> N
         calibration = calibrate_camera_session(session, views=CAMERA_VIEWS, seed=seed)
         camera = CameraReport(calibration, truth.latest(), CAMERA_VIEWS)
         write_camera_info(path, CameraInfo.from_calibration(calibration, "camera_color"))
-        info = read_camera_info(path)  # hand-eye PnPs with the file, as the README's flow does
+        info = read_camera_info(path)  # hand-eye PnPs with the file, as the calibration flow does
         run = calibrate_hand_eye_session(session, 12, info.camera_matrix, info.distortion,
                                          seed=seed)
         hand_eye = HandEyeReport.of(run, truth.latest())

@@ -1,5 +1,5 @@
-"""The base planner's constants, every one the paper's text lost chosen here (README section
-"Inverse reachability and base placement" says why)."""
+"""The base planner's constants, every one the paper's text lost chosen here (docs/reachability.md,
+"Constants the paper's text lost", says why)."""
 
 from __future__ import annotations
 

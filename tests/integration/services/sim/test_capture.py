@@ -82,16 +82,14 @@ def test_a_capture_flood_keeps_the_simulation_near_its_factor(sim_service) -> No
             stop.wait(0.02)
 
     threads = [threading.Thread(target=flood) for _ in range(2)] + [threading.Thread(target=turn)]
-    # Measured on this 2-core machine, the client flooding from this process (its threads share
-    # the simulator's interpreter lock and cores, as a peer elsewhere would not), 2 s windows:
-    # at 0.5, renders held the loop 0.38-0.51 of the wall time and the simulation kept 4.3-5.5x
-    # busy or not, so the target 0.8 * 5 is asserted there. At the default share what the loop
-    # makes of its 20 % depends on the machine: 4.8-5.0x idle, 1.6-5.3x with the other core busy
-    # (a second pytest worker), 1.4-2.1x on a slower host whose renders took ~0.2 s. There the
-    # share is the limiter's guarantee (asserted in every window) and the factor only has to show
-    # the loop still steps in the time left to it: half of (1 - share) * 5, the best of up to
-    # three windows (load comes and goes).
-    least = 0.8 * 5 if share <= 0.5 else 0.5 * (1 - share) * 5
+    # What the loop makes of the time renders leave it depends on the machine and its load (the
+    # client floods from this process, sharing the simulator's interpreter lock and cores as a
+    # peer elsewhere would not): at a share of 0.5 on a 2-core machine 4.3-5.5x idle, 1.5-2.8x
+    # beside a second pytest worker; at the default 20 %, 1.4-5.3x. The share is the limiter's
+    # guarantee (asserted in every window); the factor only has to show the loop still steps in
+    # the time left to it: half of (1 - share) * 5, the best of up to three windows (load comes
+    # and goes). How fast it steps is benchmarks/pace.py's to measure, not a test's.
+    least = 0.5 * (1 - share) * 5
     stats, factors = service._stats, []
     took: list[float] = []  # every render's wall seconds, as the limiter is told them
     told = service._limiter.rendered
