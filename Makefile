@@ -24,17 +24,20 @@ CORE_MATH := services/harvest/arm/kinematics.py services/harvest/arm/ik.py \
 $(STAMP): pyproject.toml
 	test -x $(PY) || python3 -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[$(EXTRAS)]'
+	# no byte-compiling of every installed file (a third of the set-up): imports compile
+	# what they use, once
+	$(PY) -m pip install --quiet --no-compile -e '.[$(EXTRAS)]'
 	touch $(STAMP)
 
 demo: $(STAMP)
 	$(VENV)/bin/orchard demo --system irm
 
-# unit and integration in two workers (about half the time on two cores); the e2e tier starts
-# whole fleets, each wanting the machine, so it runs alone
+# unit and integration in two workers; then the e2e tier in two, after them (its fleets want
+# the cores the others would take). A module that shares one fleet among its tests keeps them on
+# one worker (its xdist_group); what two modules share is made once (tests/e2e/conftest.py).
 test: $(STAMP)
 	$(PY) -m pytest -q -n 2 tests/unit tests/integration
-	$(PY) -m pytest -q tests/e2e
+	$(PY) -m pytest -q -n 2 --dist loadgroup tests/e2e
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
