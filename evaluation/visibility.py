@@ -25,8 +25,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-import description
 from evaluation.labelled_views import LabelRule, label_view
+from schemas import footprint
+from schemas.footprint import FOOTPRINT_MARGIN_M
 from schemas.geometry import Pose2D
 from schemas.world import Tree, World
 from services.harvest.arm.kinematics import arm_kinematics
@@ -35,7 +36,6 @@ from services.harvest.pick.station_check import station_grasp_check
 from services.harvest.placement.ik_search import IkSearch, facing_poses
 from services.sim.config import SimConfig
 from services.sim.simulator import Simulator
-from worldmap import FOOTPRINT_MARGIN_M
 from worldmap.footprint import Footprint
 from worldmap.grid import grid_from_world
 
@@ -72,8 +72,8 @@ class Ceiling:
 
 
 def _footprint(world: World) -> Footprint:
-    return Footprint(grid_from_world(world, GRID_M), description.FOOTPRINT_LENGTH,
-                     description.FOOTPRINT_WIDTH, FOOTPRINT_MARGIN_M)
+    return Footprint(grid_from_world(world, GRID_M), footprint.FOOTPRINT_LENGTH,
+                     footprint.FOOTPRINT_WIDTH, FOOTPRINT_MARGIN_M)
 
 
 def sweep_bases(world: World, tree: Tree, offsets_m=OFFSETS_M,

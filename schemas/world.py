@@ -19,12 +19,11 @@ from typing import Annotated, Any, Literal, Self
 
 from pydantic import AfterValidator, Field, ValidationError, model_validator
 
-from description import FOOTPRINT_LENGTH, FOOTPRINT_WIDTH
 from schemas.base import Strict
+from schemas.footprint import FOOTPRINT_LENGTH, FOOTPRINT_MARGIN_M, FOOTPRINT_WIDTH
 from schemas.geometry import Pose2D, wrap_angle
+from schemas.shapes import Box, Circle
 from schemas.text import read_text_file, shorten
-from worldmap import FOOTPRINT_MARGIN_M
-from worldmap.shapes import Box, Circle
 
 WORLD_FORMAT = "orchard-world/1"
 

@@ -8,12 +8,12 @@ from typing import Literal
 from pydantic import Field, field_validator
 
 from schemas.base import Strict
+from schemas.footprint import FOOTPRINT_MARGIN_M
 from services.harvest.pick.servo import ServoSettings
 from services.harvest.placement.ik_search import IkSearch
 from services.harvest.reach.cache import DEFAULT_MAP_PATH
 from services.harvest.reach.criterion import MapCriterion
 from services.harvest.views.config import ViewConfig
-from worldmap import FOOTPRINT_MARGIN_M
 
 # Over the bin on the Husky's rear, tcp pointing down, 0.25 m above its rim (least squares on
 # the URDF's kinematics near the stow pose; the simulator judges each release: bin or ground).

@@ -11,7 +11,8 @@ from description import (
     MAX_LINEAR_SPEED,
 )
 from schemas.base import Strict
-from worldmap import FOOTPRINT_MARGIN_M, GRID_RESOLUTION_M
+from schemas.footprint import FOOTPRINT_MARGIN_M
+from worldmap import GRID_RESOLUTION_M
 
 
 class FollowerConfig(Strict):

@@ -11,11 +11,12 @@ import logging
 import math
 import time
 
-from description import BASE_FRAME, FOOTPRINT_LENGTH, FOOTPRINT_WIDTH
+from description import BASE_FRAME
 from fabric.action import Aborted, ActionServer, ServerGoal
 from fabric.node import Node, Rejected
 from schemas.base import Time
 from schemas.failure import FailureCode
+from schemas.footprint import FOOTPRINT_LENGTH, FOOTPRINT_WIDTH
 from schemas.geometry import Pose2D, Twist2D, compose
 from schemas.navigation import (
     GridView,

@@ -1,7 +1,7 @@
 """What the Husky's footprint at a pose runs into: the world's trunks, obstacles (posts, crates) and
 edges. The simulator refuses any base step into one of them and reports the contact.
 
-The tests are exact in the plane (`worldmap.shapes`, the world file's own start check's), so a
+The tests are exact in the plane (`schemas.shapes`, the world file's own start check's), so a
 world that passes `orchard world check` never starts the robot in contact. Each step tests only
 the shapes near the base: the list is rebuilt once the base has moved `reach_m` from where it was
 made.
@@ -12,12 +12,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from description import FOOTPRINT_LENGTH, FOOTPRINT_WIDTH
+from schemas.footprint import FOOTPRINT_LENGTH, FOOTPRINT_WIDTH
 from schemas.geometry import Pose2D
+from schemas.shapes import Box, Circle
 from schemas.world import World
 from worldmap.footprint import Contact
 from worldmap.grid import MAP_EDGE
-from worldmap.shapes import Box, Circle
 
 
 @dataclass(frozen=True)

@@ -20,9 +20,9 @@ import numpy as np
 from description import (
     ARM_MOUNT_XYZ,
     BASE_LINK_HEIGHT,
-    FOOTPRINT_LENGTH,
     SHOULDER_HEIGHT_IN_LINK0,
 )
+from schemas.footprint import FOOTPRINT_LENGTH
 from schemas.geometry import Pose2D
 from schemas.world import Bounds, Branch, Canopy, Fruit, Leaf, Obstacle, Tree, Trunk, World
 

@@ -90,6 +90,23 @@ def test_no_service_imports_another_services_package() -> None:
     assert not {name: targets for name, targets in foreign.items() if targets}
 
 
+def _contract_leaves(graph: dict[str, set[str]]) -> dict[str, list[str]]:
+    """What each module of `schemas` imports of ours outside it: the contract every service
+    imports stands on nothing else of ours."""
+    leaves = {name: sorted(t for t in targets if _top(t) != "schemas")
+              for name, targets in graph.items() if _top(name) == "schemas"}
+    return {name: targets for name, targets in leaves.items() if targets}
+
+
+def test_the_contract_imports_no_other_package_of_ours() -> None:
+    assert _contract_leaves(GRAPH) == {}
+
+
+def test_the_contract_rule_sees_a_planted_import() -> None:
+    planted = {**GRAPH, "schemas.world": GRAPH["schemas.world"] | {"worldmap.grid"}}
+    assert _contract_leaves(planted) == {"schemas.world": ["worldmap.grid"]}
+
+
 def test_libraries_outside_services_import_no_service() -> None:
     for name in MODULES:
         if _top(name) in LIBRARIES:

@@ -24,7 +24,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from description import BASE_LINK_HEIGHT, FOOTPRINT_LENGTH, FOOTPRINT_WIDTH
+from description import BASE_LINK_HEIGHT
+from schemas.footprint import FOOTPRINT_LENGTH, FOOTPRINT_WIDTH
 from schemas.world import World
 from services.harvest.arm.kinematics import ArmKinematics
 from services.harvest.placement.config import BasePlanConfig

@@ -8,7 +8,8 @@ from typing import Literal
 from pydantic import Field
 
 from schemas.base import Strict
-from worldmap import FOOTPRINT_MARGIN_M, GRID_RESOLUTION_M
+from schemas.footprint import FOOTPRINT_MARGIN_M
+from worldmap import GRID_RESOLUTION_M
 
 
 class BasePlanConfig(Strict):

@@ -19,7 +19,7 @@ import numpy as np
 from matplotlib.patches import Circle, Polygon
 from scipy.spatial import ConvexHull, QhullError
 
-from description import FOOTPRINT_LENGTH, FOOTPRINT_WIDTH
+from schemas.footprint import FOOTPRINT_LENGTH, FOOTPRINT_WIDTH
 from schemas.world import World
 from services.harvest.placement.fruits_and_stations import BasePlan, FruitTarget
 from services.harvest.reach.plot import save_figure

@@ -11,6 +11,7 @@ import pytest
 from pybullet_utils.bullet_client import BulletClient
 
 import description
+from schemas import footprint
 from schemas.sim import ARM_JOINTS
 
 pytestmark = pytest.mark.integration
@@ -112,7 +113,7 @@ def test_stow_pose_is_within_limits_low_and_collision_free(robot) -> None:
     arm = [name for name in links if group[name] != "base_link"]
     top = max(client.getAABB(body, links[name])[1][2] for name in arm)
     assert top <= 1.1
-    half_length = description.FOOTPRINT_LENGTH / 2
+    half_length = footprint.FOOTPRINT_LENGTH / 2
     for name in arm:  # folded over the base, not hanging out in front of it
         low, high = client.getAABB(body, links[name])
         assert -half_length <= low[0] and high[0] <= half_length + 0.01, name

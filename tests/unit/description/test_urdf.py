@@ -6,6 +6,7 @@ from __future__ import annotations
 import pytest
 
 import description
+from schemas import footprint
 
 
 def test_urdf_agrees_with_description_figures() -> None:
@@ -14,7 +15,7 @@ def test_urdf_agrees_with_description_figures() -> None:
     assert joints["arm_mount"].parent == description.BASE_FRAME
     assert joints["tcp_joint"].xyz == (0.0, 0.0, 0.06)
     chassis = description.collision_box(description.BASE_FRAME)
-    assert chassis.size[:2] == (description.FOOTPRINT_LENGTH, description.FOOTPRINT_WIDTH)
+    assert chassis.size[:2] == (footprint.FOOTPRINT_LENGTH, footprint.FOOTPRINT_WIDTH)
     wheel_z = joints["front_left_wheel_joint"].xyz[2]
     wheel_centre_height = wheel_z + description.BASE_LINK_HEIGHT
     assert wheel_centre_height == pytest.approx(description.WHEEL_RADIUS, abs=1e-3)

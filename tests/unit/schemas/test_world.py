@@ -232,7 +232,7 @@ def test_a_nominal_stop_inside_a_trunk_is_refused() -> None:
 
 
 def test_a_nominal_stop_whose_footprint_touches_a_trunk_is_refused() -> None:
-    from description import FOOTPRINT_LENGTH
+    from schemas.footprint import FOOTPRINT_LENGTH
 
     data = _world_dict()
     tree = data["trees"][0]
@@ -267,7 +267,7 @@ def test_a_trunk_outside_the_bounds_is_refused() -> None:
 
 
 def test_the_footprint_checks_are_exact_where_shapes_just_miss() -> None:
-    from description import FOOTPRINT_WIDTH
+    from schemas.footprint import FOOTPRINT_WIDTH
     from schemas.world import STOP_CLEARANCE_M
 
     data = _world_dict()

@@ -7,8 +7,8 @@ import math
 
 import numpy as np
 
-from description import FOOTPRINT_LENGTH, FOOTPRINT_WIDTH
 from schemas.base import Header, Time
+from schemas.footprint import FOOTPRINT_LENGTH, FOOTPRINT_WIDTH
 from schemas.geometry import Pose2D
 from schemas.sim import LaserScan
 from schemas.world import Bounds, Canopy, Fruit, Obstacle, Tree, Trunk, World

@@ -5,11 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from description import FOOTPRINT_LENGTH, FOOTPRINT_WIDTH
+from schemas.footprint import FOOTPRINT_LENGTH, FOOTPRINT_MARGIN_M, FOOTPRINT_WIDTH
 from schemas.geometry import Pose2D
 from services.control.tour import plan_tour, stop_errors
 from services.sim.worldgen import generate_world
-from worldmap import FOOTPRINT_MARGIN_M
 from worldmap.footprint import Footprint
 from worldmap.grid import grid_from_world
 

@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from description import FOOTPRINT_LENGTH, FOOTPRINT_WIDTH
+from schemas.footprint import FOOTPRINT_LENGTH, FOOTPRINT_WIDTH
 from schemas.geometry import Pose2D
 from schemas.world import Bounds, Obstacle, World
 from services.navigation.planner import (

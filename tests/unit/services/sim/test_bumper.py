@@ -10,7 +10,7 @@ import time
 
 import pytest
 
-import description
+from schemas import footprint
 from schemas.geometry import Pose2D
 from schemas.world import Obstacle
 from services.sim.bumper import Bumper
@@ -18,8 +18,8 @@ from services.sim.drive import DiffDrive
 from tests.sim_worlds import one_tree_world
 from worldmap.grid import MAP_EDGE
 
-HALF_LENGTH = description.FOOTPRINT_LENGTH / 2
-HALF_WIDTH = description.FOOTPRINT_WIDTH / 2
+HALF_LENGTH = footprint.FOOTPRINT_LENGTH / 2
+HALF_WIDTH = footprint.FOOTPRINT_WIDTH / 2
 POST = Obstacle(id="post1", center=(-2.0, 0.0, 0.5), size=(0.2, 0.2, 1.0), yaw=0.3)
 
 

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from description import FOOTPRINT_LENGTH, FOOTPRINT_WIDTH
+from schemas.footprint import FOOTPRINT_LENGTH, FOOTPRINT_WIDTH
 from services.harvest.arm import ik
 from services.harvest.placement.planner import PlanningMaps, plan_bases
 from tests.placement_plans import SEEDS, plan_worlds

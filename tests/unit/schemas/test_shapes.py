@@ -7,7 +7,7 @@ import math
 
 import pytest
 
-from worldmap.shapes import Box, Circle
+from schemas.shapes import Box, Circle
 
 UNIT = Box.at(0.0, 0.0, 0.0, 1.0, 0.5)  # 2 m by 1 m, along x
 
