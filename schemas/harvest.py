@@ -25,11 +25,18 @@ MAX_FRUITS_PER_GOAL = 200
 class HarvestGoal(Strict):
     system: System = Field(description="basic: every fruit in the reach sphere; rm and irm: "
                                        "only fruits whose composite score clears the threshold")
+    tree_id: Id = Field(description="The tree harvested: its canopy record says which views "
+                                    "are worth taking")
     fruit_ids: list[Id] | None = Field(
         default=None, max_length=MAX_FRUITS_PER_GOAL,
         description="Only these perceived fruits (a station planned for them); None: all")
-    forget: bool = Field(default=False, description="A new tree: perception forgets the fruits "
-                                                    "it fused, the harvest those it tried")
+    new_tree: bool = Field(default=False, description="The first goal at this tree, or from "
+                           "its other lane: perception forgets the fruits it fused (the last "
+                           "tree's), the harvest those it tried")
+    retry: bool = Field(default=False, description="Sent again after a service restarted under "
+                        "the last: perception forgets what it fused (what went to the bin is "
+                        "no longer there to be seen; a restarted one's fruits have new ids), "
+                        "the harvest what it tried")
     views: list[int] | None = Field(
         default=None, max_length=64, description="Look from only these of the service's views "
         "(indices, in this order: a view station's); None: as the service chooses")

@@ -177,7 +177,7 @@ class ControlService:
             report = self._visit(goal, index, len(stops), stop, look=not harvesting)
             reports.append(report)
             if harvesting and report.reached:
-                reports[-1] = self._harvest_here(goal, report, forget=True)
+                reports[-1] = self._harvest_here(goal, report, new_tree=True)
                 if mission.system == "irm":
                     reports += self._harvest_stations(goal, index, len(stops), reports[-1])
             if seeking and report.reached:
@@ -235,18 +235,21 @@ class ControlService:
                              look=False).model_copy(update={"station": True})
         if not report.reached:
             return [report]
-        report = self._harvest_here(goal, report, forget=far, views=station.views)
+        report = self._harvest_here(goal, report, new_tree=far, views=station.views)
         return [report, *self._harvest_stations(goal, index, count, report)]
 
-    def _harvest_here(self, goal: ServerGoal, report: StopReport, forget: bool,
+    def _harvest_here(self, goal: ServerGoal, report: StopReport, new_tree: bool,
                       fruit_ids: list[str] | None = None,
                       views: list[int] | None = None) -> StopReport:
         """Ask the harvest service to pick here; the report with its outcomes. A harvest lost
-        to a restart is sent again once the services are back, a bounded number of times,
-        perceiving afresh (`forget`): the restarted harvest knows nothing of what it tried, and
-        what is in the bin is no longer on the tree to be seen."""
+        to a restart is sent again once the services are back, a bounded number of times, as
+        a retry (perceiving afresh: the restarted harvest knows nothing of what it tried, and
+        what is in the bin is no longer on the tree to be seen)."""
         for attempt in range(self._config.harvest_retries + 1):
-            done = self._harvest_once(goal, report, forget or attempt > 0, fruit_ids, views)
+            done = self._harvest_once(goal, report, HarvestGoal(
+                system=goal.goal.system, tree_id=report.tree_id, fruit_ids=fruit_ids,
+                new_tree=new_tree, retry=attempt > 0, views=views,
+                base_after_sim_s=self._settled_sim_s))
             if (not harvest_met_a_restart(done.code) or goal.cancel_requested.is_set()
                     or attempt == self._config.harvest_retries):
                 return done
@@ -263,10 +266,8 @@ class ControlService:
                 return done
         raise AssertionError("unreachable")
 
-    def _harvest_once(self, goal: ServerGoal, report: StopReport, forget: bool,
-                      fruit_ids: list[str] | None, views: list[int] | None) -> StopReport:
-        request = HarvestGoal(system=goal.goal.system, fruit_ids=fruit_ids, forget=forget,
-                              views=views, base_after_sim_s=self._settled_sim_s)
+    def _harvest_once(self, goal: ServerGoal, report: StopReport,
+                      request: HarvestGoal) -> StopReport:
         try:
             handle = self._harvest.send_goal(request)
         except GoalRejected as exc:
@@ -321,7 +322,7 @@ class ControlService:
             report = self._visit(goal, index, count, stop, look=False)
             report = report.model_copy(update={"station": True})
             if report.reached:
-                report = self._harvest_here(goal, report, forget=False,
+                report = self._harvest_here(goal, report, new_tree=False,
                                             fruit_ids=station.fruit_ids)
             reports.append(report)
         return reports

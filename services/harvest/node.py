@@ -11,7 +11,6 @@ gripper costs, and the wall time of its own planning.
 from __future__ import annotations
 
 import logging
-import math
 import time
 
 import numpy as np
@@ -95,6 +94,8 @@ class HarvestService:
         self._node.shutdown.wait()
 
     def _validate(self, goal: HarvestGoal) -> str | None:
+        if goal.tree_id not in {t.id for t in self._world.trees}:
+            return f"no tree {goal.tree_id!r} in the surveyed world"
         views = len(self._config.look_joints)
         if goal.views is not None and not all(0 <= v < views for v in goal.views):
             return f"views are indices of the service's {views} views: 0 to {views - 1}"
@@ -131,15 +132,15 @@ class HarvestService:
         else:
             views = looks if wanted is None else station_views(
                 looks, wanted, self._known, base, self._config.station_views)
+        afresh = goal.goal.new_tree or goal.goal.retry
         try:
-            if goal.goal.forget:
+            if afresh:
                 self._tried.clear()
             self._empty_gripper(picker, arm, spent)
-            captured = self._look_from(views, goal.goal.forget, spent, picker, arm)
+            captured = self._look_from(views, afresh, spent, picker, arm)
             if adaptive:
-                more = self._next_best_views(base, spent)
-                captured += self._look_from(more, goal.goal.forget and not captured, spent,
-                                            picker, arm)
+                more = self._next_best_views(goal.goal.tree_id, base, spent)
+                captured += self._look_from(more, afresh and not captured, spent, picker, arm)
             perceived = self._fused(captured)
         except Canceled:
             return HarvestResult(outcomes=[], sim_seconds=round(spent.total, 3))
@@ -218,16 +219,14 @@ class HarvestService:
         except RequestError as exc:  # its code says whether perception was restarting
             raise Aborted(f"no fruits from perception: {exc}", exc.code) from exc
 
-    def _next_best_views(self, base: Pose2D, spent: MissionClock) -> tuple:
+    def _next_best_views(self, tree_id: str, base: Pose2D, spent: MissionClock) -> tuple:
         """The other views worth taking at this tree's stop, by what the first left unseen
         (all of them where the canopy record cannot be had)."""
         started = time.perf_counter()
         first = self._config.views.first_views
         others = [i for i in range(len(self._config.look_joints)) if i not in first]
-        tree = min(self._world.trees, key=lambda t: math.hypot(
-            t.canopy.center[0] - base.x, t.canopy.center[1] - base.y))
         try:
-            record = self._stations.canopy(tree.id)
+            record = self._stations.canopy(tree_id)
         except Rejected as exc:
             log.warning("every view: %s", exc)
             chosen = others
@@ -235,7 +234,7 @@ class HarvestService:
             chosen = next_best_views(record, base, self._stations.cameras, others,
                                      self._config.views.lens(), self._config.views.planning())
         spent.add(0.0, time.perf_counter() - started, 0)
-        log.info("%s: views %s after %s", tree.id, chosen, list(first))
+        log.info("%s: views %s after %s", tree_id, chosen, list(first))
         return tuple(self._config.look_joints[i] for i in chosen)
 
     def _look_from(self, views: tuple, forget: bool, spent: MissionClock, picker: Picker,

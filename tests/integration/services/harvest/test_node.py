@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import description
-from fabric.action import ActionClient
+from fabric.action import ActionClient, GoalRejected
 from fabric.memory import MemoryBus, MemoryTransport
 from fabric.node import Node
 from schemas.action import GoalStatus
@@ -113,7 +113,7 @@ def test_basic_harvests_the_fruits_in_reach_as_the_simulator_judges(fleet) -> No
     shown: list[SceneUpdate] = []
     client.subscribe(client.keys.harvest_markers, SceneUpdate, shown.append)
     phases: list[str] = []
-    handle = _send(_client(client), HarvestGoal(system="basic", forget=True),
+    handle = _send(_client(client), HarvestGoal(system="basic", tree_id="tree1", new_tree=True),
                    lambda f: phases.append(f.phase))
     result = handle.result(timeout=240)
     assert result.status is GoalStatus.SUCCEEDED, result.reason
@@ -126,9 +126,11 @@ def test_basic_harvests_the_fruits_in_reach_as_the_simulator_judges(fleet) -> No
     assert {"approach", "grasp", "retreat", "drop", "done"} <= set(phases)
     _shows_each_motion_and_outcome(shown, outcomes)
     assert result.result.sim_seconds > 0
-    again = _send(_client(client), HarvestGoal(system="basic")).result(timeout=60)
+    again = _send(_client(client), HarvestGoal(system="basic", tree_id="tree1"))
     assert all(o.outcome == "skipped" and o.reason == "attempted already"
-               for o in again.result.outcomes)  # no fruit is attempted twice
+               for o in again.result(timeout=60).result.outcomes)  # no fruit attempted twice
+    with pytest.raises(GoalRejected, match="no tree 'tree9'"):  # a goal says which tree
+        _client(client).send_goal(HarvestGoal(system="basic", tree_id="tree9"))
 
 
 def _shows_each_motion_and_outcome(shown: list[SceneUpdate], outcomes: dict) -> None:
@@ -152,7 +154,7 @@ def _shows_each_motion_and_outcome(shown: list[SceneUpdate], outcomes: dict) -> 
 def test_a_cancel_stops_the_arm_within_half_a_simulated_second(fleet) -> None:
     client, sim = fleet
     moving = threading.Event()
-    handle = _send(_client(client), HarvestGoal(system="basic", forget=True),
+    handle = _send(_client(client), HarvestGoal(system="basic", tree_id="tree1", new_tree=True),
                    lambda f: f.phase == "approach" and moving.set())
     assert moving.wait(60)
     # the approach under way (the arm's last motion stays there once done: wait for a new one)
@@ -190,7 +192,8 @@ def test_a_fruit_left_in_the_gripper_by_a_cut_short_pick_goes_to_the_bin_first(f
 
     wait_for(lambda: sim._on_loop(lambda: True), 20, "the simulator's loop")
     sim._on_loop(hold)
-    result = _send(_client(client), HarvestGoal(system="basic", forget=True)).result(timeout=240)
+    result = _send(_client(client), HarvestGoal(system="basic", tree_id="tree1",
+                                                new_tree=True)).result(timeout=240)
     assert result.status is GoalStatus.SUCCEEDED, result.reason
     states = {f.fruit.id: f.state for f in sim._sim.fruits.items.values()}
     assert states["f1"] == "harvested" and sim._sim.fruits.holding is None

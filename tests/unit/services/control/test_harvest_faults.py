@@ -52,7 +52,7 @@ def test_a_harvest_lost_to_a_restart_is_sent_again_and_perceives_afresh(failing,
                                     sides="lane")).stops[0]
     assert not stop.harvest_failed and stop.code is None, stop
     assert len(stop.outcomes) == 5
-    assert len(server.goals) == 2 and server.goals[1].forget
+    assert len(server.goals) == 2 and server.goals[1].retry and not server.goals[0].retry
 
 
 def test_harvest_retries_are_bounded_and_the_stop_says_its_harvest_failed(failing) -> None:

@@ -145,7 +145,8 @@ def test_one_lane_irm_looks_from_this_lanes_view_stations_at_once_and_the_others
                       ("tree2", "lane", False), ("tree2", "lane", True),
                       ("tree2", "far", True), ("tree1", "far", True)]
     goals = scripted.goals
-    assert [g.forget for g in goals] == [True, False, True, False, True, True]
+    assert [g.new_tree for g in goals] == [True, False, True, False, True, True]
+    assert [g.tree_id for g in goals] == [tree for tree, _, _ in visits]  # each says which
     assert [g.views for g in goals] == [None, [4, 1], None, [4, 1], [4, 1], [4, 1]]
     # every harvest's ruled-out fruits get stations, from a view station in its own lane
     assert len(scripted.asked) == 6
