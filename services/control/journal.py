@@ -4,12 +4,16 @@ atomically after each part, so a mission its executor did not outlive can be res
 
 A part is a tree's stop on one side with what was done from it (its grasp stations, and in the
 paper's one-lane irm its lane's view stations): `lane:tree1`, `far:tree1`; and in one-lane irm
-a tree's view stations in the other lane, visited on the way back: `views:tree1`.
+a tree's view stations in the other lane, visited on the way back: `views:tree1`. A part is
+done once it has run without the mission being canceled in it; a resumed mission does again the
+part it was cut short in.
 """
 
 from __future__ import annotations
 
 import os
+import time
+from collections.abc import Callable
 from pathlib import Path
 
 from pydantic import Field, ValidationError
@@ -45,3 +49,31 @@ def write_journal(path: Path, journal: Journal) -> None:
     part = path.with_name(path.name + ".part")
     part.write_text(journal.model_dump_json())
     os.replace(part, path)
+
+
+
+class Ledger:
+    """A mission's journal as it runs: its reports so far, the parts done and the time spent
+    (a resumed mission's added to what its journal had), written after each part to `path`,
+    where there is one."""
+
+    def __init__(self, journal: Journal, path: Path | None,
+                 sim_time: Callable[[], float]) -> None:
+        self.journal, self._path, self._sim_time = journal, path, sim_time
+        self.done = set(journal.done)
+        self.reports: list[StopReport] = list(journal.stops)
+        self._prior = (journal.sim_seconds, journal.wall_seconds)
+        self._started = (sim_time(), time.monotonic())
+
+    def record(self, part: str | None, finished: bool = False) -> None:
+        """`part` done (None: nothing new but the reports and the time), and whether the
+        mission is over."""
+        if part is not None:
+            self.done.add(part)
+        self.journal = self.journal.model_copy(update={
+            "done": self.journal.done + ([part] if part is not None else []),
+            "stops": list(self.reports), "finished": finished,
+            "sim_seconds": round(self._prior[0] + self._sim_time() - self._started[0], 3),
+            "wall_seconds": round(self._prior[1] + time.monotonic() - self._started[1], 3)})
+        if self._path is not None:
+            write_journal(self._path, self.journal)

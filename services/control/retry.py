@@ -6,7 +6,10 @@ Decided on the failure's code, never its text.
 
 from __future__ import annotations
 
-from typing import NamedTuple
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Generic, NamedTuple, TypeVar
 
 from schemas.action import GoalStatus
 from schemas.failure import FailureCode
@@ -23,6 +26,8 @@ RESTARTS = frozenset({
     FailureCode.NO_BASE_STATE,
 })
 SETTLE_S = 0.5  # after a restarted service's token is back, before the goal goes again
+
+T = TypeVar("T")
 
 
 class Drive(NamedTuple):
@@ -52,3 +57,50 @@ HARVEST_RESTARTS = RESTARTS | {FailureCode.UNKNOWN_GOAL, FailureCode.TIMEOUT}
 def harvest_met_a_restart(code: FailureCode | None) -> bool:
     """Whether a stop's harvest that ended with `code` may be sent again."""
     return code in HARVEST_RESTARTS
+
+
+@dataclass(frozen=True)
+class Resend(Generic[T]):
+    """How one kind of goal is sent again: what says it met a restart, which services must be
+    back first, and what it ends as when they are not, or when the mission is canceled."""
+
+    what: str  # for the log
+    retries: int
+    restarted: Callable[[T], bool]
+    code: Callable[[T], FailureCode | None]
+    reason: Callable[[T], str]
+    services: tuple[str, ...]
+    gone: Callable[[T, str], T]  # its end when `service` did not come back
+    canceled: Callable[[T], T]  # its end when the mission was canceled while it waited
+
+
+@dataclass(frozen=True)
+class Fleet:
+    """What sending again waits on: a service's liveliness token, an orphan's cancel."""
+
+    wait_alive: Callable[[str], bool]
+    cancel_orphan: Callable[[], None]
+    canceled: threading.Event
+
+
+def send_until_done(policy: Resend[T], send: Callable[[int], T], fleet: Fleet,
+                    warn: Callable[[str], None]) -> T:
+    """`send(attempt)` until its outcome met no restart, the retries are spent or the mission
+    is canceled; before each new attempt an orphan is canceled, the services are waited for
+    and the fleet is given `SETTLE_S` to settle."""
+    for attempt in range(policy.retries + 1):
+        outcome = send(attempt)
+        if not policy.restarted(outcome) or attempt == policy.retries:
+            return outcome
+        if fleet.canceled.is_set():
+            return policy.canceled(outcome)
+        warn(f"{policy.reason(outcome)}; sending {policy.what} again "
+             f"({attempt + 1} of {policy.retries})")
+        if orphaned(policy.code(outcome)):
+            fleet.cancel_orphan()
+        for service in policy.services:
+            if not fleet.wait_alive(service):
+                return policy.gone(outcome, service)
+        if fleet.canceled.wait(SETTLE_S):
+            return policy.canceled(outcome)
+    raise AssertionError("unreachable")

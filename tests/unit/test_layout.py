@@ -251,3 +251,28 @@ def test_the_failure_text_rule_lets_codes_and_texts_for_people_be() -> None:
                             '    if exc.code is not FailureCode.NO_REPLY:\n'
                             '        raise F(f"not accepted: {exc}") from exc\n'
                             'ok = "x" in str(path) and reason == "" and not error')
+
+
+MAX_EXECUTOR_FUNCTION_LINES = 40
+
+
+def _long_functions(package: str, limit: int) -> list[str]:
+    """`module.function (lines)` for each function of `package` longer than `limit` lines."""
+    found = []
+    for name, path in MODULES.items():
+        if name == package or name.startswith(package + "."):
+            for node in ast.walk(ast.parse(path.read_text(), str(path))):
+                if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+                    lines = node.end_lineno - node.lineno + 1
+                    if lines > limit:
+                        found.append(f"{name}.{node.name} ({lines})")
+    return found
+
+
+def test_the_mission_executors_functions_are_short() -> None:
+    assert _long_functions("services.control", MAX_EXECUTOR_FUNCTION_LINES) == []
+
+
+def test_the_length_rule_sees_a_long_function() -> None:
+    assert any(f.startswith("services.control.mission.stations (")  # a method, 20-odd lines
+               for f in _long_functions("services.control", 5))
