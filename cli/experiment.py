@@ -70,7 +70,7 @@ def add_parsers(subparsers) -> None:
 
 
 def _run(args: argparse.Namespace, console: Console) -> int:
-    from cli.fleet import ensure_map
+    from cli.lifecycle import ensure_map
     from evaluation.experiment.plan import code_version, plan_runs
     from evaluation.experiment.report import configurations_for
     from evaluation.experiment.sweep import local_pool, run_sweep

@@ -1,77 +1,39 @@
-"""`orchard up|down|status|run|demo`: start, stop and ask the fleet, and run missions on it."""
+"""`orchard up|down|status|run|demo|cancel`: the commands that start, stop and ask the fleet and
+run missions on it. The fleet's start and stop are cli/lifecycle.py's, the mission client
+cli/mission_client.py's, the judge (in simulation only) cli/judge.py's."""
 
 from __future__ import annotations
 
 import argparse
 import logging
-import signal
-import threading
 import time
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
-from dataclasses import dataclass, field
 from pathlib import Path
 
-from pydantic import ValidationError
 from rich.console import Console
 from rich.logging import RichHandler
 
 from cli.argtypes import endpoint, new_file, pace, percentile, tls_endpoint, tree_ids, weights
-from cli.display import (
-    TourDisplay,
-    emit,
-    paper_table,
-    report_table,
-    status_table,
+from cli.display import emit, paper_table, status_table
+from cli.errors import FleetError
+from cli.lifecycle import (
+    GUI_REAL_TIME_FACTOR,
+    RUN_DIR,
+    Launch,
+    cli_credentials,
+    ensure_map,
+    fleet_status,
+    load,
+    supervisor_for,
+    with_hint,
 )
-from cli.errors import FleetError, InputError
-from cli.world import DEFAULT_WORLD_SEED, default_world, surveyed_world
-from deploy.access import CLI_USER, find_credentials
-from deploy.client import query_status, request_shutdown
-from deploy.fleet import Fleet, FleetFileError, default_fleet_path, load_fleet
-from deploy.supervisor import FleetStartError, Supervisor, run_fleet
-from evaluation.fruit_truth import (
-    BeforeAfter,
-    FruitTruthWatch,
-    judge_world,
-    load_fruits,
-    save_fruits,
-)
-from fabric.action import ActionClient, GoalRejected
+from cli.mission_client import cancel_mission, mission, resume_hint, tour_report
+from cli.world import DEFAULT_WORLD_SEED
+from deploy.access import CLI_USER
+from deploy.client import request_shutdown
+from deploy.supervisor import FleetStartError, run_fleet
 from fabric.config import free_endpoint
-from fabric.credentials import Credentials, CredentialsError
-from fabric.node import Node, RequestError
-from fabric.session import ConnectError, open_client
-from schemas.action import GoalStatus
-from schemas.failure import FailureCode
-from schemas.mission import FleetStatus, MissionFeedback, MissionGoal, MissionResult
-from schemas.world import World, describe_errors, load_world
-from services.control.journal import read_journal
-from services.recorder.config import default_recording_path
-
-RUN_DIR = Path("run")
-JOURNAL_FILE = "mission-journal.json"  # the mission executor's (services/control/journal.py)
-TRUTH_BEFORE_FILE = "mission-truth-before.json"  # the judge's: the fruits at a mission's start
-GUI_REAL_TIME_FACTOR = 1.0  # a window to watch: the world at its own pace
-# The simulator gets the launch's world file; the planners (and perception, for its canopy
-# record) only its surveyed part (no fruits).
-PLANNERS = ("navigation", "harvest", "control", "perception")
-
-
-@dataclass(frozen=True)
-class Launch:
-    fleet_file: Path | None
-    endpoint: str | None
-    robot: str | None
-    world: Path | None
-    record: Path | None
-    default_seed: int
-    gui: bool = False
-    run_dir: Path = RUN_DIR
-    sim_config: dict = field(default_factory=dict)  # SimConfig overrides (the pace, ...)
-    harvest_config: dict = field(default_factory=dict)  # HarvestConfig overrides
-    lan: tuple[str, ...] = ()  # the router's tls/ endpoints for other hosts
-    tls_dir: Path | None = None  # their certificates, where not made at the start
+from schemas.mission import MissionGoal
+from schemas.world import load_world
 
 
 def fleet_options() -> argparse.ArgumentParser:
@@ -148,8 +110,12 @@ def add_parsers(subparsers) -> None:
                           ).set_defaults(handler=_down)
     subparsers.add_parser("status", parents=[fleet], help="list the fleet's services"
                           ).set_defaults(handler=_status)
-    subparsers.add_parser("run", parents=[fleet, tour], help="run a mission on a running fleet"
-                          ).set_defaults(handler=_run)
+    run = subparsers.add_parser("run", parents=[fleet, tour],
+                                help="run a mission on a running fleet")
+    run.add_argument("--judge", action="store_true",
+                     help="in simulation: also judge the harvest by the simulator's truth (its "
+                          "evaluation channel; a robot in an orchard has none)")
+    run.set_defaults(handler=_run)
     subparsers.add_parser("demo", parents=[fleet, launch, tour], help="up + run + down, headless"
                           ).set_defaults(handler=_demo)
     subparsers.add_parser("cancel", parents=[fleet],
@@ -175,7 +141,7 @@ def _down(args: argparse.Namespace, console: Console) -> int:
     try:
         status = request_shutdown(endpoint, fleet.robot, credentials=credentials)
     except RuntimeError as exc:
-        raise FleetError(_with_hint(str(exc), credentials, args.run_dir, endpoint)) from exc
+        raise FleetError(with_hint(str(exc), credentials, args.run_dir, endpoint)) from exc
     emit(args, console, status.model_dump(mode="json"), "fleet stopped")
     return 0
 
@@ -192,26 +158,26 @@ def _run(args: argparse.Namespace, console: Console) -> int:
     fleet = load(args.fleet, args.robot)
     endpoint = args.endpoint or fleet.router.listen
     credentials = cli_credentials(args.run_dir, endpoint)
+    watch = None
+    if args.judge:
+        from cli.judge import judging
+
+        watch = judging(args.run_dir)
     try:
         result, canceled, truth = mission(endpoint, fleet.robot, _goal(args), console,
-                                          credentials, args.run_dir)
+                                          credentials, watch)
     except FleetError as exc:
-        hint = _with_hint(str(exc), credentials, args.run_dir, endpoint)
-        raise FleetError(hint + _resume_hint(args.run_dir)) from exc
-    return _finish(args, console, tour_report(result, canceled, truth))
+        hint = with_hint(str(exc), credentials, args.run_dir, endpoint)
+        raise FleetError(hint + resume_hint(args.run_dir)) from exc
+    report = tour_report(result, canceled)
+    if args.judge:
+        from cli.judge import judged_report
 
-
-def _resume_hint(run_dir: Path) -> str:
-    """What is left of a mission whose executor went away, and how to go on with it."""
-    try:
-        journal = read_journal(run_dir / JOURNAL_FILE)
-    except ValueError:
-        return ""
-    if journal is None or journal.finished:
-        return ""
-    done = ", ".join(journal.done) or "none yet"
-    return (f"\nthe mission's journal has the parts of the tour done ({done}); "
-            "`orchard run --resume` goes on from there")
+        if truth is None and result.kind == "harvest":
+            console.print("[yellow]no truth on the simulator's evaluation channel: the "
+                          "robot's own report[/]")
+        report = judged_report(report, result, truth)
+    return _finish(args, console, report)
 
 
 def _cancel(args: argparse.Namespace, console: Console) -> int:
@@ -221,7 +187,7 @@ def _cancel(args: argparse.Namespace, console: Console) -> int:
     try:
         goal_id = cancel_mission(endpoint, fleet.robot, credentials)
     except FleetError as exc:
-        raise FleetError(_with_hint(str(exc), credentials, args.run_dir, endpoint)) from exc
+        raise FleetError(with_hint(str(exc), credentials, args.run_dir, endpoint)) from exc
     emit(args, console, {"canceled": goal_id}, f"mission {goal_id} canceled")
     return 0
 
@@ -274,6 +240,9 @@ def _finish(args: argparse.Namespace, console: Console, report: dict) -> int:
         closing += (f"; {report['harvested']}/{report['fruits']} fruits harvested "
                     f"({report['success_rate']:.1%}), {report['failed_attempts']} failed "
                     "attempts")
+    elif "believed_harvested" in report:  # no judge: what the robot itself believes
+        closing += (f"; {report['believed_harvested']} fruits harvested of "
+                    f"{report['believed_attempts']} attempted, as the robot believes")
     failed = report.get("stops_failed", [])
     if failed:
         closing += "; harvest not performed at " + ", ".join(
@@ -292,74 +261,12 @@ def _finish(args: argparse.Namespace, console: Console, report: dict) -> int:
     return 0 if done else 1
 
 
-# --- what they do
-def load(fleet_file: Path | None, robot: str | None) -> Fleet:
-    """The fleet file, with the robot id from the command line if one was given."""
-    try:
-        fleet = load_fleet(fleet_file or default_fleet_path())
-        if robot is None:
-            return fleet
-        return Fleet.model_validate({**fleet.model_dump(), "robot": robot})
-    except FleetFileError as exc:
-        raise InputError(str(exc)) from exc
-    except ValidationError as exc:
-        raise InputError(f"--robot {robot!r}:\n{describe_errors(exc)}") from exc
-
-
-def supervisor_for(launch: Launch, endpoint: str | None = None) -> tuple[Supervisor, Path]:
-    """The supervisor for this launch, and the MCAP file its recorder will write."""
-    fleet = load(launch.fleet_file, launch.robot)
-    world = launch.world or default_world(launch.default_seed, launch.run_dir / "worlds")
-    surveyed = str(surveyed_world(Path(world), launch.run_dir / "worlds"))
-    overrides: dict[str, dict] = {name: {"world": surveyed} for name in PLANNERS}
-    overrides["sim"] = {"world": str(world)}
-    if launch.record is not None and launch.record.exists():
-        raise InputError(f"{launch.record} exists: a recording is never overwritten; "
-                         "remove it or choose another --record")
-    record = launch.record or default_recording_path().resolve()
-    overrides["recorder"] = {"path": str(record)}
-    overrides["control"]["journal_path"] = str(launch.run_dir.resolve() / JOURNAL_FILE)
-    # the simulator's restart state lives with the fleet's other run files
-    overrides["sim"]["state_file"] = str(launch.run_dir.resolve() / f"sim-state-{fleet.robot}.json")
-    if launch.gui:
-        overrides["sim"]["gui"] = True
-    overrides["sim"].update(launch.sim_config)
-    overrides["harvest"].update(launch.harvest_config)
-    supervisor = Supervisor(fleet, overrides=overrides, endpoint=endpoint or launch.endpoint,
-                            run_dir=launch.run_dir, lan=launch.lan, tls_dir=launch.tls_dir)
-    return supervisor, record
-
-
-def fleet_status(fleet_file: Path | None, endpoint: str | None, robot: str | None,
-                 run_dir: Path = RUN_DIR) -> FleetStatus:
-    fleet = load(fleet_file, robot)
-    endpoint = endpoint or fleet.router.listen
-    credentials = cli_credentials(run_dir, endpoint)
-    try:
-        return query_status(endpoint, fleet.robot, credentials=credentials)
-    except RuntimeError as exc:
-        raise FleetError(_with_hint(str(exc), credentials, run_dir, endpoint)) from exc
-
-
-def cli_credentials(run_dir: Path, endpoint: str) -> Credentials | None:
-    """The CLI's credentials for the fleet on `endpoint` that `orchard up` started with this
-    run directory; None where there is none (the router will then refuse the connection)."""
-    try:
-        return find_credentials(run_dir, endpoint, CLI_USER)
-    except CredentialsError as exc:
-        raise InputError(str(exc)) from exc
-
-
-def _with_hint(message: str, credentials: Credentials | None, run_dir: Path,
-               endpoint: str) -> str:
-    if credentials is not None:
-        return message
-    return (f"{message}\n(no fleet credentials for {endpoint} under {run_dir}/auth: "
-            "run this where `orchard up` runs, or give its --run-dir)")
-
-
 def demo(launch: Launch, goal: MissionGoal, console: Console) -> dict:
-    """up + run + down in one process; picks a free port unless an endpoint is given."""
+    """up + run + down in one process, judged (it starts the simulator); picks a free port
+    unless an endpoint is given."""
+    from cli.judge import judged_report, judging
+    from evaluation.fruit_truth import judge_world
+
     supervisor, record = supervisor_for(launch, endpoint=launch.endpoint or free_endpoint())
     map_seconds = ensure_map(console)
     world = judge_world(launch.world, launch.default_seed)
@@ -374,162 +281,16 @@ def demo(launch: Launch, goal: MissionGoal, console: Console) -> dict:
             oracle = grasp_oracle_in_background(world)
         result, canceled, truth = mission(supervisor.endpoint, supervisor.fleet.robot, goal,
                                           console, supervisor.credentials(CLI_USER),
-                                          launch.run_dir)
+                                          judging(launch.run_dir))
         recordings = supervisor.status().recordings
     except FleetStartError as exc:
         raise FleetError(str(exc)) from exc
     finally:
         supervisor.stop()
-    report = tour_report(result, canceled, truth, world, oracle)
+    report = judged_report(tour_report(result, canceled), result, truth, world, oracle)
     report["recordings"] = recordings  # more than one where the recorder restarted
     report["map_seconds"] = round(map_seconds, 2)
     report["fleet_startup_seconds"] = round(startup, 2)
     report["fleet_seconds"] = round(time.monotonic() - started, 2)
     report["recording"] = str(record)
-    return report
-
-
-def ensure_map(console: Console) -> float:
-    """Make sure the reachability map fits this URDF and map code (the cache is keyed by their
-    sha256), building it first where it does not; returns the seconds it took."""
-    # Only its meta is read to check it; Pinocchio and the map code load for a build alone.
-    from services.harvest.reach.map_file import DEFAULT_MAP_PATH, stored_map_fits
-
-    started = time.monotonic()
-    if not stored_map_fits(DEFAULT_MAP_PATH):
-        from services.harvest.reach.cache import load_or_build_map
-
-        with console.status(f"reachability map {DEFAULT_MAP_PATH.name}: building it once for "
-                            "this URDF"):
-            load_or_build_map()
-    return time.monotonic() - started
-
-
-@contextmanager
-def cli_node(endpoint: str, robot: str, credentials: Credentials | None) -> Iterator[Node]:
-    """A session of the CLI's own on the fleet's router, closed on leaving."""
-    try:
-        transport = open_client([endpoint], credentials)
-    except ConnectError as exc:
-        raise FleetError(str(exc)) from exc
-    node = Node("cli", robot, transport)
-    try:
-        if not transport.wait_for_router(timeout=5.0):
-            raise FleetError(f"no fleet on {endpoint}: start one with `orchard up`")
-        yield node
-    finally:
-        node.close()
-        transport.close()
-
-
-def mission(endpoint: str, robot: str, goal: MissionGoal, console: Console,
-            credentials: Credentials | None = None, run_dir: Path | None = None
-            ) -> tuple[MissionResult, bool, BeforeAfter | None]:
-    """Send the mission to the executor and follow it; Ctrl-C or SIGTERM cancels it. Returns
-    the result, whether it was canceled (its result then ends early), and for a harvest the
-    fruits' truth before and after it (the simulator's evaluation channel, the judge's; None if
-    none came). The truth before is kept in `run_dir`, so a resumed mission is judged from its
-    start."""
-    with cli_node(endpoint, robot, credentials) as node:
-        # the truth before: the first message the watch hears, within a second of sim time
-        # (1 Hz), long before the mission's first grasp (it drives and looks first): the
-        # mission need not wait for it
-        truth = FruitTruthWatch(node)
-        client = ActionClient(node, node.keys.mission, MissionGoal, MissionFeedback,
-                              MissionResult)
-        with TourDisplay(console) as display:
-            handle = _send_with_retry(client, goal, display.update)
-            before = _truth_before(truth, goal, run_dir)
-            outcome = _follow(handle)
-        if outcome.result is None:
-            raise FleetError(f"mission {outcome.status.value}: {outcome.reason}")
-        console.print(report_table(outcome.result))
-        harvest = outcome.result.kind == "harvest"
-        after = truth.after(time.monotonic()) if before and harvest else None
-        judged = (before, after) if before and after else None
-        return outcome.result, outcome.status is GoalStatus.CANCELED, judged
-
-
-def _truth_before(truth: FruitTruthWatch, goal: MissionGoal, run_dir: Path | None):
-    """The fruits' truth at the mission's start: now, or for a resumed mission the one kept
-    when it began."""
-    path = None if run_dir is None else Path(run_dir) / TRUTH_BEFORE_FILE
-    if goal.resume and path is not None and path.exists():
-        return load_fruits(path)
-    before = truth.first()
-    if path is not None and before is not None:
-        save_fruits(path, before)
-    return before
-
-
-def cancel_mission(endpoint: str, robot: str, credentials: Credentials | None) -> str:
-    """Cancel the mission the fleet is running, whoever started it; returns its goal id."""
-    with cli_node(endpoint, robot, credentials) as node:
-        client = ActionClient(node, node.keys.mission, MissionGoal, MissionFeedback,
-                              MissionResult)
-        try:
-            response = client.cancel_active()
-        except RequestError as exc:
-            raise FleetError(f"the mission executor did not answer: {exc}") from exc
-    if not response.accepted:
-        raise FleetError(f"nothing to cancel: {response.reason}")
-    return response.goal_id
-
-
-def _send_with_retry(client: ActionClient, goal: MissionGoal, on_feedback, tries: int = 20):
-    """The mission executor may still be joining the fabric: retry only a missing reply."""
-    for attempt in range(tries):
-        try:
-            return client.send_goal(goal, on_feedback, timeout=2.0)
-        except GoalRejected as exc:
-            if exc.code is not FailureCode.NO_REPLY or attempt == tries - 1:
-                raise FleetError(f"the mission was not accepted: {exc}") from exc
-            time.sleep(0.25)
-    raise AssertionError("unreachable")
-
-
-def _follow(handle):
-    interrupted = threading.Event()
-    previous = {sig: signal.signal(sig, lambda *_: interrupted.set())
-                for sig in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        while not handle.wait(0.2):
-            if interrupted.is_set():
-                interrupted.clear()
-                try:
-                    handle.cancel()
-                except RequestError as exc:
-                    raise FleetError(f"could not cancel the mission: {exc}") from exc
-        return handle.result(timeout=5.0)
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-
-
-def tour_report(result: MissionResult, canceled: bool = False,
-                truth: BeforeAfter | None = None, world: World | None = None,
-                oracle: Callable[[str], set[str]] | None = None) -> dict:
-    """`oracle`: `world`'s grasp oracle where it is being worked out already."""
-    report = {
-        "kind": result.kind, "system": result.system,
-        "stops": [s.model_dump(mode="json") for s in result.stops],
-        "reached": sum(s.reached for s in result.stops),
-        # a reached stop whose harvest a fault left undone: the run did not do its work
-        "stops_failed": [{"stop": i + 1, "tree_id": s.tree_id, "side": s.side,
-                          "station": s.station, "reason": s.reason,
-                          "code": None if s.code is None else s.code.value}
-                         for i, s in enumerate(result.stops) if s.harvest_failed],
-        "canceled": canceled,
-        "sim_seconds": result.sim_seconds,
-        "wall_seconds": result.wall_seconds,
-    }
-    if result.kind == "harvest" and truth is not None:
-        # the pick's IK loads only for a harvest's report
-        from evaluation.harvest_report import grasp_oracle, harvest_report
-
-        if oracle is None and world is not None:
-            oracle = grasp_oracle(world)
-        judged = harvest_report(result, *truth, oracle)
-        report |= {k: v for k, v in judged.items() if k != "sim_seconds"}
-        report["mission_seconds"] = judged["sim_seconds"]
     return report

@@ -20,7 +20,8 @@ from rich.console import Console
 from cli.argtypes import positive_float
 from cli.display import emit, summary_table
 from cli.errors import FleetError, InputError
-from cli.fleet import RUN_DIR, fleet_options, load
+from cli.fleet import fleet_options
+from cli.lifecycle import RUN_DIR, load
 from deploy.access import REPLAY_USER, find_credentials
 from fabric.credentials import Credentials, CredentialsError
 from fabric.session import ConnectError, open_client

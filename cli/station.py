@@ -17,7 +17,7 @@ from rich.console import Console
 
 from cli.argtypes import endpoint, tls_endpoint
 from cli.errors import FleetError
-from cli.fleet import RUN_DIR, load
+from cli.lifecycle import RUN_DIR, load
 from deploy.station import GroundStation, StationError
 
 DEFAULT_LISTEN = "tcp/127.0.0.1:7448"

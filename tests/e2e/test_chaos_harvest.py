@@ -65,7 +65,8 @@ def _harvest(tmp_path: Path, world: Path, victim: str) -> tuple[dict, float | No
             90, "the fleet up")
         run = subprocess.Popen(
             [sys.executable, "-m", "cli", "run", "--system", "irm", "--sides", "lane",
-             "--trees", TREE, "--json", "--endpoint", endpoint, "--run-dir", str(run_dir)],
+             "--trees", TREE, "--judge", "--json", "--endpoint", endpoint,
+             "--run-dir", str(run_dir)],
             cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         sim_log = run_dir / "logs" / "sim.log"
         wait_for(lambda: sim_log.exists() and GRASPED in sim_log.read_text(), 240,
@@ -78,8 +79,8 @@ def _harvest(tmp_path: Path, world: Path, victim: str) -> tuple[dict, float | No
         out, err = run.communicate(timeout=420)
         if victim == "control":  # the run ends; its journal says how to go on
             assert run.returncode == 1 and "orchard run --resume" in " ".join(err.split()), err
-            resumed = orchard("run", "--resume", "--json", "--endpoint", endpoint, "--run-dir",
-                              str(run_dir), cwd=tmp_path, timeout=420)
+            resumed = orchard("run", "--resume", "--judge", "--json", "--endpoint", endpoint,
+                              "--run-dir", str(run_dir), cwd=tmp_path, timeout=420)
             out, err = resumed.stdout, resumed.stderr
         assert out.strip(), err[-3000:]
         report = last_json(out)

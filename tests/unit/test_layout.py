@@ -75,7 +75,7 @@ def test_the_walk_sees_the_imports_it_should() -> None:
     # The rules below are only as good as the walk: check it on modules whose imports we know,
     # a module-level one, a function-level one and an `import x as y`.
     assert "services.harvest.reach.config" in GRAPH["services.harvest.reach.build"]
-    assert "services.harvest.reach.cache" in GRAPH["cli.fleet"]
+    assert "services.harvest.reach.cache" in GRAPH["cli.lifecycle"]
     assert "cli.map" in GRAPH["cli.main"]
     assert "evaluation.fruit_truth" in GRAPH["cli.fleet"]
 

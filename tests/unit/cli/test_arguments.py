@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from cli import argtypes, fleet
+from cli import argtypes, fleet, lifecycle, mission_client
 from cli.main import main as orchard
 
 UNCREATABLE = "/proc/orchard-no-such-dir/out.json"  # no process can create files under /proc
@@ -34,9 +34,11 @@ def nothing_starts(monkeypatch):
         started.append("started")
         raise AssertionError("the fleet must not start on bad input")
 
-    for name in ("run_fleet", "Supervisor", "open_client", "query_status",
-                 "request_shutdown", "default_world"):
-        monkeypatch.setattr(fleet, name, refuse)
+    for module, names in ((fleet, ("run_fleet", "request_shutdown")),
+                          (lifecycle, ("Supervisor", "query_status", "default_world")),
+                          (mission_client, ("open_client",))):
+        for name in names:
+            monkeypatch.setattr(module, name, refuse)
     return started
 
 

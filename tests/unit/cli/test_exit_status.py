@@ -8,7 +8,8 @@ import argparse
 
 from rich.console import Console
 
-from cli.fleet import _finish, tour_report
+from cli.fleet import _finish
+from cli.mission_client import tour_report
 from schemas.failure import FailureCode
 from schemas.geometry import Pose2D
 from schemas.mission import MissionResult, StopReport

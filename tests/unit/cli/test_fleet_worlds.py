@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from cli.fleet import Launch, supervisor_for
+from cli.lifecycle import Launch, supervisor_for
 from schemas.world import load_world
 from services.sim.worldgen import generate_world
 

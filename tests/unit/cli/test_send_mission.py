@@ -6,7 +6,7 @@ from __future__ import annotations
 import pytest
 
 from cli.errors import FleetError
-from cli.fleet import _send_with_retry
+from cli.mission_client import _send_with_retry
 from fabric.action import GoalRejected
 from schemas.failure import FailureCode
 from schemas.mission import MissionGoal

@@ -17,9 +17,9 @@ def test_the_command_line_starts_without_what_only_calibration_needs():
 
 def test_checking_a_stored_map_loads_none_of_the_code_that_builds_one():
     # as if the stored map fitted (a fresh clone has none yet: the check would build it)
-    probe = ("import sys, cli.fleet; from rich.console import Console; "
+    probe = ("import sys, cli.lifecycle; from rich.console import Console; "
              "import services.harvest.reach.map_file as m; m.stored_map_fits = lambda p: True; "
-             "cli.fleet.ensure_map(Console(quiet=True)); "
+             "cli.lifecycle.ensure_map(Console(quiet=True)); "
              "print(' '.join(m for m in ('pinocchio', 'services.harvest.reach.build') "
              "if m in sys.modules))")
     loaded = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,

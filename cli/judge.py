@@ -1,0 +1,67 @@
+"""The judge of a mission in simulation: the fruits' truth before and after it (the simulator's
+evaluation channel) and the grasp oracle make the report's harvested, success, precision and
+recall. Attached only where that channel exists: `orchard demo`, which starts the simulator, and
+`orchard run --judge`. A robot in an orchard has no such channel, and `orchard run` there
+reports what the robot itself believes, without waiting for one."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+from evaluation.fruit_truth import BeforeAfter, FruitTruthWatch, load_fruits, save_fruits
+from fabric.node import Node
+from schemas.mission import MissionGoal, MissionResult
+from schemas.world import World
+
+TRUTH_BEFORE_FILE = "mission-truth-before.json"  # the fruits at a mission's start
+
+
+class Judge:
+    """Watches the fruits' truth on the CLI's session from before the goal goes (cli/
+    mission_client.py's `Watch`). The truth before is kept in `run_dir`, so a resumed mission is
+    judged from its start."""
+
+    def __init__(self, node: Node, run_dir: Path | None) -> None:
+        self._truth = FruitTruthWatch(node)
+        self._path = None if run_dir is None else Path(run_dir) / TRUTH_BEFORE_FILE
+        self._before = None
+
+    def started(self, goal: MissionGoal) -> None:
+        # the first message the watch hears, within a second of sim time (1 Hz), long before
+        # the mission's first grasp (it drives and looks first): the mission need not wait
+        if goal.resume and self._path is not None and self._path.exists():
+            self._before = load_fruits(self._path)
+            return
+        self._before = self._truth.first()
+        if self._path is not None and self._before is not None:
+            save_fruits(self._path, self._before)
+
+    def ended(self, result: MissionResult) -> BeforeAfter | None:
+        if self._before is None or result.kind != "harvest":
+            return None
+        after = self._truth.after(time.monotonic())
+        return (self._before, after) if after else None
+
+
+def judging(run_dir: Path | None) -> Callable[[Node], Judge]:
+    return lambda node: Judge(node, run_dir)
+
+
+def judged_report(report: dict, result: MissionResult, truth: BeforeAfter | None,
+                  world: World | None = None,
+                  oracle: Callable[[str], set[str]] | None = None) -> dict:
+    """The robot's report with the judge's figures added (a harvest with its truth);
+    `oracle`: `world`'s grasp oracle where it is being worked out already."""
+    if result.kind != "harvest" or truth is None:
+        return report
+    # the pick's IK loads only for a harvest's report
+    from evaluation.harvest_report import grasp_oracle, harvest_report
+
+    if oracle is None and world is not None:
+        oracle = grasp_oracle(world)
+    judged = harvest_report(result, *truth, oracle)
+    report = report | {k: v for k, v in judged.items() if k != "sim_seconds"}
+    report["mission_seconds"] = judged["sim_seconds"]
+    return report
