@@ -95,7 +95,8 @@ def _decisions(result: MissionResult, truth: list[FruitTruth]) -> list[dict]:
                 "stop": index + 1, "tree_id": stop.tree_id, "side": stop.side,
                 "station": stop.station, "fruit_id": o.fruit_id, "attempted":
                 o.outcome != "skipped", "outcome": o.outcome,
-                "code": None if o.code is None else o.code.value, "true_fruit": match,
+                "code": None if o.code is None else o.code.value,
+                "skip": None if o.skip is None else o.skip.value, "true_fruit": match,
                 "in_bin": match in in_bin, "ri": o.ri, "mi": o.mi, "hi": o.hi, "crs": o.crs,
                 "sim_seconds": o.sim_seconds})
     return rows

@@ -1,7 +1,8 @@
 """Why something failed, for programs: the `code` beside every failure's text, which is for people.
 
 A program that acts on a failure (retries it, plans around it) matches the code, never the text:
-the text may be reworded, shortened or quoted inside another failure's text.
+the text may be reworded, shortened or quoted inside another failure's text. What the harvest
+chose not to attempt is no failure: its reason is a `schemas.harvest.SkipReason`.
 """
 
 from __future__ import annotations
@@ -23,7 +24,4 @@ class FailureCode(StrEnum):
     SIM_RESTARTED = "sim_restarted"  # the simulator restarted under a goal
     NO_BASE_STATE = "no_base_state"  # no base state from the simulator (yet, or for too long)
     NOT_REACHABLE = "not_reachable"  # a navigation goal off the map, blocked, or with no path
-    BELOW_THRESHOLD = "below_threshold"  # a fruit whose CRS is below the system's threshold
-    OUTSIDE_WORKSPACE = "outside_workspace"  # a fruit beyond the arm's workspace boundary
-    NO_GRASP = "no_grasp"  # the map passed it, the pick's model (with the trees) has no grasp
     LOST_FROM_VIEW = "lost_from_view"  # the camera saw no fruit where it looked on the approach

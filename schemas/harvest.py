@@ -8,6 +8,7 @@ here is what the robot believes (the gripper held something and let go over the 
 
 from __future__ import annotations
 
+from enum import StrEnum
 from typing import Literal
 
 from pydantic import Field
@@ -54,6 +55,17 @@ class HarvestFeedback(Strict):
     current_fruit: str | None = None
 
 
+class SkipReason(StrEnum):
+    """Why the harvest chose not to attempt a fruit, for programs (a choice, not a failure:
+    control plans irm's stations for the first and the last)."""
+
+    BELOW_THRESHOLD = "below_threshold"  # its CRS is below the system's threshold
+    OUTSIDE_WORKSPACE = "outside_workspace"  # beyond the arm's workspace boundary (basic)
+    NO_GRASP = "no_grasp"  # the map passed it, the pick's model (with the trees) has no grasp
+    ATTEMPTED_ALREADY = "attempted_already"  # tried at this tree before
+    CANCELED = "canceled"  # the harvest was canceled before its turn
+
+
 class FruitOutcome(Strict):
     fruit_id: str
     outcome: Literal["harvested", "failed", "skipped"]
@@ -64,8 +76,10 @@ class FruitOutcome(Strict):
     ri: float | None = Field(default=None, description="Reachability index there")
     mi: float | None = Field(default=None, description="Manipulability isotropy there")
     sim_seconds: float = Field(default=0.0, ge=0, description="Spent on this fruit")
-    code: FailureCode | None = Field(default=None, description="Why it was skipped or failed, "
-                                     "for programs, where one is known")
+    code: FailureCode | None = Field(default=None, description="Why an attempt failed, for "
+                                     "programs, where one is known")
+    skip: SkipReason | None = Field(default=None, description="Why it was not attempted (a "
+                                    "skipped fruit's, always)")
     correction_m: float | None = Field(default=None, ge=0, description="How far the close "
                                        "look on the final approach moved the fruit's estimate "
                                        "(none: no servoing)")

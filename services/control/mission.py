@@ -20,6 +20,7 @@ from schemas.geometry import Pose2D
 from schemas.harvest import (
     HarvestGoal,
     PlanFruit,
+    SkipReason,
     StationPlan,
     StationRequest,
     ViewStation,
@@ -207,7 +208,7 @@ class Mission:
         blocked is never proposed); kept to the stop's lane where `keep_lane`, and from a view
         station always."""
         left = [o for o in nominal.outcomes if o.outcome == "skipped"
-                and o.code in (FailureCode.BELOW_THRESHOLD, FailureCode.NO_GRASP)]
+                and o.skip in (SkipReason.BELOW_THRESHOLD, SkipReason.NO_GRASP)]
         if not left or self.canceled:
             return []
         facing = nominal.target.yaw if keep_lane or nominal.station else None

@@ -26,6 +26,7 @@ from schemas.harvest import (
     HarvestFeedback,
     HarvestGoal,
     HarvestResult,
+    SkipReason,
 )
 from schemas.perception import FruitList, FruitQuery, SceneUpdate
 from schemas.sim import (
@@ -165,21 +166,21 @@ class HarvestService:
     def _attempt(self, run: GoalRun, c: Candidate, picker: Picker, arm: FabricArm,
                  spent: MissionClock) -> FruitOutcome:
         def outcome(kind: str, reason: str, seconds: float = 0.0,
-                    code: FailureCode | None = None,
+                    code: FailureCode | None = None, skip: SkipReason | None = None,
                     correction_m: float | None = None) -> FruitOutcome:
             return FruitOutcome(fruit_id=c.fruit_id, outcome=kind, reason=reason,
                                 position_map=run.positions[c.fruit_id], crs=round(c.crs, 4),
                                 hi=round(c.hi, 6), ri=round(c.ri, 6), mi=round(c.mi, 6),
-                                sim_seconds=round(seconds, 3), code=code,
+                                sim_seconds=round(seconds, 3), code=code, skip=skip,
                                 correction_m=None if correction_m is None
                                 else round(correction_m, 4))
 
         if run.goal.cancel_requested.is_set():
-            return outcome("skipped", "harvest canceled")
+            return outcome("skipped", "harvest canceled", skip=SkipReason.CANCELED)
         if c.fruit_id in self._tried:
-            return outcome("skipped", "attempted already")
+            return outcome("skipped", "attempted already", skip=SkipReason.ATTEMPTED_ALREADY)
         if not c.attempt:
-            return outcome("skipped", c.reason, code=c.code)
+            return outcome("skipped", c.reason, skip=c.skip)
         self._tried.add(c.fruit_id)
         try:
             result = picker.pick(arm, c.position_link0,
@@ -197,7 +198,7 @@ class HarvestService:
             Time.now(), c.fruit_id,
             np.array([position.x, position.y, position.z]), kind, result.reason))
         code = FailureCode.LOST_FROM_VIEW if result.lost_from_view else None
-        return outcome(kind, result.reason, seconds, code, result.correction_m)
+        return outcome(kind, result.reason, seconds, code, correction_m=result.correction_m)
 
     def _empty_gripper(self, picker: Picker, arm: FabricArm, spent: MissionClock) -> None:
         """A fruit still in the gripper (a pick cut short by a restart of this service or the

@@ -19,8 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from schemas.failure import FailureCode
 from schemas.geometry import Pose2D
+from schemas.harvest import SkipReason
 from services.harvest.arm.kinematics import arm_kinematics
 from services.harvest.pick.scene import map_to_arm_base
 from services.harvest.reach.criterion import MapCriterion
@@ -37,7 +37,7 @@ class Candidate:
     mi: float
     attempt: bool
     reason: str = ""  # why not, when not attempted
-    code: FailureCode | None = None  # the same, for programs (control plans stations for it)
+    skip: SkipReason | None = None  # the same, for programs (control plans stations for it)
 
 
 def workspace_radius(rmap: ReachabilityMap, shoulder: np.ndarray) -> float:
@@ -63,18 +63,18 @@ def select(system: str, ids: list[str], link0_points: np.ndarray, camera_link0: 
         indices = {name: float(scores[name][i]) for name in ("crs", "hi", "ri", "mi")}
         distance = float(np.linalg.norm(points[i] - shoulder))
         if system == "basic":
-            attempt, code = distance <= radius_m, FailureCode.OUTSIDE_WORKSPACE
+            attempt, skip = distance <= radius_m, SkipReason.OUTSIDE_WORKSPACE
             why = "" if attempt else (f"outside the workspace ({distance:.2f} m from the "
                                       f"shoulder, boundary {radius_m:.2f} m)")
         else:
-            attempt, code = bool(harvestable[i]), FailureCode.BELOW_THRESHOLD
+            attempt, skip = bool(harvestable[i]), SkipReason.BELOW_THRESHOLD
             why = "" if attempt else (f"score {score[i]:.3f} below {criterion.describe()} "
                                       f"({threshold:.3f})")
             if attempt and grasp_check is not None and not grasp_check(points[i]):
-                attempt, code = False, FailureCode.NO_GRASP
+                attempt, skip = False, SkipReason.NO_GRASP
                 why = "no collision-free grasp from here among the surveyed trees"
         out.append(Candidate(ids[i], points[i], **indices, attempt=attempt, reason=why,
-                             code=None if attempt else code))
+                             skip=None if attempt else skip))
     return out
 
 

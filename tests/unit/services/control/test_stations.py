@@ -1,7 +1,7 @@
 """irm: the mission executor asks for stations for the fruits ruled out from the nominal stop
-(codes below_threshold and no_grasp), and for no others; in the paper's one-lane protocol it also
-looks from the view stations the harvest service plans, this lane's at once and the other lane's
-on one pass back (in-memory fabric, scripted services).
+(skip reasons below_threshold and no_grasp), and for no others; in the paper's one-lane protocol
+it also looks from the view stations the harvest service plans, this lane's at once and the
+other lane's on one pass back (in-memory fabric, scripted services).
 """
 
 from __future__ import annotations
@@ -12,13 +12,13 @@ from fabric.action import ActionClient, ActionServer
 from fabric.memory import MemoryTransport
 from fabric.node import Node
 from schemas.action import GoalStatus
-from schemas.failure import FailureCode
 from schemas.geometry import Pose2D, Twist2D, Vector3
 from schemas.harvest import (
     FruitOutcome,
     HarvestFeedback,
     HarvestGoal,
     HarvestResult,
+    SkipReason,
     StationPlan,
     StationRequest,
     ViewStation,
@@ -33,19 +33,19 @@ from services.sim.worldgen import generate_world
 from tests.unit.services.control.test_mission_faults import ScriptedNavigation
 
 
-def _skipped(fruit_id: str, reason: str, code: FailureCode | None) -> FruitOutcome:
-    return FruitOutcome(fruit_id=fruit_id, outcome="skipped", reason=reason, code=code,
+def _skipped(fruit_id: str, reason: str, skip: SkipReason | None) -> FruitOutcome:
+    return FruitOutcome(fruit_id=fruit_id, outcome="skipped", reason=reason, skip=skip,
                         position_map=Vector3(x=3.5, y=0.0, z=1.5))
 
 
 OUTCOMES = [
     _skipped("ruled_out", "CRS 0.100 below the 40th percentile (0.300)",
-             FailureCode.BELOW_THRESHOLD),
+             SkipReason.BELOW_THRESHOLD),
     _skipped("too_far", "outside the workspace (1.40 m from the shoulder, boundary 1.10 m)",
-             FailureCode.OUTSIDE_WORKSPACE),
+             SkipReason.OUTSIDE_WORKSPACE),
     _skipped("text_only", "CRS 0.200 below the 40th percentile (0.300)", None),
     _skipped("no_grasp", "no collision-free grasp from here among the surveyed trees",
-             FailureCode.NO_GRASP),
+             SkipReason.NO_GRASP),
     FruitOutcome(fruit_id="picked", outcome="harvested", position_map=Vector3(x=3.5, y=0.0,
                                                                              z=1.2)),
 ]

@@ -8,7 +8,7 @@ import pinocchio as pin
 import pytest
 
 import description
-from schemas.failure import FailureCode
+from schemas.harvest import SkipReason
 from services.harvest.config import LOOK_JOINTS
 from services.harvest.reach.cache import load_or_build_map
 from services.harvest.reach.criterion import MapCriterion
@@ -97,16 +97,17 @@ def test_fruits_come_nearest_the_camera_first(rmap) -> None:
     assert order == ["near", "mid", "far"]
 
 
-@pytest.mark.parametrize(("system", "why"), [("basic", FailureCode.OUTSIDE_WORKSPACE),
-                                            ("rm", FailureCode.BELOW_THRESHOLD),
-                                            ("irm", FailureCode.BELOW_THRESHOLD)])
-def test_a_fruit_left_out_carries_the_code_of_the_rule_that_left_it(rmap, system, why) -> None:
-    """irm plans stations for the fruits below the threshold alone: the code says which they are."""
+@pytest.mark.parametrize(("system", "why"), [("basic", SkipReason.OUTSIDE_WORKSPACE),
+                                            ("rm", SkipReason.BELOW_THRESHOLD),
+                                            ("irm", SkipReason.BELOW_THRESHOLD)])
+def test_a_fruit_left_out_carries_the_reason_of_the_rule_that_left_it(rmap, system, why) -> None:
+    """irm plans stations for the fruits below the threshold alone: the skip reason says
+    which they are."""
     points = SHOULDER + np.random.default_rng(1).uniform(-1.3, 1.3, (100, 3))
     chosen = select(system, [f"f{i}" for i in range(len(points))], points, SHOULDER, rmap,
                     SHOULDER, workspace_radius(rmap, SHOULDER), CRS_40)
-    assert {c.code for c in chosen if c.attempt} == {None}
-    assert {c.code for c in chosen if not c.attempt} == {why}
+    assert {c.skip for c in chosen if c.attempt} == {None}
+    assert {c.skip for c in chosen if not c.attempt} == {why}
 
 
 def _camera_axis_in_link0(q) -> tuple[np.ndarray, np.ndarray]:
@@ -142,10 +143,10 @@ def test_a_fruit_the_map_passes_but_the_pick_cannot_grasp_is_not_attempted(syste
                         grasp_check=lambda p: not np.allclose(p, blocked))
     assert _attempted(candidates) == ["v2", "v4"]
     v1 = next(c for c in candidates if c.fruit_id == "v1")
-    assert v1.code is FailureCode.NO_GRASP and "surveyed trees" in v1.reason
-    # the map's own verdict comes first: a fruit below the threshold keeps its code
+    assert v1.skip is SkipReason.NO_GRASP and "surveyed trees" in v1.reason
+    # the map's own verdict comes first: a fruit below the threshold keeps its reason
     v0 = next(c for c in candidates if c.fruit_id == "v0")
-    assert v0.code is FailureCode.BELOW_THRESHOLD
+    assert v0.skip is SkipReason.BELOW_THRESHOLD
 
 
 def test_basic_asks_no_grasp_check() -> None:
