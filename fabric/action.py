@@ -269,6 +269,16 @@ class ActionClient(Generic[G, F, R]):
             raise GoalRejected(response.reason, response.code)
         return handle
 
+    def adopt(self, goal_id: str) -> ClientGoal[R]:
+        """Follow a goal another client sent (a mission executor's, before it restarted): the
+        handle ends with its result, at once where it has ended already; as lost where the
+        server does not know it."""
+        handle: ClientGoal[R] = ClientGoal(self, goal_id)
+        with self._lock:
+            self._pending[goal_id] = handle
+        self._fetch_result(handle)
+        return handle
+
     def _on_result(self, message: ActionResult) -> None:
         with self._lock:
             handle = self._pending.pop(message.goal_id, None)

@@ -6,7 +6,9 @@ A part is a tree's stop on one side with what was done from it (its grasp statio
 paper's one-lane irm its lane's view stations): `lane:tree1`, `far:tree1`; and in one-lane irm
 a tree's view stations in the other lane, visited on the way back: `views:tree1`. A part is
 done once it has run without the mission being canceled in it; a resumed mission does again the
-part it was cut short in.
+part it was cut short in. The harvest goal in flight when the executor went away is in the
+journal too: the resumed mission adopts it (its result, by goal id, from the harvest service)
+instead of sending that harvest again, so its outcomes are in the report.
 """
 
 from __future__ import annotations
@@ -19,7 +21,16 @@ from pathlib import Path
 from pydantic import Field, ValidationError
 
 from schemas.base import Strict
+from schemas.harvest import HarvestGoal
 from schemas.mission import MissionGoal, StopReport
+
+
+class InFlight(Strict):
+    """A harvest goal sent and not ended yet, and the stop's report when it was sent."""
+
+    goal_id: str = Field(min_length=1, max_length=64)
+    goal: HarvestGoal
+    report: StopReport
 
 
 class Journal(Strict):
@@ -29,6 +40,7 @@ class Journal(Strict):
     sim_seconds: float = Field(default=0.0, ge=0)
     wall_seconds: float = Field(default=0.0, ge=0)
     finished: bool = False
+    in_flight: InFlight | None = None
 
 
 def read_journal(path: Path) -> Journal | None:
@@ -64,6 +76,12 @@ class Ledger:
         self.reports: list[StopReport] = list(journal.stops)
         self._prior = (journal.sim_seconds, journal.wall_seconds)
         self._started = (sim_time(), time.monotonic())
+        self.pending = journal.in_flight  # a resumed mission's, to adopt
+
+    def sent(self, flight: InFlight | None) -> None:
+        """A harvest goal sent (None: the one in flight ended), written at once."""
+        self.journal = self.journal.model_copy(update={"in_flight": flight})
+        self._write()
 
     def record(self, part: str | None, finished: bool = False) -> None:
         """`part` done (None: nothing new but the reports and the time), and whether the
@@ -75,5 +93,8 @@ class Ledger:
             "stops": list(self.reports), "finished": finished,
             "sim_seconds": round(self._prior[0] + self._sim_time() - self._started[0], 3),
             "wall_seconds": round(self._prior[1] + time.monotonic() - self._started[1], 3)})
+        self._write()
+
+    def _write(self) -> None:
         if self._path is not None:
             write_journal(self._path, self.journal)

@@ -31,6 +31,7 @@ from schemas.mission import MissionFeedback, MissionGoal, MissionResult, StopRep
 from schemas.navigation import NavigateFeedback, NavigateGoal
 from schemas.perception import FruitList, FruitQuery
 from services.control.config import ControlConfig
+from services.control.journal import InFlight
 from services.control.retry import (
     SETTLE_S,
     Drive,
@@ -59,6 +60,15 @@ class Robot(Protocol):
     def wait_alive(self, service: str) -> bool: ...
 
 
+class Flights(Protocol):
+    """Where the harvest goal in flight is kept (the journal's ledger): `pending` is the one a
+    resumed mission found there, to adopt."""
+
+    pending: InFlight | None
+
+    def sent(self, flight: InFlight | None) -> None: ...
+
+
 @dataclass(frozen=True)
 class Arrival:
     """A stop's report, and the sim time of the base state navigation ended its goal on: the
@@ -78,9 +88,12 @@ class Mission:
     """The moves of one mission goal, with the clients and the robot they go through."""
 
     def __init__(self, node: Node, config: ControlConfig, clients: Clients, robot: Robot,
-                 goal: ServerGoal, stops: list[Stop]) -> None:
+                 goal: ServerGoal, stops: list[Stop], flights: Flights,
+                 system: MissionGoal | None = None) -> None:
+        """`system`: the mission's goal where `goal`'s is a resume (the journal's)."""
         self._node, self._config, self._clients, self._robot = node, config, clients, robot
-        self._goal, self.stops = goal, stops
+        self._goal, self.stops, self._flights = goal, stops, flights
+        self._system = (system or goal.goal).system
         self._drives = self._resend_drives()
         self._harvests = self._resend_harvests()
 
@@ -163,7 +176,7 @@ class Mission:
 
         def send(attempt: int) -> StopReport:
             return self._harvest_once(report, HarvestGoal(
-                system=self._goal.goal.system, tree_id=report.tree_id, fruit_ids=fruit_ids,
+                system=self._system, tree_id=report.tree_id, fruit_ids=fruit_ids,
                 new_tree=new_tree, retry=attempt > 0, views=views,
                 base_after_sim_s=arrival.settled_sim_s))
 
@@ -171,11 +184,46 @@ class Mission:
                                lambda text: log.warning("%s: %s", report.tree_id, text))
 
     def _harvest_once(self, report: StopReport, request: HarvestGoal) -> StopReport:
+        handle = self._adopted(request)
+        if handle is None:
+            try:
+                handle = self._clients.harvest.send_goal(request)
+            except GoalRejected as exc:
+                return report.model_copy(update={"reason": f"harvest refused: {exc}",
+                                                 "code": exc.code, "harvest_failed": True})
+        self._flights.sent(InFlight(goal_id=handle.goal_id, goal=request, report=report))
         try:
-            handle = self._clients.harvest.send_goal(request)
-        except GoalRejected as exc:
-            return report.model_copy(update={"reason": f"harvest refused: {exc}",
-                                             "code": exc.code, "harvest_failed": True})
+            return self._harvest_result(report, handle)
+        finally:
+            self._flights.sent(None)
+
+    def _adopted(self, request: HarvestGoal) -> ClientGoal | None:
+        """The harvest goal a resumed mission found in flight, where it is this one: followed
+        (or its result taken) instead of sending this one."""
+        pending = self._flights.pending
+        if pending is None or not same_harvest(pending.goal, request):
+            return None
+        self._flights.pending = None
+        log.info("%s: adopting the harvest goal %s the executor before this one sent",
+                 request.tree_id, pending.goal_id)
+        return self._clients.harvest.adopt(pending.goal_id)
+
+    def adopt_in_flight(self) -> list[StopReport]:
+        """A resumed mission's harvest goal in flight at a station, ended or followed to its
+        end: its report. (One at a tree's own stop is adopted when the stop is redone.)"""
+        pending = self._flights.pending
+        if pending is None or not pending.report.station:
+            return []
+        self._flights.pending = None
+        log.info("%s: adopting the station's harvest goal %s", pending.goal.tree_id,
+                 pending.goal_id)
+        handle = self._clients.harvest.adopt(pending.goal_id)
+        try:
+            return [self._harvest_result(pending.report, handle)]
+        finally:
+            self._flights.sent(None)
+
+    def _harvest_result(self, report: StopReport, handle: ClientGoal) -> StopReport:
         self._wait(handle, self._config.harvest_timeout_s)
         try:
             result = handle.result(timeout=5.0)
@@ -298,6 +346,12 @@ class Mission:
             gone=lambda r, service: r.model_copy(update={
                 "reason": f"{r.reason}; {service} did not come back within {timeout:g} s"}),
             canceled=lambda r: r)
+
+
+def same_harvest(a: HarvestGoal, b: HarvestGoal) -> bool:
+    """Whether two harvest goals ask the same of the same tree (sent again or not)."""
+    keep = {"system", "tree_id", "fruit_ids", "views", "new_tree"}
+    return a.model_dump(include=keep) == b.model_dump(include=keep)
 
 
 def _cancel_orphan(client: ActionClient) -> None:

@@ -118,9 +118,11 @@ class ControlService:
         path = self._config.journal_path
         ledger = Ledger(journal, None if path is None else Path(path), self.sim_time)
         stops = plan_tour(self._world, journal.goal.tree_ids, journal.goal.sides)
-        mission = Mission(self._node, self._config, self._clients, self, goal, stops)
+        mission = Mission(self._node, self._config, self._clients, self, goal, stops, ledger,
+                          journal.goal)
         strategy = strategy_for(journal.goal)
         strategy.begin(mission, ledger.done)
+        ledger.reports += mission.adopt_in_flight()
         ledger.record(None)  # a crash from here on leaves a mission to resume
         for part in strategy.parts(mission, ledger.done):
             if mission.canceled:

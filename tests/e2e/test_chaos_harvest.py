@@ -5,7 +5,8 @@ supervisor brings the service back; the mission executor sends the stop's harves
 is back, and the run finishes, harvesting at least the no-fault run's count minus one fruit,
 never attempting a fruit already in the bin, with every recording readable. Control killed ends
 the run, which says how to go on: `orchard run --resume` finishes the mission from the
-executor's journal, reported as one mission. Each victim gets a fleet of its own: a kill leaves
+executor's journal, reported as one mission, with the outcomes of the harvest the killed
+executor left running (adopted by goal id, not sent again). Each victim gets a fleet of its own: a kill leaves
 the bin and the robot where the fault left them."""
 
 from __future__ import annotations
@@ -115,4 +116,7 @@ def test_a_harvest_survives_a_service_killed_mid_pick(tmp_path, default_world, l
     assert report["twice"] == []
     nominal = [(s["tree_id"], s["side"]) for s in report["stops"] if not s["station"]]
     assert nominal == [(TREE, "lane")]  # one mission, its stop once
+    if victim == "control":  # the harvest it left running was adopted: its outcomes reported
+        stop = next(s for s in report["stops"] if not s["station"])
+        assert any(o["outcome"] == "harvested" for o in stop["outcomes"]), stop
     assert any(s["station"] for s in report["stops"])  # and the relocation after the fault

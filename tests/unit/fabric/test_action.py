@@ -211,3 +211,20 @@ def test_the_servers_liveliness_token_going_ends_its_goals_at_once() -> None:
     assert result.status is GoalStatus.ABORTED
     assert result.reason == f"lost the action server: {server_node.name} stopped"
     assert result.code is FailureCode.SERVER_LOST
+
+
+def test_a_goal_another_client_sent_is_adopted_running_or_ended(nodes) -> None:
+    release = threading.Event()
+    _, sender = _pair(nodes, lambda goal: (release.wait(5), _result(2))[1])
+    running = sender.send_goal(MissionGoal())
+    adopter = ActionClient(nodes[1], nodes[1].keys.mission, MissionGoal, MissionFeedback,
+                           MissionResult)  # as a restarted executor's client would be
+    adopted = adopter.adopt(running.goal_id)
+    assert not adopted.wait(0.3)  # still running: followed, not ended
+    release.set()
+    result = adopted.result(timeout=5)
+    assert result.status is GoalStatus.SUCCEEDED and len(result.result.stops) == 2
+    again = adopter.adopt(running.goal_id)  # ended before it was adopted: its result at once
+    assert again.wait(0.0) and again.result(timeout=1).result == result.result
+    unknown = adopter.adopt("0" * 32).result(timeout=5)
+    assert unknown.status is GoalStatus.ABORTED and unknown.code is FailureCode.SERVER_LOST
