@@ -6,8 +6,8 @@ is back, and the run finishes, harvesting at least the no-fault run's count minu
 never attempting a fruit already in the bin, with every recording readable. Control killed ends
 the run, which says how to go on: `orchard run --resume` finishes the mission from the
 executor's journal, reported as one mission, with the outcomes of the harvest the killed
-executor left running (adopted by goal id, not sent again). Each victim gets a fleet of its own: a kill leaves
-the bin and the robot where the fault left them."""
+executor left running (adopted by goal id, not sent again). Each victim gets a fleet of its
+own: a kill leaves the bin and the robot where the fault left them."""
 
 from __future__ import annotations
 
