@@ -106,3 +106,81 @@ def test_a_fruit_in_front_of_the_boxed_one_is_not_averaged_with_it() -> None:
     fruit = localise(_box(rear, rear_r), depth, RAYS, noise_per_m2=0.01)
     assert fruit is not None
     assert min(np.linalg.norm(fruit.centre - c) for c in (front, rear)) < 0.01
+
+
+def _core_pixels(box: tuple[float, float, float, float], where: np.ndarray | None = None) -> int:
+    """The image's pixels whose centre lies in the box's inscribed ellipse shrunk to 0.8 (its
+    edge included), counted over the whole image; only those in `where`, if given."""
+    x0, y0, x1, y1 = box
+    u, v = np.meshgrid(np.arange(W) + 0.5, np.arange(H) + 0.5)
+    a, b = 0.8 * (x1 - x0) / 2, 0.8 * (y1 - y0) / 2
+    inside = ((u - (x0 + x1) / 2) / a) ** 2 + ((v - (y0 + y1) / 2) / b) ** 2 <= 1.0
+    return int(np.sum(inside if where is None else inside & where))
+
+
+def test_the_rays_focal_length_is_the_mean_of_the_lenss_two() -> None:
+    assert Rays(K, NO_DISTORTION, W, H).focal == pytest.approx((610.0 + 612.0) / 2)
+
+
+def test_every_depth_pixel_of_the_core_counts_up_to_the_images_edges() -> None:
+    # a wall 1 m away behind a 60 px box over the image's top left corner: the pixels the
+    # fit uses are those of the core inside the image
+    wall = np.ones((H, W))
+    for box in [(-10.3, -7.6, 49.7, 52.4), (300.2, 200.7, 361.4, 249.3)]:
+        fruit = localise(box, wall, RAYS, noise_per_m2=0.0)
+        assert fruit is not None and fruit.points == _core_pixels(box)
+
+
+def test_pixels_on_the_cores_edge_count() -> None:
+    # the core's half-axes are 8 px and its centre a pixel centre: four pixel centres lie on
+    # its edge exactly, at 8 px left, right, above and below
+    box = (100.5, 100.5, 120.5, 120.5)
+    assert _core_pixels(box) - _core_pixels((100.5, 100.5, 120.49, 120.49)) >= 2
+    fruit = localise(box, np.full((H, W), 2.0), RAYS, noise_per_m2=0.0)  # a 3.3 cm fruit
+    assert fruit is not None and fruit.points == _core_pixels(box)
+
+
+def test_eight_depth_pixels_are_enough_and_seven_are_not() -> None:
+    box = (300.0, 220.0, 340.0, 260.0)  # 40 px at 1 m: a fruit of 3.3 cm
+    depth = np.zeros((H, W))
+    depth[240, 316:324] = 1.0  # eight pixels in the core's middle row, the rest without depth
+    fruit = localise(box, depth, RAYS, noise_per_m2=0.0)
+    assert fruit is not None and fruit.points == 8
+    depth[240, 316] = 0.0
+    assert localise(box, depth, RAYS, noise_per_m2=0.0) is None
+
+
+def test_a_box_outside_the_image_is_refused() -> None:
+    wall = np.ones((H, W))
+    assert localise((700.0, 100.0, 740.0, 140.0), wall, RAYS) is None
+    assert localise((100.0, 500.0, 140.0, 540.0), wall, RAYS) is None
+
+
+def test_a_deeper_surface_just_past_the_band_is_left_out() -> None:
+    # 60 px box at 1.5 m: the cap is 1.5 * 30 / 611 = 7.4 cm deep, the band 1.25 of it and
+    # three sigmas of the noise at 1.5 m (3 * 0.01 * 1.5^2 = 6.75 cm): 15.95 cm. A surface
+    # 17 cm behind the near one, on the box's right 40 %, is outside it
+    box = (290.0, 210.0, 350.0, 270.0)
+    u = np.arange(W)[None, :] + 0.5 + np.zeros((H, 1))
+    near = u < 326.0
+    depth = np.where(near, 1.5, 1.67)
+    fruit = localise(box, depth, RAYS, noise_per_m2=0.01)
+    assert fruit is not None and fruit.points == _core_pixels(box, near)
+    within = np.where(near, 1.5, 1.65)  # 15 cm behind: inside the band, both count
+    fruit = localise(box, within, RAYS, noise_per_m2=0.01)
+    assert fruit is not None and fruit.points == _core_pixels(box)
+
+
+@pytest.mark.parametrize("noise", [None, 0.5])
+def test_the_uncertainty_is_the_noise_at_the_surface_over_the_root_of_the_pixels(noise) -> None:
+    # a sphere 4 cm across at 0.6 m: its core's depths lie 0.6 - r .. 0.6 - 0.6 r, their median
+    # near 0.6 - 0.85 r; the core 0.8 of the disc's 40.7 px radius; and 2 mm added
+    c, r = np.array([0.0, 0.0, 0.6]), 0.04
+    per_m2 = 0.01 if noise is None else noise  # the default is a D435i's 1 % per m^2
+    kwargs = {} if noise is None else {"noise_per_m2": noise}
+    fruit = localise(_box(c, r), _depth([(c, r)]), RAYS, **kwargs)
+    assert fruit is not None
+    pixels = np.pi * (0.8 * 611.0 * r / 0.6) ** 2
+    assert fruit.points == pytest.approx(pixels, rel=0.03)
+    expected = per_m2 * (0.6 - 0.85 * r) ** 2 / np.sqrt(pixels) + 0.002
+    assert fruit.sigma_m == pytest.approx(expected, rel=0.03)

@@ -13,7 +13,15 @@ from services.harvest.config import DROP_JOINTS
 from services.harvest.pick.grasp_pose import solve_grasp
 from services.harvest.pick.scene import PlanningScene
 from services.harvest.pick.sequence import Picker
-from services.harvest.pick.servo import Servo, ServoSettings, Sighting, servo_step, servo_view
+from services.harvest.pick.servo import (
+    Servo,
+    ServoSettings,
+    Sighting,
+    bearing_through,
+    nearest_within,
+    servo_step,
+    servo_view,
+)
 from tests.unit.services.harvest.pick.test_sequence import FakeArm
 
 MODEL = pin.buildModelFromUrdf(str(description.URDF_PATH))
@@ -157,3 +165,126 @@ def test_a_fruit_lost_from_view_ends_the_pick_with_its_reason(scene, elsewhere) 
     assert not outcome.harvested and outcome.lost_from_view
     assert outcome.reason == "the fruit was lost from view on the final approach"
     assert "grasp" not in arm.log  # no blind grasp
+
+
+def test_the_located_fruit_nearest_the_estimate_within_the_gate_is_the_measurement() -> None:
+    estimate = np.array([0.5, 0.0, 0.75])
+    far, near = estimate + np.array([0.0, 0.05, 0.0]), estimate + np.array([0.0, 0.0, -0.02])
+    assert nearest_within([far, near], estimate, 0.06) is near
+    assert nearest_within([far], estimate, 0.04) is None
+    assert nearest_within([], estimate, 0.06) is None
+    # at the gate exactly (0.0625 m, a binary fraction, so the distance is exact): within it
+    edge = estimate + np.array([0.0, 0.0625, 0.0])
+    assert nearest_within([edge], estimate, 0.0625) is edge
+
+
+def test_a_box_confirms_the_estimate_where_its_ray_passes_within_the_gate_ahead() -> None:
+    camera, ray = np.zeros(3), np.array([1.0, 0.0, 0.0])
+    # 0.0625 m beside the ray, 0.5 m ahead: at the gate (exact in binary), and past it
+    assert bearing_through([ray], camera, np.array([0.5, 0.0625, 0.0]), 0.0625)
+    assert not bearing_through([ray], camera, np.array([0.5, 0.07, 0.0]), 0.0625)
+    # behind the camera, or level with it (however near): not in front, so not seen
+    assert not bearing_through([ray], camera, np.array([-0.5, 0.0, 0.0]), 0.0625)
+    assert not bearing_through([ray], camera, np.array([0.0, 0.03, 0.0]), 0.0625)
+    assert bearing_through([-ray, ray], camera, np.array([0.5, 0.0, 0.0]), 0.0625)
+
+
+class OnlyRolls:
+    """The scene with the wrist free only at `rolls` (at any other, the camera hits a branch)."""
+
+    def __init__(self, scene: PlanningScene, rolls: list[float]) -> None:
+        self.kinematics, self.scene, self.rolls = scene.kinematics, scene, rolls
+
+    def valid(self, q: np.ndarray) -> bool:
+        return self.scene.valid(q) and any(abs(q[5] - r) < 1e-9 for r in self.rolls)
+
+
+@pytest.mark.parametrize("eighths", [0, 1, -1, 2, -2, 3, -3, 4])
+def test_the_servo_view_turns_the_wrist_in_eighths_of_a_turn_to_a_free_roll(
+        scene, eighths) -> None:
+    grasp = solve_grasp(scene, FRUIT, np.array(description.STOW_JOINTS))
+    assert grasp is not None
+    near = grasp.pre_grasp.copy()
+    near[5] = -0.5  # every roll -0.5 + k pi/4 for k = -3 .. 4 is within joint5's limits
+    free = -0.5 + eighths * np.pi / 4
+    q = servo_view(OnlyRolls(scene, [free]), FRUIT, grasp.pose.approach, near, 0.35)
+    assert q is not None and q[5] == pytest.approx(free, abs=1e-9)
+    camera = camera_in_link0(q)
+    np.testing.assert_allclose(camera[:3, 3], FRUIT - 0.35 * grasp.pose.approach, atol=2e-3)
+
+
+def test_the_servo_view_keeps_the_wrist_within_its_limits(scene) -> None:
+    grasp = solve_grasp(scene, FRUIT, np.array(description.STOW_JOINTS))
+    assert grasp is not None
+    upper = scene.kinematics.upper[5]
+    near = grasp.pre_grasp.copy()
+    near[5] = upper  # at the limit: that roll may serve
+    q = servo_view(scene, FRUIT, grasp.pose.approach, near, 0.35)
+    assert q is not None and q[5] == upper
+    near[5] = upper - 0.1  # an eighth of a turn on is past the limit: never tried
+    beyond = upper - 0.1 + np.pi / 4
+    assert servo_view(OnlyRolls(scene, [beyond]), FRUIT, grasp.pose.approach, near, 0.35) is None
+
+
+def test_no_servo_view_where_no_roll_is_free_or_the_fruit_is_out_of_reach(scene) -> None:
+    grasp = solve_grasp(scene, FRUIT, np.array(description.STOW_JOINTS))
+    assert grasp is not None
+    blocked = OnlyRolls(scene, [])
+    assert servo_view(blocked, FRUIT, grasp.pose.approach, grasp.pre_grasp, 0.35) is None
+    far = np.array([2.0, 0.0, 0.75])  # 2 m from link0: past the arm's reach
+    assert servo_view(scene, far, grasp.pose.approach, grasp.pre_grasp, 0.35) is None
+
+
+class NearOnly:
+    """The scene with a branch behind the servo views: a camera more than `reach_m` from the
+    fruit hits it."""
+
+    def __init__(self, scene: PlanningScene, fruit: np.ndarray, reach_m: float) -> None:
+        self.kinematics, self.scene, self.fruit, self.reach_m = scene.kinematics, scene, fruit, \
+            reach_m
+
+    def valid(self, q: np.ndarray) -> bool:
+        camera = camera_in_link0(q)[:3, 3]
+        return self.scene.valid(q) and np.linalg.norm(camera - self.fruit) <= self.reach_m
+
+
+def _servo(scene: PlanningScene, settings: ServoSettings, start: np.ndarray,
+           servo_scene=None):
+    """Servo on FRUIT from the grasp planned for `start` (in `servo_scene`, if given)."""
+    arm = FakeArm(FRUIT)
+    eye = FakeEye(arm, [FRUIT])
+    grasp = solve_grasp(scene, start, arm.q)
+    assert grasp is not None
+
+    def go_to(q: np.ndarray) -> None:
+        arm.q = q
+
+    servo = Servo(settings, servo_scene or scene)
+    return servo.run(eye, start, grasp.pose.approach, grasp.pre_grasp, go_to), eye, arm
+
+
+def test_a_servo_view_that_cannot_be_reached_gives_way_to_the_next_standoff(scene) -> None:
+    settings = SETTINGS.model_copy(update={"standoffs_m": (0.45, 0.35)})
+    result, eye, arm = _servo(scene, settings, FRUIT, NearOnly(scene, FRUIT, 0.4))
+    assert result is not None and not result.lost and result.images == eye.images >= 1
+    camera = camera_in_link0(arm.q)[:3, 3]
+    assert abs(np.linalg.norm(camera - FRUIT) - 0.35) < 2e-3  # it looked from 0.35 m
+    assert _servo(scene, settings, FRUIT, NearOnly(scene, FRUIT, 0.3))[0] is None  # neither
+
+
+def test_the_loop_takes_no_more_images_than_allowed(scene) -> None:
+    # one image at gain 0.8 closes 3.2 of the 4 cm; the 0.8 cm left is over the tolerance
+    settings = SETTINGS.model_copy(update={"gain": 0.8, "max_images": 1})
+    result, eye, _ = _servo(scene, settings, FRUIT + np.array([0.0, 0.04, 0.0]))
+    assert result is not None and result.images == eye.images == 1
+    assert result.steps_m == pytest.approx([0.032], abs=2e-4)
+    assert np.linalg.norm(result.estimate - FRUIT) == pytest.approx(0.008, abs=2e-4)
+
+
+def test_a_step_as_large_as_the_tolerance_does_not_end_the_loop(scene) -> None:
+    # 1/256 m off, in binary fractions: the first step is exactly the tolerance, the second 0
+    tolerance = 2.0 ** -8
+    settings = SETTINGS.model_copy(update={"tolerance_m": tolerance})
+    result, eye, _ = _servo(scene, settings, FRUIT + np.array([0.0, 0.0, tolerance]))
+    assert result is not None and result.images == eye.images == 2
+    assert result.steps_m == [tolerance, 0.0]
