@@ -58,7 +58,7 @@ def read_journal(path: Path) -> Journal | None:
 def write_journal(path: Path, journal: Journal) -> None:
     """Whole or not at all: a crash mid-write leaves the last journal."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    part = path.with_name(path.name + ".part")
+    part = path.with_name(path.name + ".part")  # pragma: no mutate
     part.write_text(journal.model_dump_json())
     os.replace(part, path)
 

@@ -10,6 +10,7 @@ import pytest
 
 from fabric.action import ActionClient, GoalRejected
 from fabric.node import Node
+from schemas.canopy import CanopyQuery, CanopyReport
 from schemas.geometry import Pose2D
 from schemas.harvest import HarvestFeedback, HarvestGoal, HarvestResult
 from schemas.mission import MissionGoal, StopReport
@@ -116,3 +117,132 @@ def test_a_resumed_mission_adopts_the_harvest_its_last_executor_left_running(tmp
     assert result.stops[1].outcomes == OUTCOMES  # the adopted goal's outcomes, reported
     journal = read_journal(path)
     assert journal is not None and journal.finished and journal.in_flight is None
+
+
+IRM = MissionGoal(kind="harvest", system="irm", tree_ids=["tree1", "tree2"], sides="lane")
+
+
+class CanopyHarvest(ScriptedHarvest):
+    """ScriptedHarvest that also answers perception's canopy record, keeping each query."""
+
+    def __init__(self, node) -> None:
+        super().__init__(node)
+        self.canopy: list[CanopyQuery] = []
+        node.serve(node.keys.canopy, CanopyQuery, self._on_canopy)
+
+    def _on_canopy(self, query: CanopyQuery) -> CanopyReport:
+        self.canopy.append(query)
+        return CanopyReport(header=self._node.header(self._node.keys.canopy), trees=[])
+
+
+@pytest.fixture
+def irm_fleet(tmp_path):
+    journal = tmp_path / "run" / "mission-journal.json"
+    transports = []
+
+    def start():
+        client, harvest, transport = start_fleet(tmp_path, CanopyHarvest,
+                                                 journal_path=str(journal))
+        transports.append(transport)
+        return client, harvest
+
+    yield start, journal
+    for transport in transports:
+        transport.close()
+
+
+def _lane_report(tree_id: str) -> StopReport:
+    return StopReport(tree_id=tree_id, target=Pose2D(x=0.0, y=0.0, yaw=0.0), reached=True,
+                      position_error_m=0.01, yaw_error_deg=0.2, sim_seconds=12.0)
+
+
+def test_a_one_lane_irm_mission_journals_each_trees_views_on_the_way_back(irm_fleet) -> None:
+    start, path = irm_fleet
+    client, harvest = start()
+    _run(client, IRM)
+    journal = read_journal(path)
+    assert journal is not None and journal.finished
+    # the lane's stops in order, then each tree's far views in reverse order
+    assert journal.done == ["lane:tree1", "lane:tree2", "views:tree2", "views:tree1"]
+    assert [q.reset for q in harvest.canopy] == [True, False]  # a new mission starts empty
+
+
+def test_a_one_lane_irm_mission_resumed_after_a_lane_part_still_looks_back_at_that_tree(
+        irm_fleet) -> None:
+    """tree1's lane part was done, not its far views: the resumed mission asks for tree1's view
+    stations again and looks from its far one on the way back, after tree2's."""
+    start, path = irm_fleet
+    tree1 = _lane_report("tree1")
+    write_journal(path, Journal(goal=IRM, done=["lane:tree1"], stops=[tree1]))
+    client, harvest = start()
+    result = _run(client, MissionGoal(resume=True))
+    assert harvest.viewed == ["tree1", "tree2"]
+    visits = [(s.tree_id, s.side, s.station) for s in result.stops]
+    assert visits == [("tree1", "lane", False),  # the journal's report
+                      ("tree2", "lane", False), ("tree2", "lane", True),
+                      ("tree2", "far", True), ("tree1", "far", True)]
+    assert result.stops[0] == tree1 and result.system == "irm"
+    # tree2's nominal harvest and its far view perceive afresh, its lane view goes on
+    assert [g.new_tree for g in harvest.goals] == [True, False, True, True]
+    assert [q.reset for q in harvest.canopy] == [False]  # the record of the first run stays
+    journal = read_journal(path)
+    assert journal is not None and journal.finished
+    assert journal.done == ["lane:tree1", "lane:tree2", "views:tree2", "views:tree1"]
+
+
+def test_a_one_lane_irm_mission_resumed_on_the_way_back_looks_only_where_it_had_not(
+        irm_fleet) -> None:
+    start, path = irm_fleet
+    write_journal(path, Journal(goal=IRM, done=["lane:tree1", "lane:tree2", "views:tree2"],
+                                stops=[_lane_report("tree1"), _lane_report("tree2")]))
+    client, harvest = start()
+    result = _run(client, MissionGoal(resume=True))
+    assert harvest.viewed == ["tree1"]  # tree2's views were done
+    assert [(s.tree_id, s.side, s.station) for s in result.stops[2:]] == [("tree1", "far", True)]
+    assert len(result.stops) == 3
+    assert [(g.new_tree, g.views) for g in harvest.goals] == [(True, [4, 1])]
+    journal = read_journal(path)
+    assert journal is not None and journal.finished
+    assert journal.done == ["lane:tree1", "lane:tree2", "views:tree2", "views:tree1"]
+
+
+def test_a_resumed_mission_adds_its_time_to_the_journals(fleet) -> None:
+    start, path = fleet
+    write_journal(path, Journal(goal=HARVEST, done=["lane:tree1"], stops=[_lane_report("tree1")],
+                                sim_seconds=40.0, wall_seconds=8.0))
+    client, _ = start()
+    result = _run(client, MissionGoal(resume=True))
+    # no clock is published: the sim time stays, the wall time grows by this run's
+    assert result.sim_seconds == 40.0
+    assert 8.0 <= result.wall_seconds < 8.0 + 30.0
+
+
+def test_a_file_that_is_not_a_journal_is_an_error_naming_it(tmp_path) -> None:
+    path = tmp_path / "mission-journal.json"
+    path.write_text("{}")  # one error: the goal is missing
+    with pytest.raises(ValueError) as caught:
+        read_journal(path)
+    assert str(caught.value) == f"{path}: not a mission journal (1 errors)"
+
+
+def test_a_journal_is_written_where_no_directory_is_yet_and_reads_back(tmp_path) -> None:
+    path = tmp_path / "runs" / "first" / "mission-journal.json"
+    journal = Journal(goal=HARVEST, done=["lane:tree1"], stops=[_lane_report("tree1")],
+                      sim_seconds=3.5, wall_seconds=1.25)
+    write_journal(path, journal)
+    assert read_journal(path) == journal
+    assert [p.name for p in path.parent.iterdir()] == ["mission-journal.json"]
+
+
+def test_a_crash_mid_write_leaves_the_last_journal(tmp_path, monkeypatch) -> None:
+    path = tmp_path / "mission-journal.json"
+    first = Journal(goal=HARVEST, done=["lane:tree1"])
+    write_journal(path, first)
+
+    def crash(*_) -> None:
+        raise OSError("killed mid-write")
+
+    monkeypatch.setattr("services.control.journal.os.replace", crash)
+    with pytest.raises(OSError, match="killed mid-write"):
+        write_journal(path, Journal(goal=HARVEST, done=["lane:tree1", "lane:tree2"]))
+    assert read_journal(path) == first

@@ -14,11 +14,10 @@ import pytest
 from description import (
     ARM_BASE_FRAME,
     BASE_LINK_HEIGHT,
-    FOOTPRINT_LENGTH,
-    FOOTPRINT_WIDTH,
     TOOL_FRAME,
     URDF_PATH,
 )
+from schemas.footprint import FOOTPRINT_LENGTH, FOOTPRINT_WIDTH
 from schemas.sim import ARM_JOINTS
 from services.harvest.placement.planner import PlanningMaps
 from tests.placement_plans import METHODS, SEEDS, plan_worlds
