@@ -57,13 +57,14 @@ bench: $(STAMP)
 	$(PY) benchmarks/render.py
 	$(PY) benchmarks/depth_png.py
 
-# Mutation testing of the core math and the restart policy (pyproject's [tool.mutmut]); not
-# part of CI. Bounded by MUTATE_SECONDS; a later run goes on where the last one stopped.
+# Mutation testing of the core math, the restart policy and the newest rooms (pyproject's
+# [tool.mutmut]); not part of CI; its summary: killed / survived / not run per module.
+# Bounded by MUTATE_SECONDS; a later run goes on where the last one stopped.
 MUTATE_SECONDS ?= 1800
 mutate: $(STAMP)
 	$(PY) -c "from services.harvest.reach.cache import load_or_build_map; load_or_build_map()"
 	timeout $(MUTATE_SECONDS) $(VENV)/bin/mutmut run || test $$? -eq 124
-	$(VENV)/bin/mutmut results --all true | awk -F': ' '{n[$$2]++} END {for (s in n) print n[s], s}'
+	$(VENV)/bin/mutmut results --all true | $(PY) tests/mutation_summary.py
 	$(VENV)/bin/mutmut results
 
 clean:

@@ -78,9 +78,10 @@ class Results:
                 results.missions[(spec.system, spec.sides)][spec.seed] = record
                 if spec.is_pass:
                     results.passes[spec.seed] = record
-        if results.passes and results.replicates:
+        if results.replicates:
             first = RunSpec.from_dict(results.replicates[0]["spec"]).seed
-            results.replicates.insert(0, results.passes[first])
+            if first in results.passes:  # its pass may have crashed twice: missing
+                results.replicates.insert(0, results.passes[first])
         return results
 
     @property

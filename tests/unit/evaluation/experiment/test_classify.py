@@ -2,9 +2,16 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
-from evaluation.experiment.classify import Configuration, classify, real_row
+from evaluation.experiment.classify import (
+    Configuration,
+    classify,
+    ratio_label,
+    real_row,
+    thresholds,
+)
 from services.harvest.reach.criterion import MapCriterion
 
 
@@ -87,3 +94,94 @@ def test_a_real_mission_is_scored_against_the_same_worlds_pass() -> None:
     assert row["precision"] == pytest.approx(2 / 3)
     assert row["recall"] == pytest.approx(1 / 3)  # of t1, t2, t5: t1
     assert row["seconds"] == 70.0
+
+
+def test_a_configuration_is_keyed_by_its_ratio_and_percentile() -> None:
+    assert Configuration("basic").key == "basic" and Configuration("basic").percentile is None
+    ratio = Configuration("5:3:2", MapCriterion((5.0, 3.0, 2.0), 40.0))
+    assert ratio.key == "5:3:2@40" and ratio.percentile == 40.0
+    assert Configuration("x", MapCriterion((0.5, 1, 0), 37.5)).key == "0.5:1:0@37.5"
+    assert Configuration("crs", MapCriterion(None, 20.0)).key == "crs@20"
+    assert ratio_label((6.0, 3.0, 1.0)) == "6:3:1"
+
+
+class _Map:
+    def __init__(self, **arrays) -> None:
+        self.arrays = {k: np.asarray(v, float) for k, v in arrays.items()}
+
+
+def test_thresholds_are_each_criterions_percentile_over_the_map() -> None:
+    # reachable voxels RI 0.2, 0.4, 0.6, 0.8 (the 0 is not reachable): RI's median 0.5;
+    # MI over the same voxels 0.1, 0.3, 0.5, 0.9: its 50th percentile 0.4
+    rmap = _Map(ri=[0.0, 0.2, 0.4, 0.6, 0.8], mi=[1.0, 0.1, 0.3, 0.5, 0.9],
+                hi=[0.0] * 5, crs=[0.0] * 5)
+    found = thresholds([Configuration("basic"), Configuration("RI", MapCriterion((0, 1, 0), 50)),
+                        Configuration("MI", MapCriterion((0, 0, 1), 50))], rmap)
+    assert found == pytest.approx({"0:1:0@50": 0.5, "0:0:1@50": 0.4})
+
+
+def test_the_stations_and_the_other_side_are_not_the_lane_pass() -> None:
+    station = {**_decision("s", "t7", "harvested", True, 0.9, 0.9, 0.9, 3.0), "station": True}
+    far = {**_decision("g", "t8", "harvested", True, 0.9, 0.9, 0.9, 3.0), "side": "far"}
+    row = classify({**PASS, "decisions": [*PASS["decisions"], station, far]},
+                   Configuration("basic"), None)
+    assert row["attempts"] == 5 and row["harvested"] == 3  # as without them
+    assert row["configuration"] == "basic" and row["percentile"] is None
+
+
+def test_the_row_names_its_configuration_and_percentile() -> None:
+    row = classify(PASS, Configuration("RI", MapCriterion((0, 1, 0), 50)), 0.5)
+    assert row["configuration"] == "RI" and row["percentile"] == 50
+
+
+def test_an_attempt_without_indices_is_not_reachable_for_the_map() -> None:
+    blank = {**_decision("z", "t9", "harvested", True, 0, 0, 0, 7.0),
+             "ri": None, "mi": None, "hi": None, "crs": None}
+    row = classify({**PASS, "decisions": [blank]},
+                   Configuration("RI", MapCriterion((0, 1, 0), 50)), 0.0)
+    assert row["attempts"] == 0 and row["seconds"] == pytest.approx(100.0 - 7.0)
+
+
+def test_a_left_out_fruit_without_indices_is_not_counted_selected() -> None:
+    blank = {**_decision("y", "t9", "skipped", False, 0, 0, 0, 0.0, attempted=False),
+             "ri": None, "mi": None, "hi": None, "crs": None}
+    row = classify({**PASS, "decisions": [*PASS["decisions"], blank]},
+                   Configuration("RI", MapCriterion((0, 1, 0), 50)), 0.0)
+    assert row["selected_unattempted"] == 1  # f only
+
+
+def test_a_criterion_without_a_threshold_is_refused() -> None:
+    with pytest.raises(ValueError, match=r"no threshold recorded for 0:1:0@50"):
+        classify(PASS, Configuration("RI", MapCriterion((0, 1, 0), 50)), None)
+
+
+def test_a_world_of_no_fruits_divides_by_one() -> None:
+    row = classify({**PASS, "fruits": 0}, Configuration("basic"), None)
+    assert row["success_rate"] == 3.0 and row["error_rate"] == 2.0
+    real = real_row({**PASS, "fruits": 0}, PASS, "basic", None)
+    assert real["success_rate"] == 3.0 and real["error_rate"] == 2.0
+
+
+def test_a_bin_flag_that_is_truthy_counts_as_in_the_bin() -> None:
+    counted = {**PASS, "decisions": [
+        {**_decision("a", "t1", "harvested", True, 0.9, 0.2, 0.8, 5.0), "in_bin": 1}]}
+    assert classify(counted, Configuration("basic"), None)["harvested"] == 1
+
+
+def test_the_real_row_in_full() -> None:
+    mission = {"fruits": 10, "mission_seconds": 70.0, "decisions": [
+        _decision("a", "t1", "harvested", True, 0.9, 0.2, 0.8, 5.0),
+        {**_decision("s", "t2", "harvested", True, 0.9, 0.2, 0.8, 5.0), "station": True},
+        _decision("d", None, "failed", False, 0.8, 0.5, 0.0, 8.0),
+        _decision("f", "t6", "skipped", False, 0.7, 0.7, 0.7, 0.0, attempted=False)]}
+    # every attempt counts, the station's too: a, s, d; harvested t1 and t2 of t1, t2, t5
+    assert real_row(mission, PASS, "5:3:2", 40.0) == pytest.approx({
+        "configuration": "5:3:2", "percentile": 40.0, "attempts": 3, "harvested": 2,
+        "failed_attempts": 1, "success_rate": 0.2, "error_rate": 0.1, "precision": 2 / 3,
+        "recall": 2 / 3, "seconds": 70.0, "selected_unattempted": 0})
+
+
+def test_a_real_mission_with_nothing_attempted_has_no_precision_and_no_recall() -> None:
+    empty = {"fruits": 10, "mission_seconds": 30.0, "decisions": []}
+    row = real_row(empty, {"decisions": []}, "RI", 50.0)
+    assert row["attempts"] == 0 and row["precision"] is None and row["recall"] is None

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from evaluation.experiment.stats import mean_interval, noise, paired_difference
+from evaluation.experiment.stats import Interval, mean_interval, noise, paired_difference
 
 SAMPLE = [0.62, 0.71, 0.55, 0.80, 0.66, 0.74]
 
@@ -40,3 +40,63 @@ def test_noise_is_the_sample_sd_and_range() -> None:
     spread = noise([30, 32, 31])
     assert spread["sd"] == pytest.approx(np.std([30, 32, 31], ddof=1), abs=1e-4)
     assert spread["range"] == 2 and spread["runs"] == 3
+
+
+# Student's t quantiles from the printed tables: t(0.975, 1 dof) and t(0.95, 1 dof)
+T975_1 = 12.7062047
+T95_1 = 6.3137515
+
+
+def test_two_samples_give_the_interval_of_the_printed_t_table() -> None:
+    # [1, 3]: mean 2, s = sqrt(2), s / sqrt(2) = 1, so the half width is t itself
+    interval = mean_interval([1.0, 3.0])
+    assert interval.mean == 2.0 and interval.n == 2
+    assert interval.low == pytest.approx(2 - T975_1) and interval.high == pytest.approx(2 + T975_1)
+    narrower = mean_interval([1.0, 3.0], confidence=0.90)
+    assert (narrower.low, narrower.high) == pytest.approx((2 - T95_1, 2 + T95_1))
+
+
+def test_the_paired_difference_leaves_out_worlds_with_a_missing_figure() -> None:
+    a = {1: 1.0, 2: None, 3: 3.0}
+    b = {1: 0.0, 2: 1.0, 3: 1.0, 4: 5.0}
+    interval = paired_difference(a, b)  # differences 1 and 2: mean 1.5, s / sqrt(2) = 0.5
+    assert interval.n == 2 and interval.mean == pytest.approx(1.5)
+    assert interval.high == pytest.approx(1.5 + T975_1 * 0.5)
+    narrower = paired_difference(a, b, confidence=0.90)
+    assert narrower.high == pytest.approx(1.5 + T95_1 * 0.5)
+
+
+def test_noise_of_one_run_and_of_none() -> None:
+    assert noise([]) == {"runs": 0, "mean": None, "sd": None, "range": None}
+    assert noise([5.0]) == {"runs": 1, "mean": 5.0, "sd": None, "range": 0.0}
+    assert noise([30, 32, 31]) == {"runs": 3, "mean": 31.0, "sd": 1.0, "range": 2.0}
+
+
+def test_noise_figures_are_rounded_to_four_places() -> None:
+    spread = noise([0.123456, 0.123456, 0.323456])
+    # mean 0.1901227, sd 0.2 / sqrt(3) = 0.1154701, range 0.2
+    assert spread == {"runs": 3, "mean": 0.1901, "sd": 0.1155, "range": 0.2}
+
+
+def test_an_interval_as_columns_is_rounded_and_keeps_none() -> None:
+    assert Interval(0.123456, 0.1, None, 2).as_dict("x") == {
+        "x_mean": 0.1235, "x_low": 0.1, "x_high": None}
+    assert Interval(float("nan"), None, None, 0).as_dict("y") == {
+        "y_mean": None, "y_low": None, "y_high": None}
+
+
+def test_an_interval_as_text() -> None:
+    assert Interval(float("nan"), None, None, 0).text() == "-"
+    assert Interval(0.5, None, None, 1).text(100) == "50.0"
+    assert Interval(0.5, 0.4, None, 2).text(100) == "50.0"
+    assert Interval(0.5, None, 0.6, 2).text(100) == "50.0"
+    assert Interval(0.5, 0.4, 0.6, 3).text(100) == "50.0 ± 10.0"
+    assert Interval(12.345, 10.0, 14.0, 3).text(digits=0) == "12 ± 2"
+    assert Interval(1.23456, 1.0, 1.5, 3).text(digits=2) == "1.23 ± 0.25"
+    assert Interval(1.23456, 1.0, 1.5, 3).text() == "1.2 ± 0.2"
+
+
+def test_the_noise_of_two_runs_has_a_spread_and_a_missing_figure_has_none() -> None:
+    # 1 and 3: sd sqrt(2) = 1.4142
+    assert noise([1, 3]) == {"runs": 2, "mean": 2.0, "sd": 1.4142, "range": 2.0}
+    assert noise([1.0, None, 3.0]) == {"runs": 3, "mean": None, "sd": None, "range": None}
