@@ -66,3 +66,17 @@ def test_only_busy_says_a_crashed_executors_goal_still_runs() -> None:
 def test_a_drive_says_nothing_beyond_its_status_unless_told() -> None:
     drive = Drive(GoalStatus.SUCCEEDED)
     assert (drive.reason, drive.code, drive.settled_sim_s) == ("", None, None)
+
+
+def test_a_harvest_is_the_same_sent_again_and_another_where_it_asks_otherwise() -> None:
+    """What a resumed mission adopts: the goal that asks the same of the same tree, sent again
+    or not, from whatever base state; any other difference is another harvest."""
+    from schemas.harvest import HarvestGoal
+    from services.control.mission import same_harvest
+
+    goal = HarvestGoal(system="rm", tree_id="tree2", fruit_ids=["f1"], views=[4, 1],
+                       new_tree=True)
+    assert same_harvest(goal, goal.model_copy(update={"retry": True, "base_after_sim_s": 9.0}))
+    for field, other in (("system", "irm"), ("tree_id", "tree3"), ("fruit_ids", ["f2"]),
+                         ("views", [1, 4]), ("new_tree", False)):
+        assert not same_harvest(goal, goal.model_copy(update={field: other})), field
