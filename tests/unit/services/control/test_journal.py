@@ -25,13 +25,14 @@ from tests.unit.services.control.test_stations import (
 HARVEST = MissionGoal(kind="harvest", system="rm", tree_ids=["tree1", "tree2"], sides="lane")
 
 
-@pytest.fixture
-def fleet(tmp_path):
+def _journaled_fleets(tmp_path, make_harvest):
+    """`start()` a fleet that journals to one path (again: the executor restarted), and the
+    path; every fleet started is closed after the test."""
     journal = tmp_path / "run" / "mission-journal.json"
     transports = []
 
     def start():
-        client, harvest, transport = start_fleet(tmp_path, ScriptedHarvest,
+        client, harvest, transport = start_fleet(tmp_path, make_harvest,
                                                  journal_path=str(journal))
         transports.append(transport)
         return client, harvest
@@ -39,6 +40,11 @@ def fleet(tmp_path):
     yield start, journal
     for transport in transports:
         transport.close()
+
+
+@pytest.fixture
+def fleet(tmp_path):
+    yield from _journaled_fleets(tmp_path, ScriptedHarvest)
 
 
 def test_the_journal_holds_each_part_done_and_the_finished_mission(fleet) -> None:
@@ -137,18 +143,7 @@ class CanopyHarvest(ScriptedHarvest):
 
 @pytest.fixture
 def irm_fleet(tmp_path):
-    journal = tmp_path / "run" / "mission-journal.json"
-    transports = []
-
-    def start():
-        client, harvest, transport = start_fleet(tmp_path, CanopyHarvest,
-                                                 journal_path=str(journal))
-        transports.append(transport)
-        return client, harvest
-
-    yield start, journal
-    for transport in transports:
-        transport.close()
+    yield from _journaled_fleets(tmp_path, CanopyHarvest)
 
 
 def _lane_report(tree_id: str) -> StopReport:
