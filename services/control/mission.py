@@ -203,10 +203,7 @@ class Mission:
         pending = self._flights.pending
         if pending is None or not same_harvest(pending.goal, request):
             return None
-        self._flights.pending = None
-        log.info("%s: adopting the harvest goal %s the executor before this one sent",
-                 request.tree_id, pending.goal_id)
-        return self._clients.harvest.adopt(pending.goal_id)
+        return self._adopt(pending)
 
     def adopt_in_flight(self) -> list[StopReport]:
         """A resumed mission's harvest goal in flight at a station, ended or followed to its
@@ -214,14 +211,17 @@ class Mission:
         pending = self._flights.pending
         if pending is None or not pending.report.station:
             return []
-        self._flights.pending = None
-        log.info("%s: adopting the station's harvest goal %s", pending.goal.tree_id,
-                 pending.goal_id)
-        handle = self._clients.harvest.adopt(pending.goal_id)
+        handle = self._adopt(pending)
         try:
             return [self._harvest_result(pending.report, handle)]
         finally:
             self._flights.sent(None)
+
+    def _adopt(self, pending: InFlight) -> ClientGoal:
+        self._flights.pending = None  # adopted once
+        log.info("%s: adopting the harvest goal %s the executor before this one sent",
+                 pending.goal.tree_id, pending.goal_id)
+        return self._clients.harvest.adopt(pending.goal_id)
 
     def _harvest_result(self, report: StopReport, handle: ClientGoal) -> StopReport:
         self._wait(handle, self._config.harvest_timeout_s)

@@ -35,11 +35,11 @@ class Tour:
         for index, stop in enumerate(mission.stops):
             name = f"{stop.side}:{stop.tree_id}"
             if name in done:
-                self.skip(mission, stop, done)
+                self.skip(mission, index, stop, done)
             else:
                 yield Part(name, partial(self.at_stop, mission, index, stop))
 
-    def skip(self, mission: Mission, stop: Stop, done: set[str]) -> None:
+    def skip(self, mission: Mission, index: int, stop: Stop, done: set[str]) -> None:
         """A stop a resumed mission's journal has done."""
 
     def at_stop(self, mission: Mission, index: int, stop: Stop) -> list[StopReport]:
@@ -96,9 +96,8 @@ class Relocation(StationHarvest):
             yield Part(f"views:{mission.stops[index].tree_id}",
                        partial(self._far_views, mission, index, stations))
 
-    def skip(self, mission: Mission, stop: Stop, done: set[str]) -> None:
+    def skip(self, mission: Mission, index: int, stop: Stop, done: set[str]) -> None:
         if f"views:{stop.tree_id}" not in done:
-            index = mission.stops.index(stop)
             self._far += [(index, s) for s in mission.view_stations(stop)[1]]
 
     def at_stop(self, mission: Mission, index: int, stop: Stop) -> list[StopReport]:
