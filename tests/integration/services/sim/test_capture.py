@@ -97,6 +97,7 @@ def test_a_capture_flood_keeps_the_simulation_near_its_factor(sim_service) -> No
     for thread in threads:
         thread.start()
     try:
+        rendered = 0
         for _ in range(3):
             sim0, renders0, held0 = service._sim.time, stats.renders, stats.render_seconds
             first = len(took)
@@ -112,14 +113,15 @@ def test_a_capture_flood_keeps_the_simulation_near_its_factor(sim_service) -> No
             # each render ending in it is followed by a gap of d (1 - s) / s, so their sum is at
             # most s * wall + the longest (renders vary under load: not the mean)
             longest = max(took[max(0, first - 1):], default=0.0)
-            assert renders and held <= share + longest / wall + 0.01, (held, longest)
-            if factors[-1] > least:
+            assert held <= share + longest / wall + 0.01, (held, longest)
+            rendered += renders  # a window may see none, its renders refused as too soon
+            if rendered and factors[-1] > least:
                 break
     finally:
         stop.set()
         for thread in threads:
             thread.join(15)
-    assert max(factors) > least, f"{factors} x under the flood"
+    assert rendered and max(factors) > least, f"{factors} x under the flood, {rendered} renders"
     assert outcomes["limited"] > outcomes["frames"] and not outcomes["other"]
 
 
