@@ -61,19 +61,34 @@ _LEVEL = {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}
 
 
 def unseen_canopy(stamp: Time, records: list[TreeCanopy], frame_id: str) -> dict[str, Any]:
-    """foxglove.SceneUpdate fields: each tree's unseen canopy voxels as cubes (one entity a
-    tree, replacing its last)."""
+    """foxglove.SceneUpdate fields: each tree's unseen canopy voxels (one entity a tree,
+    replacing its last), each vertical run of them one cube as tall as the run: the same volume
+    as a cube a voxel, in a tenth of the cubes (a six-tree record was 48,000 cubes, 10 MB and
+    seconds of the service's CPU)."""
     entities = []
     for record in records:
-        index = np.argwhere((record.states() == VoxelState.UNSEEN) & record.canopy)
-        size = {"x": record.voxel_m, "y": record.voxel_m, "z": record.voxel_m}
-        cubes = [{"pose": {"position": dict(zip("xyz", (float(v) for v in centre),
-                                                strict=True)), "orientation": _LEVEL},
-                  "size": size, "color": _UNSEEN}
-                 for centre in record.origin + index * record.voxel_m]
+        cubes = []
+        for centre, height in unseen_columns(record):
+            size = {"x": record.voxel_m, "y": record.voxel_m, "z": float(height)}
+            cubes.append({"pose": {"position": dict(zip("xyz", (float(v) for v in centre),
+                                                        strict=True)), "orientation": _LEVEL},
+                          "size": size, "color": _UNSEEN})
         entities.append({"timestamp": stamp, "frame_id": frame_id,
                          "id": f"unseen/{record.tree_id}", "cubes": cubes})
     return {"entities": entities}
+
+
+def unseen_columns(record: TreeCanopy) -> list[tuple[np.ndarray, float]]:
+    """Each vertical run of the record's unseen canopy voxels: its centre (map) and height."""
+    unseen = (record.states() == VoxelState.UNSEEN) & record.canopy
+    edges = np.diff(np.pad(unseen, ((0, 0), (0, 0), (1, 1))).astype(np.int8), axis=2)
+    # in C order, a column's run starts and ends alternate: the n-th start and end pair up
+    starts, ends = np.argwhere(edges == 1), np.argwhere(edges == -1)
+    middle = starts.astype(float)
+    middle[:, 2] = (starts[:, 2] + ends[:, 2] - 1) / 2
+    heights = (ends[:, 2] - starts[:, 2]) * record.voxel_m
+    centres = record.origin + middle * record.voxel_m
+    return list(zip(centres, heights.tolist(), strict=True))
 
 
 def cleared(stamp: Time) -> dict[str, Any]:

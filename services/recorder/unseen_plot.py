@@ -19,15 +19,27 @@ from services.recorder.replay import RecordingError, messages_in_log_order
 
 
 def _unseen(path: Path, tree_id: str) -> list[np.ndarray]:
-    """The tree's unseen voxel centres, one array per time perception published them."""
+    """The tree's unseen voxel centres, one array per time perception published them (each
+    cube a vertical run of voxels as wide as one)."""
     out = []
     for topic, _, data in messages_in_log_order(path):
         if topic.endswith("/perception/canopy_markers"):
             for entity in json.loads(data).get("entities", []):
                 if entity["id"] == f"unseen/{tree_id}":
-                    out.append(np.array([[c["pose"]["position"][k] for k in "xyz"]
-                                         for c in entity["cubes"]]).reshape(-1, 3))
+                    out.append(voxel_centres(entity["cubes"]))
     return out
+
+
+def voxel_centres(cubes: list[dict]) -> np.ndarray:
+    """The centres of the voxels that make up `cubes` (N, 3)."""
+    centres = []
+    for cube in cubes:
+        x, y, z = (cube["pose"]["position"][k] for k in "xyz")
+        voxel, height = cube["size"]["x"], cube["size"]["z"]
+        count = max(1, round(height / voxel))
+        for offset in (np.arange(count) - (count - 1) / 2) * voxel:
+            centres.append((x, y, z + offset))
+    return np.array(centres, float).reshape(-1, 3)
 
 
 def _stops(path: Path, tree_id: str) -> list[dict]:
