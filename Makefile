@@ -32,12 +32,12 @@ $(STAMP): pyproject.toml
 demo: $(STAMP)
 	$(VENV)/bin/orchard demo --system irm
 
-# unit and integration in two workers; then the e2e tier in two, after them (its fleets want
-# the cores the others would take). A module that shares one fleet among its tests keeps them on
-# one worker (its xdist_group); what two modules share is made once (tests/e2e/conftest.py).
+# every tier in one run of two workers, end to end first: its fleets are the longest tests, and
+# the short unit and integration tests fill the gaps they leave (two runs one after the other
+# left a core idle at each one's tail). A module that shares one fleet among its tests keeps them
+# on one worker (its xdist_group); what two modules share is made once (tests/e2e/conftest.py).
 test: $(STAMP)
-	$(PY) -m pytest -q -n 2 tests/unit tests/integration
-	$(PY) -m pytest -q -n 2 --dist loadgroup tests/e2e
+	$(PY) -m pytest -q -n 2 --dist loadgroup tests/e2e tests/unit tests/integration
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
