@@ -48,6 +48,12 @@ log = logging.getLogger(__name__)
 REQUIRED_SERVICES = ("sim", "navigation")  # a tour cannot start without them
 HARVESTERS = ("perception", "harvest")  # nor a harvest without these
 LOOK_TIMEOUT_S = 10.0
+POLL_S = 0.25  # how often a goal's wait looks at the mission's cancel and its deadline
+# wall seconds a goal canceled is given to stop, and one that ended to deliver its result (a
+# navigation's is already there when its status says it ended)
+CANCEL_WAIT_S = 5.0
+RESULT_WAIT_S = 5.0
+DRIVE_RESULT_WAIT_S = 1.0
 
 
 class Robot(Protocol):
@@ -112,7 +118,8 @@ class Mission:
         """Drive to the stop and judge it by the pose the drive ended on; at a tour's stop,
         also look."""
         started = self._robot.sim_time()
-        log.info("stop %d/%d: %s at %s", index + 1, len(self.stops), stop.tree_id, stop.target)
+        log.info("stop %d/%d: %s at %s",  # pragma: no mutate
+                 index + 1, len(self.stops), stop.tree_id, stop.target)  # pragma: no mutate
         drive = self._drive(index, stop)
         pose = self._robot.pose_after(drive.settled_sim_s)
         position_error, yaw_error = stop_errors(pose, stop.target)
@@ -134,7 +141,7 @@ class Mission:
             reply = self._node.request(self._node.keys.fruits, FruitQuery(forget=True),
                                        FruitList, timeout=LOOK_TIMEOUT_S)
         except RequestError as exc:
-            log.warning("no fruits perceived: %s", exc)
+            log.warning("no fruits perceived: %s", exc)  # pragma: no mutate
             return None
         return len(reply.fruits)
 
@@ -147,7 +154,8 @@ class Mission:
 
         return send_until_done(self._drives, lambda _: self._drive_once(stop, relay),
                                self._fleet(self._clients.navigate),
-                               lambda text: log.warning("stop %s: %s", stop.tree_id, text))
+                               lambda text: log.warning("stop %s: %s",  # pragma: no mutate
+                                                        stop.tree_id, text))  # pragma: no mutate
 
     def _drive_once(self, stop: Stop, relay) -> Drive:
         request = NavigateGoal(
@@ -162,7 +170,7 @@ class Mission:
             if self.canceled:
                 return Drive(GoalStatus.CANCELED, "mission canceled")
             return Drive(GoalStatus.CANCELED, "navigation timed out", FailureCode.TIMEOUT)
-        result = handle.result(timeout=1.0)
+        result = handle.result(timeout=DRIVE_RESULT_WAIT_S)
         return Drive(result.status, result.reason, result.code,
                      None if result.result is None else result.result.sim_time)
 
@@ -181,7 +189,8 @@ class Mission:
                 base_after_sim_s=arrival.settled_sim_s))
 
         return send_until_done(self._harvests, send, self._fleet(self._clients.harvest),
-                               lambda text: log.warning("%s: %s", report.tree_id, text))
+                               lambda text: log.warning("%s: %s",  # pragma: no mutate
+                                                        report.tree_id, text))  # pragma: no mutate
 
     def _harvest_once(self, report: StopReport, request: HarvestGoal) -> StopReport:
         handle = self._adopted(request)
@@ -219,14 +228,14 @@ class Mission:
 
     def _adopt(self, pending: InFlight) -> ClientGoal:
         self._flights.pending = None  # adopted once
-        log.info("%s: adopting the harvest goal %s the executor before this one sent",
-                 pending.goal.tree_id, pending.goal_id)
+        log.info("%s: adopting the harvest goal %s the last executor sent",  # pragma: no mutate
+                 pending.goal.tree_id, pending.goal_id)  # pragma: no mutate
         return self._clients.harvest.adopt(pending.goal_id)
 
     def _harvest_result(self, report: StopReport, handle: ClientGoal) -> StopReport:
         self._wait(handle, self._config.harvest_timeout_s)
         try:
-            result = handle.result(timeout=5.0)
+            result = handle.result(timeout=RESULT_WAIT_S)
         except TimeoutError:
             return report.model_copy(update={"reason": "the harvest did not end",
                                              "code": FailureCode.TIMEOUT, "harvest_failed": True})
@@ -243,7 +252,7 @@ class Mission:
         """Until the goal ends (True), or the mission is canceled or `timeout_s` of wall time
         passed: the goal canceled then (False)."""
         deadline = time.monotonic() + timeout_s
-        while not handle.wait(0.25):
+        while not handle.wait(POLL_S):
             if self.canceled or time.monotonic() > deadline:
                 _cancel_quietly(handle)
                 return False
@@ -266,7 +275,7 @@ class Mission:
             plan = self._node.request(self._node.keys.stations, request, StationPlan,
                                       timeout=self._config.harvest_timeout_s)
         except RequestError as exc:
-            log.warning("%s: no stations: %s", nominal.tree_id, exc)
+            log.warning("%s: no stations: %s", nominal.tree_id, exc)  # pragma: no mutate
             return []
         reports = []
         for station in plan.stations:
@@ -291,10 +300,11 @@ class Mission:
                                       ViewStationRequest(tree_id=stop.tree_id), ViewStationPlan,
                                       timeout=self._config.harvest_timeout_s)
         except RequestError as exc:
-            log.warning("%s: no view stations: %s", stop.tree_id, exc)
+            log.warning("%s: no view stations: %s", stop.tree_id, exc)  # pragma: no mutate
             return [], []
-        log.info("%s: %d unseen canopy voxels; view stations %s", stop.tree_id,
-                 plan.unseen_voxels, [(round(s.gain_voxels), s.views) for s in plan.stations])
+        log.info("%s: %d unseen canopy voxels; view stations %s",  # pragma: no mutate
+                 stop.tree_id, plan.unseen_voxels,  # pragma: no mutate
+                 [(round(s.gain_voxels), s.views) for s in plan.stations])  # pragma: no mutate
         same = [math.cos(s.pose.yaw - stop.target.yaw) > 0 for s in plan.stations]
         return ([s for s, here in zip(plan.stations, same, strict=True) if here],
                 [s for s, here in zip(plan.stations, same, strict=True) if not here])
@@ -317,7 +327,7 @@ class Mission:
             self._node.request(self._node.keys.canopy, query, CanopyReport,
                                timeout=self._config.harvest_timeout_s)
         except RequestError as exc:
-            log.warning("the canopy record did not answer: %s", exc)
+            log.warning("the canopy record did not answer: %s", exc)  # pragma: no mutate
 
     # --- sending again
     def _fleet(self, client: ActionClient) -> Fleet:
@@ -360,7 +370,7 @@ def _cancel_orphan(client: ActionClient) -> None:
     try:
         client.cancel_active()
     except RequestError as exc:
-        log.warning("could not cancel the orphaned goal: %s", exc)
+        log.warning("could not cancel the orphaned goal: %s", exc)  # pragma: no mutate
     time.sleep(SETTLE_S)
 
 
@@ -369,5 +379,5 @@ def _cancel_quietly(handle: ClientGoal) -> None:
     try:
         handle.cancel()
     except RequestError as exc:
-        log.warning("cancel not delivered: %s", exc)
-    handle.wait(5.0)
+        log.warning("cancel not delivered: %s", exc)  # pragma: no mutate
+    handle.wait(CANCEL_WAIT_S)

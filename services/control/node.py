@@ -61,7 +61,8 @@ class ControlService:
         # at 25 Hz of sim time: at 1x while idle that is 40 ms of wall time), so a mission sent
         # the moment control is up is not refused for want of it
         if not self._posed.wait(POSE_WAIT_S):
-            log.warning("no base state within %.0f s: ready without one", POSE_WAIT_S)
+            log.warning("no base state within %.0f s: ready without one",  # pragma: no mutate
+                        POSE_WAIT_S)  # pragma: no mutate
         self._node.announce()
         self._node.shutdown.wait()
 
@@ -145,8 +146,9 @@ class ControlService:
         with self._lock:
             if sim_s is not None and not self._pose_changed.wait_for(
                     lambda: self._pose_time >= sim_s, SETTLED_WAIT_S):
-                log.warning("no base state from sim time %.2f s within %g s: judging the stop by "
-                            "the one from %.2f s", sim_s, SETTLED_WAIT_S, self._pose_time)
+                log.warning("no base state from sim time %.2f s within %g s: "  # pragma: no mutate
+                            "judging the stop by the one from %.2f s",  # pragma: no mutate
+                            sim_s, SETTLED_WAIT_S, self._pose_time)  # pragma: no mutate
             assert self._pose is not None  # the goal was validated only once a pose had come
             return self._pose
 

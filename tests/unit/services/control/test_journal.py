@@ -10,6 +10,7 @@ import pytest
 
 from fabric.action import ActionClient, GoalRejected
 from fabric.node import Node
+from schemas.action import GoalStatus
 from schemas.canopy import CanopyQuery, CanopyReport
 from schemas.geometry import Pose2D
 from schemas.harvest import HarvestFeedback, HarvestGoal, HarvestResult
@@ -98,6 +99,8 @@ class HeldHarvest(ScriptedHarvest):
 
 
 def test_a_resumed_mission_adopts_the_harvest_its_last_executor_left_running(tmp_path) -> None:
+    """Once: the next tree's harvest is sent as any other."""
+    three = HARVEST.model_copy(update={"tree_ids": ["tree1", "tree2", "tree3"]})
     path = tmp_path / "run" / "mission-journal.json"
     client, harvest, transport = start_fleet(tmp_path, HeldHarvest, journal_path=str(path))
     try:
@@ -109,7 +112,7 @@ def test_a_resumed_mission_adopts_the_harvest_its_last_executor_left_running(tmp
         tree1 = StopReport(tree_id="tree1", target=Pose2D(x=0.0, y=0.0, yaw=0.0),
                            reached=True, position_error_m=0.01, yaw_error_deg=0.2,
                            sim_seconds=12.0)
-        write_journal(path, Journal(goal=HARVEST, done=["lane:tree1"], stops=[tree1],
+        write_journal(path, Journal(goal=three, done=["lane:tree1"], stops=[tree1],
                                     in_flight=InFlight(goal_id=orphan.goal_id, goal=sent,
                                                        report=tree1.model_copy(update={
                                                            "tree_id": "tree2"}))))
@@ -118,8 +121,9 @@ def test_a_resumed_mission_adopts_the_harvest_its_last_executor_left_running(tmp
     finally:
         harvest.release.set()
         transport.close()
-    assert harvest.goals == [sent]  # adopted, not sent again
-    assert [s.tree_id for s in result.stops] == ["tree1", "tree2"]
+    assert harvest.goals[0] == sent and len(harvest.goals) == 2  # adopted, not sent again
+    assert harvest.goals[1].tree_id == "tree3" and not harvest.goals[1].retry
+    assert [s.tree_id for s in result.stops] == ["tree1", "tree2", "tree3"]
     assert result.stops[1].outcomes == OUTCOMES  # the adopted goal's outcomes, reported
     journal = read_journal(path)
     assert journal is not None and journal.finished and journal.in_flight is None
@@ -241,3 +245,54 @@ def test_a_crash_mid_write_leaves_the_last_journal(tmp_path, monkeypatch) -> Non
     with pytest.raises(OSError, match="killed mid-write"):
         write_journal(path, Journal(goal=HARVEST, done=["lane:tree1", "lane:tree2"]))
     assert read_journal(path) == first
+
+
+def test_a_one_lane_irm_mission_resumed_after_both_lane_parts_looks_back_at_both_trees(
+        irm_fleet) -> None:
+    """Neither tree's far views were done: both are looked from on the way back, tree2's
+    first."""
+    start, path = irm_fleet
+    write_journal(path, Journal(goal=IRM, done=["lane:tree1", "lane:tree2"],
+                                stops=[_lane_report("tree1"), _lane_report("tree2")]))
+    client, harvest = start()
+    result = _run(client, MissionGoal(resume=True))
+    assert harvest.viewed == ["tree1", "tree2"]
+    assert [(s.tree_id, s.side, s.station) for s in result.stops[2:]] == [
+        ("tree2", "far", True), ("tree1", "far", True)]
+    journal = read_journal(path)
+    assert journal is not None and journal.done[2:] == ["views:tree2", "views:tree1"]
+
+
+class TwoFarViews(CanopyHarvest):
+    """Two view stations in the other lane for each tree, none in this one; the mission is
+    canceled (by `cancel`) while the first far view is harvested."""
+
+    cancel = None
+
+    def _on_view_stations(self, request):
+        plan = super()._on_view_stations(request)
+        far = plan.stations[0]
+        twice = [far, far.model_copy(update={"pose": far.pose.model_copy(
+            update={"x": far.pose.x + 0.4})})]
+        return plan.model_copy(update={"stations": twice})
+
+    def _harvest(self, goal) -> HarvestResult:
+        if len(self.goals) == 2 and self.cancel is not None:  # tree2's first far view
+            self.cancel()
+        return super()._harvest(goal)
+
+
+def test_a_mission_canceled_at_a_far_view_looks_from_no_other(tmp_path) -> None:
+    client, harvest, transport = start_fleet(tmp_path, TwoFarViews)
+    try:
+        handle = client.send_goal(IRM)
+        harvest.cancel = handle.cancel
+        assert handle.wait(30.0)
+        outcome = handle.result(timeout=5.0)
+    finally:
+        transport.close()
+    assert outcome.status is GoalStatus.CANCELED, outcome.reason
+    assert [g.new_tree for g in harvest.goals] == [True, True, True]  # tree1, tree2, one view
+    # the mission's report up to the cancel: the view harvested before it included
+    assert [(s.tree_id, s.side, s.station) for s in outcome.result.stops] == [
+        ("tree1", "lane", False), ("tree2", "lane", False), ("tree2", "far", True)]

@@ -36,6 +36,7 @@ from schemas.mission import MissionFeedback, MissionGoal, MissionResult
 from schemas.navigation import NavigateFeedback, NavigateGoal, NavigateResult
 from schemas.perception import FruitList, FruitQuery, PerceivedFruit
 from schemas.sim import BaseState, Clock
+from services.control import mission
 from services.control.config import ControlConfig
 from services.control.journal import read_journal
 from services.control.node import ControlService
@@ -683,9 +684,11 @@ def test_a_drive_longer_than_a_poll_and_within_its_timeout_is_reached(fleet) -> 
     assert fleet.run(TOUR).stops[0].reached
 
 
-def test_a_harvest_that_ignores_its_cancel_is_reported_as_not_ended(fleet) -> None:
-    """Past its timeout the harvest is canceled; one still running 5 s after that, and without
-    a result 5 s later, is given up (about 10 s of wall time)."""
+def test_a_harvest_that_ignores_its_cancel_is_reported_as_not_ended(fleet, monkeypatch) -> None:
+    """Past its timeout the harvest is canceled; one still running a while after that, and
+    without a result a while later, is given up (5 s each in the service, 0.5 s here)."""
+    monkeypatch.setattr(mission, "CANCEL_WAIT_S", 0.5)
+    monkeypatch.setattr(mission, "RESULT_WAIT_S", 0.5)
     release = threading.Event()
 
     class Deaf(Harvest):
