@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import threading
+import time
 
 import pytest
 
@@ -10,7 +12,10 @@ from fabric.codec import decode
 from fabric.memory import MemoryTransport
 from fabric.node import Node, error_text
 from schemas.action import GoalResponse
+from schemas.geometry import Twist2D
+from schemas.sim import BaseState
 from schemas.world import WorldFileError
+from services.control import node as control_node
 from services.control.config import ControlConfig
 from services.control.node import ControlService
 from services.sim.worldgen import generate_world
@@ -69,3 +74,34 @@ def test_a_world_the_fleet_cannot_run_stops_the_service_at_start(tmp_path) -> No
     with pytest.raises(WorldFileError, match=r"trees\.1\.nominal_stop: .* overlaps the trunk"):
         ControlService(Node("control", "r", transport), ControlConfig(world=str(world)))
     transport.close()
+
+
+def _ready_after(control, monkeypatch, pose: bool) -> tuple[float, bool]:
+    """How long `run` took to announce the executor, and whether it said it had no pose."""
+    service, client = control
+    monkeypatch.setattr(control_node, "POSE_WAIT_S", 0.6)
+    announced = threading.Event()
+    monkeypatch.setattr(service._node, "announce", announced.set)
+    warned = []
+    monkeypatch.setattr(control_node.log, "warning", lambda *a: warned.append(a[0]))
+    if pose:
+        client.publish(client.keys.base_state, BaseState, sim_time=0.0,
+                       pose=generate_world(2).robot_start,
+                       velocity=Twist2D(linear=0.0, angular=0.0))
+    started = time.monotonic()
+    threading.Thread(target=service.run, daemon=True).start()
+    assert announced.wait(5.0)
+    service._node.shutdown.set()
+    return time.monotonic() - started, any("no base state" in w for w in warned)
+
+
+def test_the_executor_is_ready_at_once_where_the_base_state_has_come(control,
+                                                                     monkeypatch) -> None:
+    waited, warned = _ready_after(control, monkeypatch, pose=True)
+    assert waited < 0.5 and not warned
+
+
+def test_the_executor_waits_a_while_for_a_base_state_then_says_it_is_ready_without(
+        control, monkeypatch) -> None:
+    waited, warned = _ready_after(control, monkeypatch, pose=False)
+    assert waited >= 0.6 and warned
