@@ -88,7 +88,8 @@ def send_until_done(policy: Resend[T], send: Callable[[int], T], fleet: Fleet,
     """`send(attempt)` until its outcome met no restart, the retries are spent or the mission
     is canceled; before each new attempt an orphan is canceled, the services are waited for
     and the fleet is given `SETTLE_S` to settle."""
-    for attempt in range(policy.retries + 1):
+    attempt = 0
+    while True:
         outcome = send(attempt)
         if not policy.restarted(outcome) or attempt == policy.retries:
             return outcome
@@ -103,4 +104,4 @@ def send_until_done(policy: Resend[T], send: Callable[[int], T], fleet: Fleet,
                 return policy.gone(outcome, service)
         if fleet.canceled.wait(SETTLE_S):
             return policy.canceled(outcome)
-    raise AssertionError("unreachable")
+        attempt += 1
