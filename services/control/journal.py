@@ -86,8 +86,6 @@ class Ledger:
     def record(self, part: str | None, finished: bool = False) -> None:
         """`part` done (None: nothing new but the reports and the time), and whether the
         mission is over."""
-        if part is not None:
-            self.done.add(part)
         self.journal = self.journal.model_copy(update={
             "done": self.journal.done + ([part] if part is not None else []),
             "stops": list(self.reports), "finished": finished,

@@ -5,6 +5,7 @@ and reporting one mission (in-memory fabric, scripted services)."""
 from __future__ import annotations
 
 import threading
+import time
 
 import pytest
 
@@ -15,7 +16,8 @@ from schemas.canopy import CanopyQuery, CanopyReport
 from schemas.geometry import Pose2D
 from schemas.harvest import HarvestFeedback, HarvestGoal, HarvestResult
 from schemas.mission import MissionGoal, StopReport
-from services.control.journal import InFlight, Journal, read_journal, write_journal
+from services.control import journal as journal_module
+from services.control.journal import InFlight, Journal, Ledger, read_journal, write_journal
 from tests.unit.services.control.test_stations import (
     OUTCOMES,
     ScriptedHarvest,
@@ -91,9 +93,10 @@ class HeldHarvest(ScriptedHarvest):
 
     def __init__(self, node) -> None:
         super().__init__(node)
-        self.release = threading.Event()
+        self.release, self.arrived = threading.Event(), threading.Event()
 
     def _harvest(self, goal) -> HarvestResult:
+        self.arrived.set()
         self.release.wait(10)
         return super()._harvest(goal)
 
@@ -296,3 +299,34 @@ def test_a_mission_canceled_at_a_far_view_looks_from_no_other(tmp_path) -> None:
     # the mission's report up to the cancel: the view harvested before it included
     assert [(s.tree_id, s.side, s.station) for s in outcome.result.stops] == [
         ("tree1", "lane", False), ("tree2", "lane", False), ("tree2", "far", True)]
+
+
+def test_the_journal_of_a_mission_under_way_is_not_finished_and_holds_the_goal_in_flight(
+        tmp_path) -> None:
+    path = tmp_path / "run" / "mission-journal.json"
+    client, harvest, transport = start_fleet(tmp_path, HeldHarvest, journal_path=str(path))
+    try:
+        handle = client.send_goal(HARVEST)
+        deadline = time.monotonic() + 10.0
+        while not harvest.arrived.is_set() and time.monotonic() < deadline:
+            time.sleep(0.02)
+        during = read_journal(path)
+        harvest.release.set()
+        assert handle.wait(30.0)
+    finally:
+        harvest.release.set()
+        transport.close()
+    assert during is not None and not during.finished and during.done == []
+    assert during.in_flight is not None and during.in_flight.goal.tree_id == "tree1"
+
+
+def test_the_ledger_adds_the_time_spent_to_the_journals_to_the_millisecond(monkeypatch) -> None:
+    clock = {"sim": 10.0, "wall": 100.0}
+    monkeypatch.setattr(journal_module.time, "monotonic", lambda: clock["wall"])
+    ledger = Ledger(Journal(goal=HARVEST, sim_seconds=40.0, wall_seconds=8.0), None,
+                    lambda: clock["sim"])
+    clock.update(sim=12.34567, wall=103.21049)
+    ledger.record("lane:tree1")
+    assert ledger.journal.sim_seconds == 42.346  # 40 + 2.34567, to the millisecond
+    assert ledger.journal.wall_seconds == 11.210  # 8 + 3.21049
+    assert ledger.journal.done == ["lane:tree1"] and not ledger.journal.finished
