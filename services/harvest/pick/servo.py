@@ -28,8 +28,10 @@ located fruit nearest p_k, within `gate_m` (detections down to `min_score`: the 
 strong prior). A box whose ray passes within the gate but whose depth shows no whole fruit (a
 leaf between the camera and the fruit, measured on world 21: two of the three fruits servoing
 lost) confirms the fruit without measuring it: the loop ends and the grasp goes where the
-estimate is. Where neither is, from any standoff, the fruit is lost from view and the pick ends
-with that reason instead of grasping blind.
+estimate is. A fruit measured by an earlier image and missed by a later one is grasped where the
+images so far put it (the running mean of its close looks). Where no image shows it, from any
+standoff, the fruit is lost from view and the pick ends with that reason instead of grasping
+blind.
 """
 
 from __future__ import annotations
@@ -195,8 +197,14 @@ class Servo:
                                                      result.estimate, s.gate_m):
                 result.occluded = True  # it is there, behind a leaf: grasp where it was put
                 return result
+            if measured is None and result.steps_m:
+                # measured from close by already: that estimate beats any the far views gave,
+                # and a miss now is the fruit swinging out of a view centred on it or scoring
+                # under the threshold, not a fruit gone; looking from farther back costs a
+                # move and an image to find what the last image already placed
+                return result
             if measured is None:
-                if result.steps_m or len(standoffs) == 1:
+                if len(standoffs) == 1:
                     result.lost = True
                     return result
                 standoffs.pop(0)  # not seen from here: look from farther back first

@@ -288,3 +288,40 @@ def test_a_step_as_large_as_the_tolerance_does_not_end_the_loop(scene) -> None:
     result, eye, _ = _servo(scene, settings, FRUIT + np.array([0.0, 0.0, tolerance]))
     assert result is not None and result.images == eye.images == 2
     assert result.steps_m == [tolerance, 0.0]
+
+
+class OnceOnly(FakeEye):
+    """Sees the fruit in the first image alone (it then swings behind a branch, or the
+    detector scores it under the threshold)."""
+
+    def locate(self) -> Sighting:
+        seen = super().locate()
+        return seen if self.images == 1 else Sighting([], [], seen.camera)
+
+
+def test_a_fruit_measured_once_then_missed_is_grasped_at_the_measured_estimate(scene) -> None:
+    # at gain 0.8 the first image closes 3.2 of the 4 cm: over the tolerance, so it looks again
+    settings = SETTINGS.model_copy(update={"gain": 0.8})
+    arm = FakeArm(FRUIT)
+    eye = OnceOnly(arm, [FRUIT])
+    start = FRUIT + np.array([0.0, 0.04, 0.0])
+    grasp = solve_grasp(scene, start, arm.q)
+    assert grasp is not None
+
+    def go_to(q: np.ndarray) -> None:
+        arm.q = q
+
+    result = Servo(settings, scene).run(eye, start, grasp.pose.approach, grasp.pre_grasp, go_to)
+    assert result is not None and not result.lost
+    assert result.images == eye.images == 2
+    assert result.steps_m == pytest.approx([0.032], abs=2e-4)
+    assert np.linalg.norm(result.estimate - FRUIT) == pytest.approx(0.008, abs=2e-4)
+
+
+def test_the_servoed_pick_grasps_a_fruit_measured_once_then_missed(scene) -> None:
+    arm = FakeArm(FRUIT)
+    picker = Picker(scene, np.array(DROP_JOINTS), servo=SETTINGS.model_copy(
+        update={"gain": 0.8}))
+    outcome = picker.pick(arm, FRUIT + np.array([0.0, 0.02, 0.0]), eye=OnceOnly(arm, [FRUIT]))
+    assert outcome.harvested, outcome.reason
+    assert not outcome.lost_from_view and outcome.captures == 2
