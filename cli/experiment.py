@@ -80,7 +80,8 @@ def _run(args: argparse.Namespace, console: Console) -> int:
     rmap = _map()
     extra = {"map": {"code_sha256": rmap.meta.get("code_sha256"),
                      "thresholds": _thresholds(configurations_for(percentiles, ratios), rmap)}}
-    specs = plan_runs(args.tables, args.seeds, tuple(args.trees) if args.trees else None)
+    specs = plan_runs(args.tables, args.seeds, tuple(args.trees) if args.trees else None,
+                      percentiles=percentiles, ratios=ratios)
     code = code_version()
     runner = local_pool(args.workers) if args.ray is None else _ray(args.ray)
     console.print(f"{len(specs)} runs for tables {sorted(args.tables)} on seeds "

@@ -1,8 +1,8 @@
 """The judge of a mission in simulation: the fruits' truth before and after it (the simulator's
 evaluation channel) and the grasp oracle make the report's harvested, success, precision and
-recall. Attached only where that channel exists: `orchard demo`, which starts the simulator, and
-`orchard run --judge`. A robot in an orchard has no such channel, and `orchard run` there
-reports what the robot itself believes, without waiting for one."""
+recall_vs_oracle. Attached only where that channel exists: `orchard demo`, which starts the
+simulator, and `orchard run --judge`. A robot in an orchard has no such channel, and
+`orchard run` there reports what the robot itself believes, without waiting for one."""
 
 from __future__ import annotations
 

@@ -6,7 +6,7 @@ CLI alone) against what the robot decided and believed.
 - `attempts`: picks tried; `failed_attempts`: those whose fruit is not in the bin;
 - `success_rate` = harvested / fruits, `error_rate` = failed_attempts / fruits;
 - `precision` of the decision to attempt: attempts that harvested their fruit / attempts;
-  `recall`: of the fruits that could actually be harvested from their tree's nominal stop,
+  `recall_vs_oracle`: of the fruits that could actually be harvested from their tree's nominal stop,
   the share harvested from there (not from a station or the far lane). "Could": a
   collision-free grasp of its true centre exists from the stop the robot reached (the pick's
   own IK and collision model, on the truth);
@@ -43,7 +43,7 @@ def harvest_report(result: MissionResult, before: list[FruitTruth], after: list[
                    feasible: Callable[[str], set[str]] | None = None) -> dict:
     """The report of `result` from the fruits' truth before the mission (where they hung) and
     after it (where they ended); `feasible(tree_id)` gives the true fruits of a tree that could
-    be harvested from its nominal stop (None: recall not computed)."""
+    be harvested from its nominal stop (None: recall_vs_oracle not computed)."""
     ended = {f.id: f.state for f in after}
     truth = [f.model_copy(update={"state": ended.get(f.id, f.state)}) for f in before]
     report = _figures(result, truth, None, feasible)
@@ -77,7 +77,7 @@ def _figures(result: MissionResult, truth: list[FruitTruth], tree: str | None,
         "success_rate": round(len(in_bin) / count, 4),
         "error_rate": round((len(attempts) - len(succeeded)) / count, 4),
         "precision": round(len(succeeded) / len(attempts), 4) if attempts else None,
-        "recall": _recall(stops, attempts, in_bin, feasible),
+        "recall_vs_oracle": _recall_vs_oracle(stops, attempts, in_bin, feasible),
         "hi_outcome_spearman": _spearman(attempts, in_bin),
         "sim_seconds": round(sum(s.sim_seconds + s.harvest_seconds for s in stops), 2),
     }
@@ -113,11 +113,11 @@ def _match(outcome: FruitOutcome, fruits: list[FruitTruth],
 
 
 def _nominal(stop) -> bool:
-    """The tree's nominal stop in the lane: where `recall`'s positives are judged from."""
+    """The tree's nominal stop in the lane: where `recall_vs_oracle`'s positives are judged from."""
     return not stop.station and stop.side == "lane"
 
 
-def _recall(stops, attempts, in_bin: set[str],
+def _recall_vs_oracle(stops, attempts, in_bin: set[str],
             feasible: Callable[[str], set[str]] | None) -> float | None:
     if feasible is None:
         return None

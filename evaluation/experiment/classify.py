@@ -10,8 +10,8 @@ service's own decision) selects some of the pass's attempts; its row is computed
   simulator's count of the bin);
 - `success_rate` = harvested / the world's fruits; `error_rate` = selected attempts that did not
   harvest / fruits; `precision` = harvesting selected attempts / selected attempts;
-- `recall` = harvested / the true fruits the pass harvested (the positives: what really could be
-  harvested from the stops);
+- `recall_vs_pass` = harvested / the true fruits the pass harvested (the positives: what
+  really could be harvested from the stops);
 - `seconds`: the pass's mission time less the attempts left out (their recorded seconds): the
   driving, looking and selected picks a mission of that configuration would spend.
 
@@ -87,7 +87,7 @@ def classify(report: dict, configuration: Configuration, threshold: float | None
         "success_rate": len(harvested) / fruits,
         "error_rate": (selected - hits) / fruits,
         "precision": hits / selected if selected else None,
-        "recall": len(harvested) / len(positives) if positives else None,
+        "recall_vs_pass": len(harvested) / len(positives) if positives else None,
         "seconds": float(report["mission_seconds"]) - float(seconds[~chosen].sum()),
         "selected_unattempted": unattempted,
     }
@@ -122,6 +122,6 @@ def real_row(report: dict, pass_report: dict, label: str, percentile: float | No
         "harvested": len(harvested), "failed_attempts": len(attempted) - hits,
         "success_rate": len(harvested) / fruits, "error_rate": (len(attempted) - hits) / fruits,
         "precision": hits / len(attempted) if attempted else None,
-        "recall": len(harvested & positives) / len(positives) if positives else None,
+        "recall_vs_pass": len(harvested & positives) / len(positives) if positives else None,
         "seconds": float(report["mission_seconds"]), "selected_unattempted": 0,
     }

@@ -4,8 +4,9 @@
   both lanes. basic in the lane alone is also the *exhaustive pass* Tables 1 and 2 are
   classified from: at each tree's nominal stop it attempts every perceived fruit inside the
   workspace boundary, nearest first, which is the pass the issue describes.
-- The check: for a few configurations, on the first three seeds, the real rm mission with the
-  map's verdict alone, to put beside the estimate from the pass.
+- The check: for six configurations of Tables 1 and 2 spread over their indices, ratios and
+  percentiles (all of them where the plan has fewer), on the first three seeds, the real rm
+  mission with the map's verdict alone, to put beside the estimate from the pass.
 - The noise: the first seed's pass twice more.
 """
 
@@ -21,7 +22,7 @@ from services.harvest.reach.criterion import Weights
 TABLE1_INDICES: dict[str, Weights] = {"RI": (0.0, 1.0, 0.0), "MI": (0.0, 0.0, 1.0)}
 TABLE2_RATIOS: tuple[Weights, ...] = ((5, 3, 2), (6, 3, 1), (4, 3, 3), (3, 5, 2))
 PERCENTILES = (20.0, 30.0, 40.0, 50.0, 60.0)
-CHECKS: tuple[tuple[Weights, float], ...] = (((5, 3, 2), 40.0), ((0, 1, 0), 50.0))
+CHECK_CONFIGURATIONS = 6
 CHECK_SEEDS = 3
 NOISE_REPLICATES = 3
 SYSTEMS = ("basic", "rm", "irm")
@@ -93,9 +94,32 @@ class RunSpec:
         return cls(**fields)
 
 
+def spread_checks(families: list[Weights], percentiles, count: int = CHECK_CONFIGURATIONS
+                  ) -> tuple[tuple[Weights, float], ...]:
+    """`count` (weights, percentile) pairs of the grid, all where it has fewer: pair k is
+    family k mod F at percentile (k mod F + k div F) mod P, a diagonal that gives each family a
+    percentile of its own before any repeats, and walks the percentiles as it goes."""
+    families, percentiles = list(families), sorted(percentiles)
+    grid = len(families) * len(percentiles)
+    return tuple((families[k % len(families)],
+                  percentiles[(k % len(families) + k // len(families)) % len(percentiles)])
+                 for k in range(min(count, grid)))
+
+
+def check_families(tables: set[int], ratios=TABLE2_RATIOS) -> list[Weights]:
+    """The weightings whose rows the plan's tables estimate: RI and MI (Table 1), the ratios
+    (Table 2)."""
+    return [*(TABLE1_INDICES.values() if 1 in tables else ()),
+            *(tuple(ratios) if 2 in tables else ())]
+
+
 def plan_runs(tables: set[int], seeds: list[int], trees: tuple[str, ...] | None = None,
-              checks: tuple[tuple[Weights, float], ...] = CHECKS) -> list[RunSpec]:
-    """Every run the tables need, passes first (Tables 1 and 2 are ready soonest), each once."""
+              checks: tuple[tuple[Weights, float], ...] | None = None,
+              percentiles=PERCENTILES, ratios=TABLE2_RATIOS) -> list[RunSpec]:
+    """Every run the tables need, passes first (Tables 1 and 2 are ready soonest), each once;
+    the checks `spread_checks` over the tables' grid unless given."""
+    if checks is None:
+        checks = spread_checks(check_families(tables, ratios), percentiles)
     runs: list[RunSpec] = [RunSpec(s, "basic", "lane", trees=trees) for s in seeds]
     if tables & {1, 2}:
         runs += [RunSpec(seeds[0], "basic", "lane", replicate=r, trees=trees)

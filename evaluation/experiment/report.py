@@ -131,17 +131,25 @@ def _estimate_section(title: str, rows: list[dict], paper: dict) -> list[str]:
     lines = ["", f"## {title}", "",
              "Classified from each world's exhaustive pass (basic in the lane alone; "
              "docs/experiments.md): harvested, success and error rates of the world's fruits, "
-             "precision, recall against what the pass harvested, estimated mission time.", "",
-             "| configuration | percentile | harvested | success % | error % | precision % "
-             "| recall % | time s | paper |", "|---|---|---|---|---|---|---|---|---|"]
+             "precision, recall_vs_pass (against what the pass harvested), estimated mission "
+             "time. Every row is estimated: no mission of its own ran; `checked` counts the "
+             "worlds a real mission of it ran on (the next section).", "",
+             "| configuration | percentile | row | harvested | success % | error % | precision % "
+             "| recall_vs_pass % | time s | paper |", "|---" * 10 + "|"]
     for r in rows:
         percentile = "-" if r["percentile"] is None else f"{r['percentile']:g}"
         lines.append(
-            f"| {r['configuration']} | {percentile} | {mean_of(r, 'harvested').text()} | "
+            f"| {r['configuration']} | {percentile} | {_estimated(r)} | "
+            f"{mean_of(r, 'harvested').text()} | "
             f"{_pct(r, 'success_rate')} | {_pct(r, 'error_rate')} | {_pct(r, 'precision')} | "
-            f"{_pct(r, 'recall')} | {mean_of(r, 'seconds').text(digits=0)} | "
+            f"{_pct(r, 'recall_vs_pass')} | {mean_of(r, 'seconds').text(digits=0)} | "
             f"{paper.get((r['configuration'], r['percentile']), '')} |")
     return lines
+
+
+def _estimated(row: dict) -> str:
+    checked = row.get("checked_worlds", 0)
+    return f"estimated, checked on {checked}" if checked else "estimated"
 
 
 def _checks_section(rows: list[dict]) -> list[str]:
@@ -152,13 +160,13 @@ def _checks_section(rows: list[dict]) -> list[str]:
              "the configuration's weights and percentile, beside its estimate from the same "
              "world's pass.", "",
              "| configuration | world | harvested est / real | precision est / real | "
-             "recall est / real | time s est / real |", "|---|---|---|---|---|---|"]
+             "recall_vs_pass est / real | time s est / real |", "|---|---|---|---|---|---|"]
     for r in rows:
         lines.append(
             f"| {r['configuration']} @ {r['percentile']:g} | {r['seed']} | "
             f"{r['estimated_harvested']:.0f} / {r['real_harvested']:.0f} | "
             f"{_num(r['estimated_precision'])} / {_num(r['real_precision'])} | "
-            f"{_num(r['estimated_recall'])} / {_num(r['real_recall'])} | "
+            f"{_num(r['estimated_recall_vs_pass'])} / {_num(r['real_recall_vs_pass'])} | "
             f"{r['estimated_seconds']:.0f} / {r['real_seconds']:.0f} |")
     harvested = mean_interval([r["real_harvested"] - r["estimated_harvested"] for r in rows])
     seconds = mean_interval([(r["real_seconds"] - r["estimated_seconds"])
@@ -172,17 +180,17 @@ def _table3_section(rows: list[dict], paired: list[dict]) -> list[str]:
     if not rows:
         return []
     lines = ["", "## Table 3: basic, rm, irm", "",
-             "Real missions; `lane` is the paper's protocol. Recall as the harvest report "
-             "defines it (docs/experiments.md).", "",
+             "Real missions; `lane` is the paper's protocol. recall_vs_oracle: against "
+             "the grasp oracle, as the harvest report defines it (docs/experiments.md).", "",
              "| system | sides | worlds | harvested | success % | failed attempts | precision % "
-             "| recall % | mission s | wall s | paper |", "|---" * 11 + "|"]
+             "| recall_vs_oracle % | mission s | wall s | paper |", "|---" * 11 + "|"]
     for r in rows:
         missing = f" ({r['missing']} missing)" if r["missing"] else ""
         lines.append(
             f"| {r['system']} | {r['sides']} | {r['worlds']}{missing} | "
             f"{mean_of(r, 'harvested').text()} | {_pct(r, 'success_rate')} | "
             f"{mean_of(r, 'failed_attempts').text()} | {_pct(r, 'precision')} | "
-            f"{_pct(r, 'recall')} | {mean_of(r, 'mission_seconds').text(digits=0)} | "
+            f"{_pct(r, 'recall_vs_oracle')} | {mean_of(r, 'mission_seconds').text(digits=0)} | "
             f"{mean_of(r, 'wall_seconds').text(digits=0)} | "
             f"{PAPER_TABLE3.get(r['system'], '') if r['sides'] == 'lane' else ''} |")
     if paired:

@@ -24,9 +24,9 @@ from evaluation.experiment.stats import mean_interval, noise, paired_difference
 from services.harvest.reach.criterion import MapCriterion, Weights
 
 ESTIMATE_METRICS = ("harvested", "success_rate", "failed_attempts", "error_rate", "precision",
-                    "recall", "seconds")
+                    "recall_vs_pass", "seconds")
 TABLE3_METRICS = ("harvested", "success_rate", "failed_attempts", "error_rate", "precision",
-                  "recall", "mission_seconds", "wall_seconds")
+                  "recall_vs_oracle", "mission_seconds", "wall_seconds")
 
 
 def table1_configurations(percentiles=PERCENTILES) -> list[Configuration]:
@@ -103,12 +103,16 @@ def _threshold(record: dict, configuration: Configuration, rmap) -> float | None
 
 def estimated_rows(results: Results, configurations: list[Configuration], rmap=None
                    ) -> list[dict]:
-    """One row a configuration: each figure's mean and interval over the passes' worlds."""
+    """One row a configuration: each figure's mean and interval over the passes' worlds,
+    marked estimated (classified from the passes, no mission of its own), with the worlds a
+    real mission checked it on."""
+    checked = {check_configuration(*pair).key: len(runs) for pair, runs in results.checks.items()}
     rows = []
     for configuration in configurations:
         per_world = list(estimated_by_world(results, configuration, rmap).values())
         rows.append(_summary({"configuration": configuration.label,
-                              "percentile": configuration.percentile}, per_world,
+                              "percentile": configuration.percentile, "estimated": True,
+                              "checked_worlds": checked.get(configuration.key, 0)}, per_world,
                              ESTIMATE_METRICS, extra={"selected_unattempted": sum(
                                  w["selected_unattempted"] for w in per_world)}))
     return rows

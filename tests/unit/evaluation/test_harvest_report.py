@@ -95,7 +95,7 @@ def test_a_made_up_missions_figures_are_the_ones_worked_out_by_hand() -> None:
         "precision": 0.5,  # 3 attempts whose fruit is in the bin / 6 attempts
         # positives: the feasible fruits of the trees whose nominal stop was reached, {a, b, d}
         # and {e, f}; harvested from a nominal stop: a and e (c came from the station): 2 / 5
-        "recall": 0.4,
+        "recall_vs_oracle": 0.4,
         # his 0.8 0.5 0.2 0.6 0.9 0.1 rank 5 3 2 4 6 1; outcomes 1 0 0 1 1 0 rank (ties
         # averaged) 5 2 2 5 5 2; about the mean 3.5 the products sum to 13.5, the squares to
         # 17.5 and 13.5: rho = 13.5 / sqrt(17.5 * 13.5) = 0.87831
@@ -107,7 +107,7 @@ def test_a_made_up_missions_figures_are_the_ones_worked_out_by_hand() -> None:
             "fruits": 4, "detected": 3, "attempts": 4, "harvested": 2, "failed_attempts": 2,
             "success_rate": 0.5, "error_rate": 0.5,  # 2 / 4 each
             "precision": 0.5,  # a and c of a, b, the ghost, c
-            "recall": 0.3333,  # of {a, b, d}, a alone from the nominal stop
+            "recall_vs_oracle": 0.3333,  # of {a, b, d}, a alone from the nominal stop
             # his 0.8 0.5 0.2 0.6 rank 4 2 1 3; outcomes 1 0 0 1 rank 3.5 1.5 1.5 3.5; about
             # 2.5 the products sum to 4, the squares to 5 and 4: rho = 4 / sqrt(20) = 0.89443
             "hi_outcome_spearman": 0.8944,
@@ -117,7 +117,7 @@ def test_a_made_up_missions_figures_are_the_ones_worked_out_by_hand() -> None:
             "fruits": 3, "detected": 2, "attempts": 2, "harvested": 1, "failed_attempts": 1,
             "success_rate": 0.3333, "error_rate": 0.3333,  # 1 / 3 each: g counts, unseen
             "precision": 0.5,  # e of e and f
-            "recall": 0.5,  # of {e, f}, e
+            "recall_vs_oracle": 0.5,  # of {e, f}, e
             "hi_outcome_spearman": None,  # two attempts are too few to rank
             "sim_seconds": 40.0,  # 25 + 15
         },
@@ -137,12 +137,13 @@ def test_every_decision_is_listed_with_its_true_fruit_and_whether_that_is_in_the
 
 def test_without_an_oracle_or_an_attempt_there_is_no_recall_or_precision() -> None:
     report = harvest_report(MISSION, BEFORE, AFTER_TRUTH)
-    assert report["recall"] is None and report["per_tree"]["t1"]["recall"] is None
+    assert report["recall_vs_oracle"] is None
+    assert report["per_tree"]["t1"]["recall_vs_oracle"] is None
     idle = MissionResult(kind="harvest", system="basic", sim_seconds=30.0, wall_seconds=20.0,
                          stops=[_stop("t1", [_outcome("a", "skipped")], 30.0, 0.0)])
     report = harvest_report(idle, BEFORE, BEFORE, lambda tree: FEASIBLE[tree])
     assert (report["attempts"], report["precision"], report["detected"]) == (0, None, 1)
-    assert report["recall"] == 0.0  # {a, b, d} were feasible, none was harvested
+    assert report["recall_vs_oracle"] == 0.0  # {a, b, d} were feasible, none was harvested
     assert report["paper"] == {"success_rate": 0.66, "sim_seconds": 596.06}  # Table 3, basic
 
 

@@ -40,7 +40,7 @@ def test_basic_selects_every_attempt_of_the_pass() -> None:
     # 5 attempts, 3 harvested (t1, t2, t5), 2 failed; positives are those 3
     assert row["attempts"] == 5 and row["harvested"] == 3 and row["failed_attempts"] == 2
     assert row["success_rate"] == pytest.approx(0.3) and row["error_rate"] == pytest.approx(0.2)
-    assert row["precision"] == pytest.approx(0.6) and row["recall"] == pytest.approx(1.0)
+    assert row["precision"] == pytest.approx(0.6) and row["recall_vs_pass"] == pytest.approx(1.0)
     assert row["seconds"] == pytest.approx(100.0)  # nothing left out
     assert row["selected_unattempted"] == 0
 
@@ -50,7 +50,8 @@ def test_ri_alone_at_a_threshold_selects_by_ri() -> None:
     row = classify(PASS, Configuration("RI", MapCriterion((0, 1, 0), 50)), 0.5)
     assert row["attempts"] == 3 and row["harvested"] == 2 and row["failed_attempts"] == 1
     assert row["success_rate"] == pytest.approx(0.2) and row["error_rate"] == pytest.approx(0.1)
-    assert row["precision"] == pytest.approx(2 / 3) and row["recall"] == pytest.approx(2 / 3)
+    assert row["precision"] == pytest.approx(2 / 3)
+    assert row["recall_vs_pass"] == pytest.approx(2 / 3)
     assert row["seconds"] == pytest.approx(100.0 - 6.0 - 9.0)  # b and c left out
     assert row["selected_unattempted"] == 1
 
@@ -59,7 +60,7 @@ def test_a_ratio_weights_hi_ri_mi_in_that_order() -> None:
     # 5:3:2 scores: a 0.71, b 0.57, c 0.13, d 0.34, e 0.71; at 0.5: a, b, e, all harvested
     row = classify(PASS, Configuration("5:3:2", MapCriterion((5, 3, 2), 40)), 0.5)
     assert row["attempts"] == 3 and row["harvested"] == 3 and row["failed_attempts"] == 0
-    assert row["precision"] == pytest.approx(1.0) and row["recall"] == pytest.approx(1.0)
+    assert row["precision"] == pytest.approx(1.0) and row["recall_vs_pass"] == pytest.approx(1.0)
     assert row["seconds"] == pytest.approx(100.0 - 9.0 - 8.0)
     # the same threshold with the weights reversed (2:3:5, MI first) picks otherwise:
     # a 0.53, b 0.66, c 0.13, d 0.49, e 0.56: d, a failure, now passes too
@@ -81,7 +82,7 @@ def test_nothing_selected_has_no_precision() -> None:
 def test_an_attempt_the_robot_believed_but_the_bin_denies_is_a_failure() -> None:
     wrong = {**PASS, "decisions": [_decision("a", "t1", "harvested", False, 0.9, 0.2, 0.8, 5.0)]}
     row = classify(wrong, Configuration("basic"), None)
-    assert row["harvested"] == 0 and row["failed_attempts"] == 1 and row["recall"] is None
+    assert row["harvested"] == 0 and row["failed_attempts"] == 1 and row["recall_vs_pass"] is None
 
 
 def test_a_real_mission_is_scored_against_the_same_worlds_pass() -> None:
@@ -92,7 +93,7 @@ def test_a_real_mission_is_scored_against_the_same_worlds_pass() -> None:
     row = real_row(mission, PASS, "RI", 50)
     assert row["harvested"] == 2 and row["failed_attempts"] == 1
     assert row["precision"] == pytest.approx(2 / 3)
-    assert row["recall"] == pytest.approx(1 / 3)  # of t1, t2, t5: t1
+    assert row["recall_vs_pass"] == pytest.approx(1 / 3)  # of t1, t2, t5: t1
     assert row["seconds"] == 70.0
 
 
@@ -178,10 +179,10 @@ def test_the_real_row_in_full() -> None:
     assert real_row(mission, PASS, "5:3:2", 40.0) == pytest.approx({
         "configuration": "5:3:2", "percentile": 40.0, "attempts": 3, "harvested": 2,
         "failed_attempts": 1, "success_rate": 0.2, "error_rate": 0.1, "precision": 2 / 3,
-        "recall": 2 / 3, "seconds": 70.0, "selected_unattempted": 0})
+        "recall_vs_pass": 2 / 3, "seconds": 70.0, "selected_unattempted": 0})
 
 
 def test_a_real_mission_with_nothing_attempted_has_no_precision_and_no_recall() -> None:
     empty = {"fruits": 10, "mission_seconds": 30.0, "decisions": []}
     row = real_row(empty, {"decisions": []}, "RI", 50.0)
-    assert row["attempts"] == 0 and row["precision"] is None and row["recall"] is None
+    assert row["attempts"] == 0 and row["precision"] is None and row["recall_vs_pass"] is None

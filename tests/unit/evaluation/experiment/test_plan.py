@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-from evaluation.experiment.plan import CHECKS, RunSpec, plan_runs
+import pytest
+
+from evaluation.experiment.plan import RunSpec, plan_runs, spread_checks
 
 
 def test_table3_is_every_system_both_ways_and_the_lane_basic_is_the_pass() -> None:
@@ -17,14 +19,14 @@ def test_tables_1_and_2_need_the_passes_the_checks_and_the_noise() -> None:
     runs = plan_runs({1, 2}, [1, 2, 3, 4])
     assert [r.seed for r in runs if r.role == "table3"] == [1, 2, 3, 4]  # the passes
     checks = [r for r in runs if r.role == "check"]
-    assert len(checks) == len(CHECKS) * 3 and {r.seed for r in checks} == {1, 2, 3}
+    assert len(checks) == 6 * 3 and {r.seed for r in checks} == {1, 2, 3}
     assert all(r.system == "rm" and r.sides == "lane" for r in checks)
     assert "--decision" in checks[0].demo_args()
 
 
 def test_all_three_tables_plan_each_run_once() -> None:
     runs = plan_runs({1, 2, 3}, list(range(1, 7)))
-    assert len(runs) == len(set(runs)) == 6 * 6 + 2 + len(CHECKS) * 3
+    assert len(runs) == len(set(runs)) == 6 * 6 + 2 + 6 * 3
 
 
 def test_keys_differ_by_spec_and_by_code_and_survive_a_round_trip() -> None:
@@ -169,3 +171,31 @@ def test_by_default_the_version_is_of_the_checkout_holding_the_package(monkeypat
     assert plan.code_version() == "f" * 40
     assert all((root / "evaluation" / "experiment" / "plan.py").samefile(plan.__file__)
                for root in roots) and len(roots) == 2
+
+
+def test_the_default_checks_are_six_configurations_spread_over_the_families_and_percentiles(
+        ) -> None:
+    checks = {(r.weights, r.percentile) for r in plan_runs({1, 2}, [1, 2, 3])
+              if r.role == "check"}
+    # the diagonal of (RI, MI, 5:3:2, 6:3:1, 4:3:3, 3:5:2) x (20 .. 60), written out by hand
+    assert checks == {((0.0, 1.0, 0.0), 20.0), ((0.0, 0.0, 1.0), 30.0), ((5, 3, 2), 40.0),
+                      ((6, 3, 1), 50.0), ((4, 3, 3), 60.0), ((3, 5, 2), 20.0)}
+
+
+@pytest.mark.parametrize(("families", "percentiles", "expected"), [
+    ([(5, 3, 2)], [40.0], [((5, 3, 2), 40.0)]),  # a one-cell grid: all of it
+    ([(5, 3, 2), (6, 3, 1)], [60.0, 20.0], [((5, 3, 2), 20.0), ((6, 3, 1), 60.0),
+                                            ((5, 3, 2), 60.0), ((6, 3, 1), 20.0)]),
+    ([(1, 0, 0)], [20.0, 30.0, 40.0, 50.0, 60.0, 70.0, 80.0],
+     [((1, 0, 0), p) for p in (20.0, 30.0, 40.0, 50.0, 60.0, 70.0)]),
+], ids=["one cell", "four cells: all", "one family: six percentiles"])
+def test_with_fewer_than_six_configurations_all_are_checked_and_never_one_twice(
+        families, percentiles, expected) -> None:
+    checks = spread_checks(families, percentiles)
+    assert list(checks) == expected and len(set(checks)) == len(checks)
+
+
+def test_a_plan_of_table_2_alone_checks_its_own_ratios_and_percentiles() -> None:
+    runs = plan_runs({2}, [1], percentiles=(40.0,), ratios=((5, 3, 2), (6, 3, 1)))
+    assert {(r.weights, r.percentile) for r in runs if r.role == "check"} == {
+        ((5, 3, 2), 40.0), ((6, 3, 1), 40.0)}

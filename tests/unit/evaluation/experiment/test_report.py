@@ -27,18 +27,20 @@ def _report(spec: RunSpec) -> dict:
                  for i in range(harvested + 2)]
     return {"fruits": 50, "harvested": harvested, "attempts": harvested + 2,
             "success_rate": harvested / 50, "failed_attempts": 2, "error_rate": 0.04,
-            "precision": harvested / (harvested + 2), "recall": 0.9,
+            "precision": harvested / (harvested + 2), "recall_vs_oracle": 0.9,
             "mission_seconds": 300.0 + 5 * harvested, "decisions": decisions,
             "per_tree": {"tree1": {"harvested": harvested, "fruits": 50}}}
+
+
+GRID = ((20.0, 40.0), ((5, 3, 2),))  # percentiles, ratios
 
 
 @pytest.fixture
 def experiment(tmp_path):
     runs = tmp_path / RUNS_DIR
     runs.mkdir()
-    thresholds = {c.key: 0.3 for c in configurations_for((20.0, 40.0), ((5, 3, 2),))}
-    thresholds |= {"0:1:0@50": 0.3}  # the check's
-    specs = plan_runs({1, 2, 3}, [1, 2])
+    thresholds = {c.key: 0.3 for c in configurations_for(*GRID)}
+    specs = plan_runs({1, 2, 3}, [1, 2], percentiles=GRID[0], ratios=GRID[1])
     for spec in specs[:-1]:
         write_record(runs / f"{spec.key(CODE)}.json", {
             "key": spec.key(CODE), "spec": spec.as_dict(), "code": CODE, "status": "done",
@@ -85,6 +87,7 @@ def test_the_check_puts_the_estimate_beside_the_real_mission(experiment) -> None
     out, _ = experiment
     records = [json.loads(p.read_text()) for p in (out / RUNS_DIR).glob("*.json")]
     rows = check_rows(Results.of(records))
-    assert {(r["configuration"], r["seed"]) for r in rows} == {
-        ("5:3:2", 1), ("5:3:2", 2), ("RI", 1), ("RI", 2)}
+    # the grid has six configurations (RI, MI, 5:3:2 at 20 and 40): every one checked
+    assert {(r["configuration"], r["percentile"], r["seed"]) for r in rows} == {
+        (c, p, s) for c in ("RI", "MI", "5:3:2") for p in GRID[0] for s in (1, 2)}
     assert all(r["real_harvested"] == 28 + r["seed"] for r in rows)  # rm's scripted figure

@@ -38,30 +38,34 @@ def _estimate_row(configuration, percentile) -> dict:
     return {"configuration": configuration, "percentile": percentile, "worlds": 2,
             **_interval("harvested", 3.0, 2.0, 4.0), **_interval("success_rate", 0.3, 0.2, 0.4),
             **_interval("error_rate", 0.05), **_interval("precision", None),
-            **_interval("recall", 1.0, 1.0, 1.0), **_interval("seconds", 86.4, 80.0, 92.8)}
+            **_interval("recall_vs_pass", 1.0, 1.0, 1.0),
+            **_interval("seconds", 86.4, 80.0, 92.8)}
 
 
 def test_an_estimate_section_line_by_line() -> None:
     assert _estimate_section("T", [], {}) == []
-    lines = _estimate_section("Table 9: x", [_estimate_row("5:3:2", 40.0),
-                                             _estimate_row("basic", None)],
+    checked = _estimate_row("5:3:2", 40.0) | {"checked_worlds": 3}
+    lines = _estimate_section("Table 9: x", [checked, _estimate_row("basic", None)],
                               {("5:3:2", 40.0): "best"})
     assert lines == [
         "", "## Table 9: x", "",
         "Classified from each world's exhaustive pass (basic in the lane alone; "
         "docs/experiments.md): harvested, success and error rates of the world's fruits, "
-        "precision, recall against what the pass harvested, estimated mission time.", "",
-        "| configuration | percentile | harvested | success % | error % | precision % "
-        "| recall % | time s | paper |", "|---|---|---|---|---|---|---|---|---|",
-        "| 5:3:2 | 40 | 3.0 ± 1.0 | 30.0 ± 10.0 | 5.0 | - | 100.0 ± 0.0 | 86 ± 6 | best |",
-        "| basic | - | 3.0 ± 1.0 | 30.0 ± 10.0 | 5.0 | - | 100.0 ± 0.0 | 86 ± 6 |  |"]
+        "precision, recall_vs_pass (against what the pass harvested), estimated mission "
+        "time. Every row is estimated: no mission of its own ran; `checked` counts the "
+        "worlds a real mission of it ran on (the next section).", "",
+        "| configuration | percentile | row | harvested | success % | error % | precision % "
+        "| recall_vs_pass % | time s | paper |", "|---|---|---|---|---|---|---|---|---|---|",
+        "| 5:3:2 | 40 | estimated, checked on 3 | 3.0 ± 1.0 | 30.0 ± 10.0 | 5.0 | - | "
+        "100.0 ± 0.0 | 86 ± 6 | best |",
+        "| basic | - | estimated | 3.0 ± 1.0 | 30.0 ± 10.0 | 5.0 | - | 100.0 ± 0.0 | 86 ± 6 |  |"]
 
 
 def _check_row(seed, harvested, real_harvested, seconds, real_seconds, **more) -> dict:
     return {"configuration": "RI", "percentile": 50.0, "seed": seed,
             "estimated_harvested": harvested, "real_harvested": real_harvested,
-            "estimated_precision": 0.5, "real_precision": None, "estimated_recall": 0.3333,
-            "real_recall": 1.0, "estimated_seconds": seconds, "real_seconds": real_seconds,
+            "estimated_precision": 0.5, "real_precision": None, "estimated_recall_vs_pass": 0.3333,
+            "real_recall_vs_pass": 1.0, "estimated_seconds": seconds, "real_seconds": real_seconds,
             **more}
 
 
@@ -77,7 +81,7 @@ def test_the_checks_section_line_by_line() -> None:
         "the configuration's weights and percentile, beside its estimate from the same "
         "world's pass.", "",
         "| configuration | world | harvested est / real | precision est / real | "
-        "recall est / real | time s est / real |", "|---|---|---|---|---|---|",
+        "recall_vs_pass est / real | time s est / real |", "|---|---|---|---|---|---|",
         "| RI @ 50 | 1 | 1 / 2 | 0.5 / - | 0.333 / 1 | 96 / 72 |",
         "| RI @ 50 | 2 | 3 / 3 | 0.5 / 0.75 | 0.333 / 1 | 100 / 110 |",
         "", "Real minus estimated, over these 2 runs: harvested 0.50 ± 6.35 fruits, "
@@ -88,7 +92,7 @@ def _table3_row(system, sides, worlds, missing) -> dict:
     return {"system": system, "sides": sides, "worlds": worlds, "missing": missing,
             **_interval("harvested", 3.0, 2.0, 4.0), **_interval("success_rate", 0.3, 0.2, 0.4),
             **_interval("failed_attempts", 1.0), **_interval("precision", 1.0, 1.0, 1.0),
-            **_interval("recall", None), **_interval("mission_seconds", 55.0, 0.0, 110.0),
+            **_interval("recall_vs_oracle", None), **_interval("mission_seconds", 55.0, 0.0, 110.0),
             **_interval("wall_seconds", 35.0)}
 
 
@@ -103,10 +107,10 @@ def test_the_table3_section_line_by_line() -> None:
     rows = [_table3_row("rm", "lane", 2, 1), _table3_row("irm", "both", 1, 0)]
     head = [
         "", "## Table 3: basic, rm, irm", "",
-        "Real missions; `lane` is the paper's protocol. Recall as the harvest report "
-        "defines it (docs/experiments.md).", "",
+        "Real missions; `lane` is the paper's protocol. recall_vs_oracle: against "
+        "the grasp oracle, as the harvest report defines it (docs/experiments.md).", "",
         "| system | sides | worlds | harvested | success % | failed attempts | precision % "
-        "| recall % | mission s | wall s | paper |",
+        "| recall_vs_oracle % | mission s | wall s | paper |",
         "|---|---|---|---|---|---|---|---|---|---|---|",
         "| rm | lane | 2 (1 missing) | 3.0 ± 1.0 | 30.0 ± 10.0 | 1.0 | 100.0 ± 0.0 | - | "
         "55 ± 55 | 35 | 58.0 %, 413.65 s, precision 1.00, recall 0.879 |",

@@ -49,12 +49,12 @@ def _record(spec: RunSpec, report: dict, wall: float, status: str = "done") -> d
 
 def _figures(harvested: int, seconds: float, **more) -> dict:
     return {"fruits": 10, "harvested": harvested, "success_rate": harvested / 10,
-            "failed_attempts": 1, "error_rate": 0.1, "precision": 0.75, "recall": 1.0,
+            "failed_attempts": 1, "error_rate": 0.1, "precision": 0.75, "recall_vs_oracle": 1.0,
             "mission_seconds": seconds, **more}
 
 
 # World 1: a, b, d harvested; c failed; e (RI 0.6) left out. basic: 3 of 10, precision 3/4.
-# RI >= 0.5 selects a and c: 1 harvested, 1 failed, precision 1/2, recall 1/3, 100 - 4 s.
+# RI >= 0.5 selects a and c: 1 harvested, 1 failed, precision 1/2, recall_vs_pass 1/3, 100 - 4 s.
 WORLD1 = [_decision("a", True, 0.9), _decision("b", True, 0.2), _decision("c", False, 0.8),
           _decision("d", True, 0.1), _decision("e", False, 0.6, attempted=False)]
 # World 2: a, b, c harvested, d failed. RI selects a and b: 2 harvested, precision 1, 80 - 4 s.
@@ -187,8 +187,11 @@ def test_the_estimated_rows_are_means_over_the_worlds(results) -> None:
     assert ri["harvested_high"] == pytest.approx(1.5 + 0.5 * T975_1, abs=1e-4)
     assert ri["success_rate_mean"] == pytest.approx(0.15)
     assert ri["failed_attempts_mean"] == 0.5 and ri["error_rate_mean"] == pytest.approx(0.05)
-    assert ri["precision_mean"] == 0.75 and ri["recall_mean"] == pytest.approx(0.5)
+    assert ri["precision_mean"] == 0.75 and ri["recall_vs_pass_mean"] == pytest.approx(0.5)
     assert ri["seconds_mean"] == 86.0
+    # every row estimated; RI @ 50's checks ran on worlds 1 and 3 (2's is missing)
+    assert basic["estimated"] and ri["estimated"]
+    assert (basic["checked_worlds"], ri["checked_worlds"]) == (0, 2)
 
 
 def test_best_against_another_configuration_that_wins(results) -> None:
@@ -215,7 +218,7 @@ def test_table3_rows_in_the_papers_order_with_the_missing_counted(results) -> No
     assert rm["worlds"] == 2 and rm["missing"] == 0
     assert rm["harvested_mean"] == 3.0 and rm["success_rate_mean"] == pytest.approx(0.3)
     assert rm["mission_seconds_mean"] == 55.0 and rm["wall_seconds_mean"] == 35.0
-    assert rm["precision_mean"] == 0.75 and rm["recall_mean"] == 1.0
+    assert rm["precision_mean"] == 0.75 and rm["recall_vs_oracle_mean"] == 1.0
     assert rm["failed_attempts_mean"] == 1.0 and rm["error_rate_mean"] == pytest.approx(0.1)
     # 60 and 50 s: mean 55, s / sqrt(2) = 5
     assert rm["mission_seconds_high"] == pytest.approx(55 + 5 * T975_1, abs=1e-4)
@@ -276,11 +279,11 @@ def test_the_check_beside_the_estimate_of_the_same_world(results) -> None:
     assert row == {"configuration": "RI", "percentile": 50.0, "seed": 1,
                    "estimated_harvested": 1.0, "estimated_success_rate": 0.1,
                    "estimated_failed_attempts": 1.0, "estimated_error_rate": 0.1,
-                   "estimated_precision": 0.5, "estimated_recall": 0.3333,
+                   "estimated_precision": 0.5, "estimated_recall_vs_pass": 0.3333,
                    "estimated_seconds": 96.0,
                    "real_harvested": 1.0, "real_success_rate": 0.1,
                    "real_failed_attempts": 1.0, "real_error_rate": 0.1,
-                   "real_precision": 0.5, "real_recall": 0.3333, "real_seconds": 70.0}
+                   "real_precision": 0.5, "real_recall_vs_pass": 0.3333, "real_seconds": 70.0}
 
 
 def test_the_noise_of_the_first_worlds_pass(results) -> None:
