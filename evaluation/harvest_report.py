@@ -9,7 +9,8 @@ CLI alone) against what the robot decided and believed.
   `recall_vs_oracle`: of the fruits that could actually be harvested from their tree's nominal stop,
   the share harvested from there (not from a station or the far lane). "Could": a
   collision-free grasp of its true centre exists from the stop the robot reached (the pick's
-  own IK and collision model, on the truth);
+  own IK and collision model, on the truth); `oracle_positives` and `oracle_harvested` are its
+  counts (what the experiment's tables pool over worlds);
 - `hi_outcome_spearman`: the rank correlation of each attempted fruit's HI and its outcome;
 - `decisions`: every fruit the robot decided on, stop by stop, with its map indices (RI, MI,
   HI, CRS) where it stood, whether it was attempted, the true fruit it was and whether that
@@ -77,7 +78,7 @@ def _figures(result: MissionResult, truth: list[FruitTruth], tree: str | None,
         "success_rate": round(len(in_bin) / count, 4),
         "error_rate": round((len(attempts) - len(succeeded)) / count, 4),
         "precision": round(len(succeeded) / len(attempts), 4) if attempts else None,
-        "recall_vs_oracle": _recall_vs_oracle(stops, attempts, in_bin, feasible),
+        **_recall_vs_oracle(stops, attempts, in_bin, feasible),
         "hi_outcome_spearman": _spearman(attempts, in_bin),
         "sim_seconds": round(sum(s.sim_seconds + s.harvest_seconds for s in stops), 2),
     }
@@ -118,16 +119,19 @@ def _nominal(stop) -> bool:
 
 
 def _recall_vs_oracle(stops, attempts, in_bin: set[str],
-            feasible: Callable[[str], set[str]] | None) -> float | None:
+                      feasible: Callable[[str], set[str]] | None) -> dict:
+    none = {"recall_vs_oracle": None, "oracle_positives": None, "oracle_harvested": None}
     if feasible is None:
-        return None
+        return none
     positives: set[str] = set()
     for tree in {s.tree_id for s in stops if _nominal(s) and s.reached}:
         positives |= feasible(tree)
     if not positives:
-        return None
+        return none
     from_nominal = {match for _, match, nominal in attempts if nominal and match in in_bin}
-    return round(len(positives & from_nominal) / len(positives), 4)
+    harvested = len(positives & from_nominal)
+    return {"recall_vs_oracle": round(harvested / len(positives), 4),
+            "oracle_positives": len(positives), "oracle_harvested": harvested}
 
 
 def _spearman(attempts, in_bin: set[str]) -> float | None:

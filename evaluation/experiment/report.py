@@ -10,7 +10,7 @@ from pathlib import Path
 from evaluation.experiment.classify import Configuration
 from evaluation.experiment.plan import PERCENTILES, TABLE2_RATIOS
 from evaluation.experiment.plots import write_plots
-from evaluation.experiment.stats import Interval, mean_interval
+from evaluation.experiment.stats import MIN_WORLDS, Interval, mean_interval
 from evaluation.experiment.sweep import RUNS_DIR
 from evaluation.experiment.tables import (
     Results,
@@ -90,8 +90,11 @@ def _markdown(results: Results, tables: dict, plots: list[Path], out: Path,
              f"missing (crashed twice): {len(results.missing)}"
              + (" (" + ", ".join(m["key"] for m in results.missing) + ")"
                 if results.missing else "") + f". Code: {', '.join(codes)}.",
-             "Every figure is the mean over the worlds ± the half width of its 95 % "
-             "Student's t interval (none with one world)."]
+             "A rate (success, error, precision, recall) is pooled over the worlds' fruits: "
+             "successes / trials summed, with its 95 % Wilson score interval in brackets. A "
+             "count or a time is the mean over the worlds ± the half width of its 95 % "
+             f"Student's t interval; with fewer than {MIN_WORLDS} worlds, each world's value "
+             "(a / b)."]
     run_seconds = sum(r["wall_seconds"] for r in _all_records(results))
     lines.append(f"The runs' wall time summed: {run_seconds / 60:.1f} min"
                  + ("" if wall_seconds is None else
@@ -120,9 +123,11 @@ def _pct(row: dict, metric: str) -> str:
 
 
 def mean_of(row: dict, metric: str) -> Interval:
+    """The interval a table row's columns hold (`Interval.as_dict`'s)."""
     return Interval(row[f"{metric}_mean"] if row[f"{metric}_mean"] is not None
                     else float("nan"), row[f"{metric}_low"], row[f"{metric}_high"],
-                    row.get("worlds", 0))
+                    row.get("worlds", 0), tuple(row.get(f"{metric}_by_world") or ()),
+                    row.get(f"{metric}_trials"), row.get(f"{metric}_successes"))
 
 
 def _estimate_section(title: str, rows: list[dict], paper: dict) -> list[str]:
@@ -195,7 +200,8 @@ def _table3_section(rows: list[dict], paired: list[dict]) -> list[str]:
             f"{PAPER_TABLE3.get(r['system'], '') if r['sides'] == 'lane' else ''} |")
     if paired:
         lines += ["", "Paired differences on the same worlds:", "",
-                  "| sides | difference | of | worlds | mean ± 95 % |", "|---|---|---|---|---|"]
+                  f"| sides | difference | of | worlds | mean ± 95 % (each world's, under "
+                  f"{MIN_WORLDS}) |", "|---|---|---|---|---|"]
         for p in paired:
             scale, unit = (100, " points") if p["metric"] == "success_rate" else (1, " s")
             lines.append(f"| {p['sides']} | {p['difference']} | {p['metric']} | {p['worlds']} "
@@ -227,18 +233,24 @@ def _verdicts(tables: dict) -> list[str]:
             held = p["value_low"] is not None and p["value_low"] > 0
             out.append(f"- irm - rm ({sides}): {mean_of(p, 'value').text(100)} points "
                        f"(the paper, one lane: +32): "
-                       + ("holds, the interval above zero." if held else "not shown."))
+                       + _verdict(p, held, "holds, the interval above zero."))
     p = paired.get(("lane", "rm - basic", "mission_seconds"))
     if p:
         held = p["value_high"] is not None and p["value_high"] < 0
         out.append(f"- rm - basic mission time (lane): {mean_of(p, 'value').text()} s "
                    "(the paper: 413.65 - 596.06 = -182.4 s): "
-                   + ("rm is faster, the interval below zero." if held else "not shown."))
+                   + _verdict(p, held, "rm is faster, the interval below zero."))
     rm = next((r for r in tables["table3"] if (r["system"], r["sides"]) == ("rm", "lane")), None)
     if rm and rm["precision_mean"] is not None:
         out.append(f"- rm's precision (lane): {_pct(rm, 'precision')} % (the paper: 100 %).")
     out += _best_trade_off(tables)
     return out or ["- (no finished runs to judge)"]
+
+
+def _verdict(paired: dict, held: bool, claim: str) -> str:
+    if paired["worlds"] < MIN_WORLDS:
+        return f"not judged on {paired['worlds']} worlds (fewer than {MIN_WORLDS})."
+    return claim if held else "not shown."
 
 
 def _best_trade_off(tables: dict) -> list[str]:

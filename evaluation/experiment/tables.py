@@ -1,8 +1,9 @@
 """The experiment's tables from its run records: Table 1 (basic, RI alone, MI alone at
 percentiles) and Table 2 (ratios at percentiles) classified from the passes, Table 3 from the
 real missions, the paired differences, per-tree figures, the check of the estimate against
-real rm missions, and the run-to-run noise. Every figure is a mean over the worlds with its
-95 % t interval (`stats`)."""
+real rm missions, and the run-to-run noise. A rate is pooled over the worlds' fruits with its
+Wilson interval; a count or a time is a mean over the worlds with its 95 % t interval
+(`stats`)."""
 
 from __future__ import annotations
 
@@ -20,13 +21,19 @@ from evaluation.experiment.plan import (
     TABLE2_RATIOS,
     RunSpec,
 )
-from evaluation.experiment.stats import mean_interval, noise, paired_difference
+from evaluation.experiment.stats import mean_interval, noise, paired_difference, pooled_rate
 from services.harvest.reach.criterion import MapCriterion, Weights
 
 ESTIMATE_METRICS = ("harvested", "success_rate", "failed_attempts", "error_rate", "precision",
                     "recall_vs_pass", "seconds")
 TABLE3_METRICS = ("harvested", "success_rate", "failed_attempts", "error_rate", "precision",
                   "recall_vs_oracle", "mission_seconds", "wall_seconds")
+# each rate's (successes, trials) in one world's row, the counts its pooled interval sums
+RATE_COUNTS = {
+    "success_rate": ("harvested", "fruits"), "error_rate": ("failed_attempts", "fruits"),
+    "precision": ("hits", "attempts"), "recall_vs_pass": ("harvested", "positives"),
+    "recall_vs_oracle": ("oracle_harvested", "oracle_positives")}
+COUNT_FIELDS = ("fruits", "attempts", "oracle_harvested", "oracle_positives")
 
 
 def table1_configurations(percentiles=PERCENTILES) -> list[Configuration]:
@@ -139,7 +146,7 @@ def table3_rows(results: Results) -> list[dict]:
     for (system, sides), runs in sorted(results.missions.items(),
                                         key=lambda kv: (SIDES.index(kv[0][1]),
                                                         SYSTEMS.index(kv[0][0]))):
-        per_world = [{**{m: r["report"].get(m) for m in TABLE3_METRICS},
+        per_world = [{**{m: r["report"].get(m) for m in (*TABLE3_METRICS, *COUNT_FIELDS)},
                       "wall_seconds": r["wall_seconds"]} for r in runs.values()]
         missing = [m["spec"]["seed"] for m in results.missing
                    if (m["spec"]["system"], m["spec"]["sides"]) == (system, sides)
@@ -221,8 +228,25 @@ def noise_rows(results: Results, configurations: list[Configuration], rmap=None)
 def _summary(head: dict, per_world: list[dict], metrics, extra: dict) -> dict:
     row = {**head, "worlds": len(per_world)}
     for metric in metrics:
-        row |= mean_interval([w.get(metric) for w in per_world]).as_dict(metric)
+        if metric in RATE_COUNTS:
+            summary = pooled_rate([rate_counts(w, metric) for w in per_world])
+        else:
+            summary = mean_interval([w.get(metric) for w in per_world])
+        row |= summary.as_dict(metric)
     return row | extra
+
+
+def rate_counts(world: dict, rate: str) -> tuple[int, int] | None:
+    """`rate`'s (successes, trials) in one world's row; None where it has no such rate (no
+    oracle, no attempt) or a record from before the counts were kept."""
+    successes, trials = RATE_COUNTS[rate]
+    if world.get(rate) is None or world.get(trials) is None:
+        return None
+    if successes == "hits":  # attempts that harvested: the ones that did not fail
+        return int(world["attempts"]) - int(world["failed_attempts"]), int(world["attempts"])
+    if world.get(successes) is None:
+        return None
+    return int(world[successes]), int(world[trials])
 
 
 def _round(value):

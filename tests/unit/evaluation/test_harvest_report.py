@@ -95,7 +95,7 @@ def test_a_made_up_missions_figures_are_the_ones_worked_out_by_hand() -> None:
         "precision": 0.5,  # 3 attempts whose fruit is in the bin / 6 attempts
         # positives: the feasible fruits of the trees whose nominal stop was reached, {a, b, d}
         # and {e, f}; harvested from a nominal stop: a and e (c came from the station): 2 / 5
-        "recall_vs_oracle": 0.4,
+        "recall_vs_oracle": 0.4, "oracle_positives": 5, "oracle_harvested": 2,
         # his 0.8 0.5 0.2 0.6 0.9 0.1 rank 5 3 2 4 6 1; outcomes 1 0 0 1 1 0 rank (ties
         # averaged) 5 2 2 5 5 2; about the mean 3.5 the products sum to 13.5, the squares to
         # 17.5 and 13.5: rho = 13.5 / sqrt(17.5 * 13.5) = 0.87831
@@ -108,6 +108,7 @@ def test_a_made_up_missions_figures_are_the_ones_worked_out_by_hand() -> None:
             "success_rate": 0.5, "error_rate": 0.5,  # 2 / 4 each
             "precision": 0.5,  # a and c of a, b, the ghost, c
             "recall_vs_oracle": 0.3333,  # of {a, b, d}, a alone from the nominal stop
+            "oracle_positives": 3, "oracle_harvested": 1,
             # his 0.8 0.5 0.2 0.6 rank 4 2 1 3; outcomes 1 0 0 1 rank 3.5 1.5 1.5 3.5; about
             # 2.5 the products sum to 4, the squares to 5 and 4: rho = 4 / sqrt(20) = 0.89443
             "hi_outcome_spearman": 0.8944,
@@ -118,6 +119,7 @@ def test_a_made_up_missions_figures_are_the_ones_worked_out_by_hand() -> None:
             "success_rate": 0.3333, "error_rate": 0.3333,  # 1 / 3 each: g counts, unseen
             "precision": 0.5,  # e of e and f
             "recall_vs_oracle": 0.5,  # of {e, f}, e
+            "oracle_positives": 2, "oracle_harvested": 1,
             "hi_outcome_spearman": None,  # two attempts are too few to rank
             "sim_seconds": 40.0,  # 25 + 15
         },

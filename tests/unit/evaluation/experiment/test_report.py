@@ -65,8 +65,13 @@ def test_the_report_and_every_file_are_rebuilt_from_the_runs_alone(experiment) -
         rows = {(r["system"], r["sides"]): r for r in csv.DictReader(handle)}
     # irm lane harvested 41 and 42 on seeds 1 and 2: mean 41.5
     assert float(rows[("irm", "lane")]["harvested_mean"]) == pytest.approx(41.5)
-    # irm - rm in the lane: 41 - 29 and 42 - 30 fruits of 50, 24 points on both worlds
-    assert "irm - rm (lane): 24.0 ± 0.0 points (the paper, one lane: +32): holds" in report
+    # irm - rm in the lane: 41 - 29 and 42 - 30 fruits of 50, 24 points on both worlds, each
+    # shown; two worlds are too few to judge
+    assert ("irm - rm (lane): 24.0 / 24.0 points (the paper, one lane: +32): not judged on 2 "
+            "worlds (fewer than 3).") in report
+    # irm's success pooled: 41 + 42 of 100 fruits, with Wilson's bounds
+    assert float(rows[("irm", "lane")]["success_rate_mean"]) == pytest.approx(0.83)
+    assert float(rows[("irm", "lane")]["success_rate_trials"]) == 100
 
 
 def test_a_configuration_without_a_recorded_threshold_needs_the_map(experiment) -> None:

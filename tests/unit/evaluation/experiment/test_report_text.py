@@ -73,8 +73,8 @@ def test_the_checks_section_line_by_line() -> None:
     assert _checks_section([]) == []
     lines = _checks_section([_check_row(1, 1.0, 2.0, 96.0, 72.0),
                              _check_row(2, 3.0, 3.0, 100.0, 110.0, real_precision=0.75)])
-    # real - estimated harvested 1 and 0: 0.5 ± t / 2; time (72 - 96) / 96 = -25 % and
-    # +10 %: mean -7.5 %, s / sqrt(2) = 17.5 %, half width 17.5 t = 222.4 %
+    # real - estimated harvested 1 and 0; time (72 - 96) / 96 = -25 % and +10 %: two runs,
+    # so each one's, not a mean ± t interval
     assert lines == [
         "", "## The estimate against the real rm mission", "",
         "The real rm mission in one lane with the map's verdict alone (`--decision map`), "
@@ -84,8 +84,8 @@ def test_the_checks_section_line_by_line() -> None:
         "recall_vs_pass est / real | time s est / real |", "|---|---|---|---|---|---|",
         "| RI @ 50 | 1 | 1 / 2 | 0.5 / - | 0.333 / 1 | 96 / 72 |",
         "| RI @ 50 | 2 | 3 / 3 | 0.5 / 0.75 | 0.333 / 1 | 100 / 110 |",
-        "", "Real minus estimated, over these 2 runs: harvested 0.50 ± 6.35 fruits, "
-        "mission time -7.5 ± 222.4 %."]
+        "", "Real minus estimated, over these 2 runs: harvested 1.00 / 0.00 fruits, "
+        "mission time -25.0 / 10.0 %."]
 
 
 def _table3_row(system, sides, worlds, missing) -> dict:
@@ -96,10 +96,10 @@ def _table3_row(system, sides, worlds, missing) -> dict:
             **_interval("wall_seconds", 35.0)}
 
 
-PAIRED = [{"sides": "lane", "difference": "irm - rm", "metric": "success_rate", "worlds": 2,
+PAIRED = [{"sides": "lane", "difference": "irm - rm", "metric": "success_rate", "worlds": 3,
            **_interval("value", 0.24, 0.2, 0.28)},
           {"sides": "lane", "difference": "rm - basic", "metric": "mission_seconds",
-           "worlds": 2, **_interval("value", -35.0, -40.0, -30.0)}]
+           "worlds": 3, **_interval("value", -35.0, -40.0, -30.0)}]
 
 
 def test_the_table3_section_line_by_line() -> None:
@@ -118,9 +118,10 @@ def test_the_table3_section_line_by_line() -> None:
     assert _table3_section(rows, []) == head
     assert _table3_section(rows, PAIRED) == [
         *head, "", "Paired differences on the same worlds:", "",
-        "| sides | difference | of | worlds | mean ± 95 % |", "|---|---|---|---|---|",
-        "| lane | irm - rm | success_rate | 2 | 24.0 ± 4.0 points |",
-        "| lane | rm - basic | mission_seconds | 2 | -35.0 ± 5.0 s |"]
+        "| sides | difference | of | worlds | mean ± 95 % (each world's, under 3) |",
+        "|---|---|---|---|---|",
+        "| lane | irm - rm | success_rate | 3 | 24.0 ± 4.0 points |",
+        "| lane | rm - basic | mission_seconds | 3 | -35.0 ± 5.0 s |"]
 
 
 def test_a_system_the_paper_does_not_name_has_no_paper_figure() -> None:
@@ -152,7 +153,7 @@ def _tables(paired=(), table3=(), table2=()) -> dict:
 
 
 def test_the_verdicts_of_table3() -> None:
-    both = {"sides": "both", "difference": "irm - rm", "metric": "success_rate", "worlds": 2,
+    both = {"sides": "both", "difference": "irm - rm", "metric": "success_rate", "worlds": 3,
             **_interval("value", 0.1, -0.1, 0.3)}
     rm_both = {**_table3_row("rm", "both", 2, 0), **_interval("precision", 0.5, 0.5, 0.5)}
     assert _verdicts(_tables([*PAIRED, both], [rm_both, _table3_row("rm", "lane", 2, 0)])) == [
@@ -162,6 +163,15 @@ def test_the_verdicts_of_table3() -> None:
         "- rm - basic mission time (lane): -35.0 ± 5.0 s (the paper: 413.65 - 596.06 = "
         "-182.4 s): rm is faster, the interval below zero.",
         "- rm's precision (lane): 100.0 ± 0.0 % (the paper: 100 %)."]
+
+
+def test_a_verdict_on_fewer_than_three_worlds_is_not_judged() -> None:
+    two = [{**p, "worlds": 2, "value_by_world": [p["value_mean"]] * 2} for p in PAIRED]
+    assert _verdicts(_tables(two)) == [
+        "- irm - rm (lane): 24.0 / 24.0 points (the paper, one lane: +32): not judged on 2 "
+        "worlds (fewer than 3).",
+        "- rm - basic mission time (lane): -35.0 / -35.0 s (the paper: 413.65 - 596.06 = "
+        "-182.4 s): not judged on 2 worlds (fewer than 3)."]
 
 
 def test_an_interval_touching_zero_shows_nothing() -> None:
@@ -230,14 +240,14 @@ def test_another_ratio_best_is_compared_with_the_papers_on_the_same_worlds() -> 
     tables = {"results": Results.of(records), "rmap": None,
               "configurations": table2_configurations(((5, 3, 2), (4, 3, 3)), (40.0,)),
               "table2": [_t2("5:3:2", 0.1, 1.0), _t2("4:3:3", 0.2, 0.99)]}
-    # success 4:3:3 - 5:3:2: .2 - .1 on both worlds; precision 1 - 1 and 2/3 - 1: mean -1/6,
-    # s / sqrt(2) = 1/6, half width t / 6 = 2.118
+    # success 4:3:3 - 5:3:2: .2 - .1 on both worlds; precision 1 - 1 and 2/3 - 1: two worlds,
+    # so each one's difference
     assert _best_trade_off(tables) == [
         "- Best trade-off of Table 2 (the highest mean success with mean precision >= 98%): "
         "4:3:3 at the 40th percentile, 20.0 % success, 99.0 % precision.",
         "- 5:3:2 at the 40th percentile (the paper's best): 10.0 % success, 100.0 % "
         "precision: not the best here (4:3:3 at the 40th percentile is: paired on the same "
-        "worlds, 10.0 ± 0.0 points of success and -16.7 ± 211.8 of precision)."]
+        "worlds, 10.0 / 10.0 points of success and 0.0 / -33.3 of precision)."]
 
 
 def test_both_intervals_holding_zero_show_no_configuration_better() -> None:
@@ -308,8 +318,10 @@ def test_the_reports_head_and_plots(tmp_path) -> None:
         "# Experiment report", "",
         f"Worlds (seeds): 1, 2. Runs finished: 10; missing (crashed twice): 2 "
         f"({missing[0]}, {missing[1]}). Code: {CODE}.",
-        "Every figure is the mean over the worlds ± the half width of its 95 % Student's t "
-        "interval (none with one world).",
+        "A rate (success, error, precision, recall) is pooled over the worlds' fruits: "
+        "successes / trials summed, with its 95 % Wilson score interval in brackets. A count "
+        "or a time is the mean over the worlds ± the half width of its 95 % Student's t "
+        "interval; with fewer than 3 worlds, each world's value (a / b).",
         "The runs' wall time summed: 7.8 min; the sweep that finished them: 2.0 min."]
     assert text.endswith("\n\n## Plots\n\n![table1](plots/table1.png)\n")
     assert "\n\n## What holds and what does not\n\n- irm - rm (lane): " in text
@@ -386,10 +398,11 @@ def _spanning(thresholds: dict, rmap=None) -> dict:
 
 
 def test_a_success_interval_holding_zero_alone_is_not_both() -> None:
-    # success +0 and +0.1: 5.0 ± 100 t / 20 = 63.5 points; precision -0.5 twice: -50 ± 0
+    # success +0 and +0.1: its t interval (5.0 ± 100 t / 20) holds zero; precision -0.5
+    # twice: -50 ± 0 does not. Two worlds: each one's difference shown
     lines = _best_trade_off(_spanning({"5:3:2@40": 0.6, "4:3:3@40": 0.4}))
     assert lines[1].endswith("(4:3:3 at the 40th percentile is: paired on the same worlds, "
-                             "5.0 ± 63.5 points of success and -50.0 ± 0.0 of precision).")
+                             "0.0 / 10.0 points of success and -50.0 / -50.0 of precision).")
 
 
 def test_the_best_trade_offs_comparison_asks_the_map_for_a_threshold_not_recorded() -> None:
@@ -398,7 +411,7 @@ def test_the_best_trade_offs_comparison_asks_the_map_for_a_threshold_not_recorde
                   "crs": np.zeros(1)}
 
     lines = _best_trade_off(_spanning({"5:3:2@40": 0.6}, Map()))
-    assert "paired on the same worlds, 5.0 ± 63.5 points of success" in lines[1]
+    assert "paired on the same worlds, 0.0 / 10.0 points of success" in lines[1]
 
 
 def test_tables_of_asks_the_map_for_every_threshold_not_recorded(tmp_path) -> None:

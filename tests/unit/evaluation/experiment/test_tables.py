@@ -49,7 +49,8 @@ def _record(spec: RunSpec, report: dict, wall: float, status: str = "done") -> d
 
 def _figures(harvested: int, seconds: float, **more) -> dict:
     return {"fruits": 10, "harvested": harvested, "success_rate": harvested / 10,
-            "failed_attempts": 1, "error_rate": 0.1, "precision": 0.75, "recall_vs_oracle": 1.0,
+            "failed_attempts": 1, "error_rate": 0.1, "attempts": 4, "precision": 0.75,
+            "recall_vs_oracle": 1.0, "oracle_positives": harvested, "oracle_harvested": harvested,
             "mission_seconds": seconds, **more}
 
 
@@ -189,6 +190,12 @@ def test_the_estimated_rows_are_means_over_the_worlds(results) -> None:
     assert ri["failed_attempts_mean"] == 0.5 and ri["error_rate_mean"] == pytest.approx(0.05)
     assert ri["precision_mean"] == 0.75 and ri["recall_vs_pass_mean"] == pytest.approx(0.5)
     assert ri["seconds_mean"] == 86.0
+    # rates pooled over the worlds' counts: RI harvested 1 + 2 of 10 + 10 fruits, hit 1 + 2 of
+    # 2 + 2 attempts; basic hit 3 + 3 of 4 + 4
+    assert (ri["success_rate_successes"], ri["success_rate_trials"]) == (3, 20)
+    assert (ri["precision_successes"], ri["precision_trials"]) == (3, 4)
+    assert (basic["precision_successes"], basic["precision_trials"]) == (6, 8)
+    assert ri["harvested_by_world"] == [1.0, 2.0]
     # every row estimated; RI @ 50's checks ran on worlds 1 and 3 (2's is missing)
     assert basic["estimated"] and ri["estimated"]
     assert (basic["checked_worlds"], ri["checked_worlds"]) == (0, 2)
