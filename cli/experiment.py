@@ -130,13 +130,17 @@ def _plot(args: argparse.Namespace, console: Console) -> int:
 
 def _build(out: Path, percentiles, ratios, rmap, wall_seconds, console: Console) -> dict:
     from evaluation.experiment.report import build_report
+    from evaluation.tuning_worlds import not_held_out_note
 
     if not (out / "runs").is_dir():
         raise InputError(f"{out}: no runs/ here (write one with `orchard experiment run`)")
     try:
-        return build_report(out, percentiles, ratios, rmap, wall_seconds)
+        tables = build_report(out, percentiles, ratios, rmap, wall_seconds)
     except ValueError as exc:
         raise InputError(str(exc)) from exc
+    console.print(not_held_out_note(tables["results"].seeds) or "no seed here was used for "
+                  "tuning: the figures are held out")
+    return tables
 
 
 def _tables(out: Path, percentiles, ratios, rmap) -> dict:

@@ -26,6 +26,7 @@ from evaluation.experiment.tables import (
     table3_world_rows,
     write_csv,
 )
+from evaluation.tuning_worlds import not_held_out_note
 
 # What the paper's text states of its tables (section 5; the cells themselves are lost)
 PAPER_TABLE1 = {("basic", None): "66.0 % success, 28.0 % error", ("RI", 50.0): "50.0 %, 0 % error",
@@ -95,6 +96,9 @@ def _markdown(results: Results, tables: dict, plots: list[Path], out: Path,
              "count or a time is the mean over the worlds ± the half width of its 95 % "
              f"Student's t interval; with fewer than {MIN_WORLDS} worlds, each world's value "
              "(a / b)."]
+    note = not_held_out_note(results.seeds)
+    lines.append(note or "No seed here was used for tuning (evaluation/tuning_worlds.py): the "
+                         "figures are held out.")
     run_seconds = sum(r["wall_seconds"] for r in _all_records(results))
     lines.append(f"The runs' wall time summed: {run_seconds / 60:.1f} min"
                  + ("" if wall_seconds is None else

@@ -314,7 +314,7 @@ def test_the_reports_head_and_plots(tmp_path) -> None:
     text = _markdown(tables["results"], tables, plots, tmp_path, 120.0)
     missing = sorted(r["key"] for r in _records() if r["status"] == "missing")
     # 10 finished records (the first world's pass counted once), 470 s of runs
-    assert text.splitlines()[:5] == [
+    assert text.splitlines()[:6] == [
         "# Experiment report", "",
         f"Worlds (seeds): 1, 2. Runs finished: 10; missing (crashed twice): 2 "
         f"({missing[0]}, {missing[1]}). Code: {CODE}.",
@@ -322,6 +322,8 @@ def test_the_reports_head_and_plots(tmp_path) -> None:
         "successes / trials summed, with its 95 % Wilson score interval in brackets. A count "
         "or a time is the mean over the worlds ± the half width of its 95 % Student's t "
         "interval; with fewer than 3 worlds, each world's value (a / b).",
+        "Seeds 1, 2 were used for tuning (evaluation/tuning_worlds.py): figures on them are "
+        "not held out.",
         "The runs' wall time summed: 7.8 min; the sweep that finished them: 2.0 min."]
     assert text.endswith("\n\n## Plots\n\n![table1](plots/table1.png)\n")
     assert "\n\n## What holds and what does not\n\n- irm - rm (lane): " in text
@@ -342,7 +344,7 @@ def test_the_head_names_every_code_and_no_missing_run(tmp_path) -> None:
     head = _markdown(tables["results"], tables, [], tmp_path, 150.0).splitlines()
     assert head[2] == (f"Worlds (seeds): 1, 2. Runs finished: 10; missing (crashed twice): 0. "
                        f"Code: {'b' * 40}, {CODE}.")
-    assert head[4] == "The runs' wall time summed: 7.8 min; the sweep that finished them: 2.5 min."
+    assert head[5] == "The runs' wall time summed: 7.8 min; the sweep that finished them: 2.5 min."
 
 
 def test_build_report_writes_the_tables_it_has_and_asks_the_map(tmp_path, monkeypatch) -> None:
