@@ -64,15 +64,16 @@ def report_table(result: MissionResult) -> Table:
 def paper_table(report: dict) -> Table:
     """Our run beside the paper's Table 3 (success rate and mission time)."""
     table = Table(title=f"{report['system']} against the paper's Table 3")
-    for column in ("", "fruits", "harvested", "success rate", "error rate", "mission s"):
+    for column in ("", "fruits", "harvested", "success rate", "error rate", "robot s",
+                   "compute s"):
         table.add_column(column, justify="right")
     table.add_row("ours", str(report["fruits"]), str(report["harvested"]),
                   f"{report['success_rate']:.1%}", f"{report['error_rate']:.1%}",
-                  f"{report['mission_seconds']:.1f}")
+                  f"{report['robot_seconds']:.1f}", f"{report['compute_seconds']:.1f}")
     paper = report.get("paper") or {}
-    seconds = paper.get("sim_seconds")
+    seconds = paper.get("sim_seconds")  # the paper's mission time: the robot's
     table.add_row("paper", "40-50", "-", f"{paper.get('success_rate', float('nan')):.1%}", "-",
-                  f"{seconds:.2f}" if seconds else "-")
+                  f"{seconds:.2f}" if seconds else "-", "-")
     return table
 
 

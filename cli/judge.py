@@ -64,4 +64,6 @@ def judged_report(report: dict, result: MissionResult, truth: BeforeAfter | None
     judged = harvest_report(result, *truth, oracle)
     report = report | {k: v for k, v in judged.items() if k != "sim_seconds"}
     report["mission_seconds"] = judged["sim_seconds"]
+    # the paper's mission time is the robot's: what it spent moving, sensing and holding
+    report["robot_seconds"] = round(judged["sim_seconds"] - judged["compute_seconds"], 2)
     return report

@@ -15,7 +15,10 @@ CLI alone) against what the robot decided and believed.
 - `decisions`: every fruit the robot decided on, stop by stop, with its map indices (RI, MI,
   HI, CRS) where it stood, whether it was attempted, the true fruit it was and whether that
   ended in the bin, and the mission seconds it cost: what the experiments' Tables 1 and 2
-  classify (`evaluation/experiment/`).
+  classify (`evaluation/experiment/`);
+- `sim_seconds` (the CLI's `mission_seconds`): the stops' seconds and their harvests';
+  `compute_seconds` of it the robot stood waiting for a planner (navigation's path, the stop's
+  look, the harvest's planning); the CLI's `robot_seconds` is the rest, the robot's own time.
 """
 
 from __future__ import annotations
@@ -81,6 +84,7 @@ def _figures(result: MissionResult, truth: list[FruitTruth], tree: str | None,
         **_recall_vs_oracle(stops, attempts, in_bin, feasible),
         "hi_outcome_spearman": _spearman(attempts, in_bin),
         "sim_seconds": round(sum(s.sim_seconds + s.harvest_seconds for s in stops), 2),
+        "compute_seconds": round(sum(s.compute_seconds for s in stops), 2),
     }
     return figures
 

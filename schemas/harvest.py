@@ -88,6 +88,9 @@ class FruitOutcome(Strict):
 class HarvestResult(Strict):
     outcomes: list[FruitOutcome]
     sim_seconds: float = Field(ge=0)
+    compute_seconds: float = Field(default=0.0, ge=0, description="Of sim_seconds, the wall "
+                                   "time the harvest spent planning (picks, next-best views) "
+                                   "while the arm stood waiting")
 
 
 class PlanFruit(Strict):

@@ -58,6 +58,10 @@ class StopReport(Strict):
                                          "the station's tree visit) is on")
     outcomes: list[FruitOutcome] = Field(default=[], description="Each fruit's harvest there")
     harvest_seconds: float = Field(default=0.0, ge=0, description="Mission time harvesting")
+    compute_seconds: float = Field(default=0.0, ge=0, description="Of sim_seconds and "
+                                   "harvest_seconds, the time the robot stood waiting for a "
+                                   "planner: navigation's path, the stop's look (the detector), "
+                                   "the harvest's planning")
     harvest_failed: bool = Field(default=False, description="Reached, but its harvest was "
                                  "never performed, or not to its end (a fault): reason and "
                                  "code say why")

@@ -32,6 +32,9 @@ class NavigateResult(Strict):
     yaw_error_deg: float
     path_length_m: float
     sim_seconds: float
+    compute_seconds: float = Field(default=0.0, ge=0, description="Of sim_seconds, the simulated "
+                                   "time that passed while the path was planned (the base "
+                                   "standing, waiting for it), from the base states' stamps")
     sim_time: float | None = Field(default=None, ge=0,
                                    description="The simulated time of the base state final_pose "
                                                "is from")

@@ -191,15 +191,19 @@ def _table3_section(rows: list[dict], paired: list[dict]) -> list[str]:
     lines = ["", "## Table 3: basic, rm, irm", "",
              "Real missions; `lane` is the paper's protocol. recall_vs_oracle: against "
              "the grasp oracle, as the harvest report defines it (docs/experiments.md).", "",
+             "The robot's time (robot s: moving, sensing, holding) is what the paper's mission "
+             "time compares to; compute s is the time it stood waiting for a planner, which "
+             "moves with the machine; the two sum to the mission time.", "",
              "| system | sides | worlds | harvested | success % | failed attempts | precision % "
-             "| recall_vs_oracle % | mission s | wall s | paper |", "|---" * 11 + "|"]
+             "| recall_vs_oracle % | robot s | compute s | wall s | paper |", "|---" * 12 + "|"]
     for r in rows:
         missing = f" ({r['missing']} missing)" if r["missing"] else ""
         lines.append(
             f"| {r['system']} | {r['sides']} | {r['worlds']}{missing} | "
             f"{mean_of(r, 'harvested').text()} | {_pct(r, 'success_rate')} | "
             f"{mean_of(r, 'failed_attempts').text()} | {_pct(r, 'precision')} | "
-            f"{_pct(r, 'recall_vs_oracle')} | {mean_of(r, 'mission_seconds').text(digits=0)} | "
+            f"{_pct(r, 'recall_vs_oracle')} | {mean_of(r, 'robot_seconds').text(digits=0)} | "
+            f"{mean_of(r, 'compute_seconds').text(digits=0)} | "
             f"{mean_of(r, 'wall_seconds').text(digits=0)} | "
             f"{PAPER_TABLE3.get(r['system'], '') if r['sides'] == 'lane' else ''} |")
     if paired:
@@ -238,10 +242,10 @@ def _verdicts(tables: dict) -> list[str]:
             out.append(f"- irm - rm ({sides}): {mean_of(p, 'value').text(100)} points "
                        f"(the paper, one lane: +32): "
                        + _verdict(p, held, "holds, the interval above zero."))
-    p = paired.get(("lane", "rm - basic", "mission_seconds"))
+    p = paired.get(("lane", "rm - basic", "robot_seconds"))
     if p:
         held = p["value_high"] is not None and p["value_high"] < 0
-        out.append(f"- rm - basic mission time (lane): {mean_of(p, 'value').text()} s "
+        out.append(f"- rm - basic robot time (lane): {mean_of(p, 'value').text()} s "
                    "(the paper: 413.65 - 596.06 = -182.4 s): "
                    + _verdict(p, held, "rm is faster, the interval below zero."))
     rm = next((r for r in tables["table3"] if (r["system"], r["sides"]) == ("rm", "lane")), None)

@@ -27,7 +27,8 @@ from services.harvest.reach.criterion import MapCriterion, Weights
 ESTIMATE_METRICS = ("harvested", "success_rate", "failed_attempts", "error_rate", "precision",
                     "recall_vs_pass", "seconds")
 TABLE3_METRICS = ("harvested", "success_rate", "failed_attempts", "error_rate", "precision",
-                  "recall_vs_oracle", "mission_seconds", "wall_seconds")
+                  "recall_vs_oracle", "robot_seconds", "compute_seconds", "mission_seconds",
+                  "wall_seconds")
 # each rate's (successes, trials) in one world's row, the counts its pooled interval sums
 RATE_COUNTS = {
     "success_rate": ("harvested", "fruits"), "error_rate": ("failed_attempts", "fruits"),
@@ -157,7 +158,9 @@ def table3_rows(results: Results) -> list[dict]:
 
 
 def paired_rows(results: Results) -> list[dict]:
-    """irm - basic and irm - rm harvest, rm - basic time: on the worlds both ran."""
+    """irm - basic and irm - rm harvest, rm - basic time: on the worlds both ran. The time is
+    the robot's (`robot_seconds`), which the paper's mission time is: the planners' wall time
+    moves with the machine."""
     def by_world(system: str, sides: str, metric: str) -> dict:
         return {seed: r["report"].get(metric)
                 for seed, r in results.missions.get((system, sides), {}).items()}
@@ -165,8 +168,8 @@ def paired_rows(results: Results) -> list[dict]:
     rows = []
     for sides in ("lane", "both"):
         for a, b, metric in (("irm", "basic", "success_rate"), ("irm", "rm", "success_rate"),
-                             ("rm", "basic", "success_rate"), ("rm", "basic", "mission_seconds"),
-                             ("irm", "basic", "mission_seconds")):
+                             ("rm", "basic", "success_rate"), ("rm", "basic", "robot_seconds"),
+                             ("irm", "basic", "robot_seconds")):
             difference = paired_difference(by_world(a, sides, metric), by_world(b, sides, metric))
             if difference.n:
                 rows.append({"sides": sides, "difference": f"{a} - {b}", "metric": metric,
@@ -266,6 +269,8 @@ def table3_world_rows(results: Results) -> list[dict]:
     """Each Table 3 mission, world by world."""
     return [{"system": system, "sides": sides, "seed": seed,
              "success_rate": r["report"]["success_rate"],
-             "mission_seconds": r["report"]["mission_seconds"]}
+             "mission_seconds": r["report"]["mission_seconds"],
+             "robot_seconds": r["report"].get("robot_seconds"),
+             "compute_seconds": r["report"].get("compute_seconds")}
             for (system, sides), runs in sorted(results.missions.items())
             for seed, r in sorted(runs.items())]

@@ -126,11 +126,15 @@ class Mission:
         reached = (drive.status is GoalStatus.SUCCEEDED
                    and position_error <= self._config.accept_position_error_m
                    and yaw_error <= self._config.accept_yaw_error_deg)
+        looking = self._robot.sim_time()
         seen = self._look() if look and reached and self._config.look_at_stops else None
+        # the look's sim time is the detector's: the base stands still while it answers
+        waited = drive.compute_s + self._robot.sim_time() - looking
         report = StopReport(tree_id=stop.tree_id, target=stop.target, side=stop.side,
                             reached=reached, position_error_m=round(position_error, 4),
                             yaw_error_deg=round(yaw_error, 3),
                             sim_seconds=round(self._robot.sim_time() - started, 3),
+                            compute_seconds=round(max(waited, 0.0), 3),
                             fruits_perceived=seen, reason=drive.reason, code=drive.code)
         return Arrival(report, drive.settled_sim_s)
 
@@ -171,8 +175,10 @@ class Mission:
                 return Drive(GoalStatus.CANCELED, "mission canceled")
             return Drive(GoalStatus.CANCELED, "navigation timed out", FailureCode.TIMEOUT)
         result = handle.result(timeout=DRIVE_RESULT_WAIT_S)
-        return Drive(result.status, result.reason, result.code,
-                     None if result.result is None else result.result.sim_time)
+        if result.result is None:
+            return Drive(result.status, result.reason, result.code)
+        return Drive(result.status, result.reason, result.code, result.result.sim_time,
+                     result.result.compute_seconds)
 
     # --- the harvest
     def harvest(self, arrival: Arrival, new_tree: bool, fruit_ids: list[str] | None = None,
@@ -246,6 +252,7 @@ class Mission:
         outcomes = result.result.outcomes
         return report.model_copy(update={
             "outcomes": outcomes, "harvest_seconds": result.result.sim_seconds,
+            "compute_seconds": round(report.compute_seconds + result.result.compute_seconds, 3),
             "fruits_perceived": len(outcomes)})
 
     def _wait(self, handle: ClientGoal, timeout_s: float) -> bool:

@@ -37,6 +37,7 @@ class Drive(NamedTuple):
     reason: str = ""
     code: FailureCode | None = None
     settled_sim_s: float | None = None  # the sim time of the state the goal ended on
+    compute_s: float = 0.0  # of the drive's sim time, what passed while its path was planned
 
 
 def orphaned(code: FailureCode | None) -> bool:

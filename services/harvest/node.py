@@ -144,7 +144,7 @@ class HarvestService:
                 captured += self._look_from(more, afresh and not captured, spent, picker, arm)
             perceived = self._fused(captured)
         except Canceled:
-            return HarvestResult(outcomes=[], sim_seconds=round(spent.total, 3))
+            return spent.result([])
         fruits = [f for f in perceived.fruits if wanted is None or f.id in wanted]
         points = np.array([[f.position_map.x, f.position_map.y, f.position_map.z]
                            for f in fruits]).reshape(-1, 3)
@@ -161,7 +161,7 @@ class HarvestService:
         for candidate in candidates:
             run.outcomes.append(self._attempt(run, candidate, picker, arm, spent))
         run.feedback("done", None)
-        return HarvestResult(outcomes=run.outcomes, sim_seconds=round(spent.total, 3))
+        return spent.result(run.outcomes)
 
     def _attempt(self, run: GoalRun, c: Candidate, picker: Picker, arm: FabricArm,
                  spent: MissionClock) -> FruitOutcome:

@@ -16,8 +16,10 @@ def feedback(state: BaseState, command: Command) -> NavigateFeedback:
                             distance_remaining_m=command.distance_remaining_m)
 
 
-def result(request: NavigateGoal, plan: Plan, state: BaseState, started: float) -> NavigateResult:
-    """Where the goal ended, against its own tolerances; `started` is its first sim time."""
+def result(request: NavigateGoal, plan: Plan, state: BaseState, started: float,
+           planning_s: float) -> NavigateResult:
+    """Where the goal ended, against its own tolerances; `started` is its first sim time, and
+    `planning_s` of the sim time since passed while the path was planned."""
     target, pose = request.target, state.pose
     position_error = math.hypot(pose.x - target.x, pose.y - target.y)
     yaw_error = abs(wrap_angle(pose.yaw - target.yaw))
@@ -25,4 +27,5 @@ def result(request: NavigateGoal, plan: Plan, state: BaseState, started: float) 
                and yaw_error <= request.yaw_tolerance_rad)
     return NavigateResult(reached=reached, final_pose=pose, position_error_m=position_error,
                           yaw_error_deg=math.degrees(yaw_error), path_length_m=plan.length_m,
-                          sim_seconds=state.sim_time - started, sim_time=state.sim_time)
+                          sim_seconds=state.sim_time - started, sim_time=state.sim_time,
+                          compute_seconds=round(planning_s, 3))

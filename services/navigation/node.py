@@ -154,13 +154,21 @@ class NavigationService:
                  len(plan.waypoints), plan.length_m, plan.seconds * 1e3, plan.attempts)
         self._node.publish(self._node.keys.path, Path, poses=list(plan.waypoints))
         try:
-            return self._follow(goal, plan, count, state, sim_starts)
+            return self._follow(goal, plan, count, state, sim_starts, self._waited_since(state))
         finally:
             self._command(_STOP)
 
+    def _waited_since(self, planned_from: BaseState) -> float:
+        """The simulated seconds from the state a plan was made from to the newest one: what
+        the base stood waiting for the plan (the simulator runs on while a planner computes,
+        at its real-time factor; the stamps say how far, at any factor)."""
+        _, newest = self._states.latest()
+        return 0.0 if newest is None else max(newest.sim_time - planned_from.sim_time, 0.0)
+
     def _follow(self, goal: ServerGoal[NavigateGoal, NavigateFeedback], plan: Plan, count: int,
-                state: BaseState, sim_starts: int) -> NavigateResult:
-        """From the `count`th base state `state`, `sim_starts` simulators having started."""
+                state: BaseState, sim_starts: int, planning_s: float) -> NavigateResult:
+        """From the `count`th base state `state`, `sim_starts` simulators having started, the
+        plan having taken `planning_s` of sim time."""
         request, config = goal.goal, self._config
         tolerances = Tolerances(request.position_tolerance_m, request.yaw_tolerance_rad)
         follower = PathFollower(plan.waypoints, tolerances, config.follower, plan.reversing)
@@ -170,7 +178,7 @@ class NavigationService:
                                             goal.cancel_requested)
             if goal.cancel_requested.is_set():
                 log.info("goal %s canceled", goal.goal_id)
-                return messages.result(request, plan, state, started)
+                return messages.result(request, plan, state, started, planning_s)
             if newer is None:
                 raise Aborted(f"no base state for {config.base_state_timeout_s:.1f} s",
                               FailureCode.NO_BASE_STATE)
@@ -192,7 +200,7 @@ class NavigationService:
                 next_feedback = time.monotonic() + 1 / config.feedback_rate_hz
                 goal.publish_feedback(messages.feedback(state, command))
             if command.phase is Phase.DONE:
-                result = messages.result(request, plan, state, started)
+                result = messages.result(request, plan, state, started, planning_s)
                 if not result.reached:
                     log.warning("goal %s: stopped %.3f m and %.2f deg from the goal", goal.goal_id,
                                 result.position_error_m, result.yaw_error_deg)

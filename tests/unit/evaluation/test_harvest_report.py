@@ -66,6 +66,7 @@ def _stop(tree_id: str, outcomes: list[FruitOutcome], sim_seconds: float,
     return StopReport(tree_id=tree_id, target=Pose2D(x=0.0, y=-1.2, yaw=math.pi / 2),
                       reached=True, position_error_m=0.01, yaw_error_deg=0.5,
                       sim_seconds=sim_seconds, harvest_seconds=harvest_seconds,
+                      compute_seconds=sim_seconds / 10,  # the planners' share, made up
                       station=station, side="lane", outcomes=outcomes)
 
 
@@ -101,6 +102,7 @@ def test_a_made_up_missions_figures_are_the_ones_worked_out_by_hand() -> None:
         # 17.5 and 13.5: rho = 13.5 / sqrt(17.5 * 13.5) = 0.87831
         "hi_outcome_spearman": 0.8783,
         "sim_seconds": 105.0,  # (30 + 20) + (10 + 5) + (25 + 15)
+        "compute_seconds": 6.5,  # 3 + 1 + 2.5
     }
     assert per_tree == {
         "t1": {
@@ -113,6 +115,7 @@ def test_a_made_up_missions_figures_are_the_ones_worked_out_by_hand() -> None:
             # 2.5 the products sum to 4, the squares to 5 and 4: rho = 4 / sqrt(20) = 0.89443
             "hi_outcome_spearman": 0.8944,
             "sim_seconds": 65.0,  # (30 + 20) + (10 + 5)
+            "compute_seconds": 4.0,  # 3 + 1
         },
         "t2": {
             "fruits": 3, "detected": 2, "attempts": 2, "harvested": 1, "failed_attempts": 1,
@@ -122,6 +125,7 @@ def test_a_made_up_missions_figures_are_the_ones_worked_out_by_hand() -> None:
             "oracle_positives": 2, "oracle_harvested": 1,
             "hi_outcome_spearman": None,  # two attempts are too few to rank
             "sim_seconds": 40.0,  # 25 + 15
+            "compute_seconds": 2.5,
         },
     }
 

@@ -92,13 +92,14 @@ def _table3_row(system, sides, worlds, missing) -> dict:
     return {"system": system, "sides": sides, "worlds": worlds, "missing": missing,
             **_interval("harvested", 3.0, 2.0, 4.0), **_interval("success_rate", 0.3, 0.2, 0.4),
             **_interval("failed_attempts", 1.0), **_interval("precision", 1.0, 1.0, 1.0),
-            **_interval("recall_vs_oracle", None), **_interval("mission_seconds", 55.0, 0.0, 110.0),
+            **_interval("recall_vs_oracle", None), **_interval("robot_seconds", 55.0, 0.0, 110.0),
+            **_interval("compute_seconds", 12.0),
             **_interval("wall_seconds", 35.0)}
 
 
 PAIRED = [{"sides": "lane", "difference": "irm - rm", "metric": "success_rate", "worlds": 3,
            **_interval("value", 0.24, 0.2, 0.28)},
-          {"sides": "lane", "difference": "rm - basic", "metric": "mission_seconds",
+          {"sides": "lane", "difference": "rm - basic", "metric": "robot_seconds",
            "worlds": 3, **_interval("value", -35.0, -40.0, -30.0)}]
 
 
@@ -109,24 +110,28 @@ def test_the_table3_section_line_by_line() -> None:
         "", "## Table 3: basic, rm, irm", "",
         "Real missions; `lane` is the paper's protocol. recall_vs_oracle: against "
         "the grasp oracle, as the harvest report defines it (docs/experiments.md).", "",
+        "The robot's time (robot s: moving, sensing, holding) is what the paper's mission time "
+        "compares to; compute s is the time it stood waiting for a planner, which moves with "
+        "the machine; the two sum to the mission time.", "",
         "| system | sides | worlds | harvested | success % | failed attempts | precision % "
-        "| recall_vs_oracle % | mission s | wall s | paper |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "| recall_vs_oracle % | robot s | compute s | wall s | paper |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
         "| rm | lane | 2 (1 missing) | 3.0 ± 1.0 | 30.0 ± 10.0 | 1.0 | 100.0 ± 0.0 | - | "
-        "55 ± 55 | 35 | 58.0 %, 413.65 s, precision 1.00, recall 0.879 |",
-        "| irm | both | 1 | 3.0 ± 1.0 | 30.0 ± 10.0 | 1.0 | 100.0 ± 0.0 | - | 55 ± 55 | 35 |  |"]
+        "55 ± 55 | 12 | 35 | 58.0 %, 413.65 s, precision 1.00, recall 0.879 |",
+        "| irm | both | 1 | 3.0 ± 1.0 | 30.0 ± 10.0 | 1.0 | 100.0 ± 0.0 | - | 55 ± 55 | 12 | "
+        "35 |  |"]
     assert _table3_section(rows, []) == head
     assert _table3_section(rows, PAIRED) == [
         *head, "", "Paired differences on the same worlds:", "",
         "| sides | difference | of | worlds | mean ± 95 % (each world's, under 3) |",
         "|---|---|---|---|---|",
         "| lane | irm - rm | success_rate | 3 | 24.0 ± 4.0 points |",
-        "| lane | rm - basic | mission_seconds | 3 | -35.0 ± 5.0 s |"]
+        "| lane | rm - basic | robot_seconds | 3 | -35.0 ± 5.0 s |"]
 
 
 def test_a_system_the_paper_does_not_name_has_no_paper_figure() -> None:
     (line,) = _table3_section([_table3_row("x", "lane", 1, 0)], [])[-1:]
-    assert line.endswith(" | 55 ± 55 | 35 |  |")
+    assert line.endswith(" | 55 ± 55 | 12 | 35 |  |")
 
 
 def test_the_noise_section_line_by_line() -> None:
@@ -160,7 +165,7 @@ def test_the_verdicts_of_table3() -> None:
         "- irm - rm (lane): 24.0 ± 4.0 points (the paper, one lane: +32): holds, the interval "
         "above zero.",
         "- irm - rm (both): 10.0 ± 20.0 points (the paper, one lane: +32): not shown.",
-        "- rm - basic mission time (lane): -35.0 ± 5.0 s (the paper: 413.65 - 596.06 = "
+        "- rm - basic robot time (lane): -35.0 ± 5.0 s (the paper: 413.65 - 596.06 = "
         "-182.4 s): rm is faster, the interval below zero.",
         "- rm's precision (lane): 100.0 ± 0.0 % (the paper: 100 %)."]
 
@@ -170,7 +175,7 @@ def test_a_verdict_on_fewer_than_three_worlds_is_not_judged() -> None:
     assert _verdicts(_tables(two)) == [
         "- irm - rm (lane): 24.0 / 24.0 points (the paper, one lane: +32): not judged on 2 "
         "worlds (fewer than 3).",
-        "- rm - basic mission time (lane): -35.0 / -35.0 s (the paper: 413.65 - 596.06 = "
+        "- rm - basic robot time (lane): -35.0 / -35.0 s (the paper: 413.65 - 596.06 = "
         "-182.4 s): not judged on 2 worlds (fewer than 3)."]
 
 

@@ -51,7 +51,8 @@ def _figures(harvested: int, seconds: float, **more) -> dict:
     return {"fruits": 10, "harvested": harvested, "success_rate": harvested / 10,
             "failed_attempts": 1, "error_rate": 0.1, "attempts": 4, "precision": 0.75,
             "recall_vs_oracle": 1.0, "oracle_positives": harvested, "oracle_harvested": harvested,
-            "mission_seconds": seconds, **more}
+            "mission_seconds": seconds, "robot_seconds": seconds - 10.0,
+            "compute_seconds": 10.0, **more}  # the planners' 10 s of it
 
 
 # World 1: a, b, d harvested; c failed; e (RI 0.6) left out. basic: 3 of 10, precision 3/4.
@@ -244,14 +245,15 @@ def test_the_paired_differences_on_the_worlds_both_ran(results) -> None:
     rows = {(r["difference"], r["metric"]): r for r in paired_rows(results)}
     assert all(r["sides"] == "lane" for r in rows.values())  # no pair from both lanes
     assert list(rows) == [("irm - basic", "success_rate"), ("irm - rm", "success_rate"),
-                          ("rm - basic", "success_rate"), ("rm - basic", "mission_seconds"),
-                          ("irm - basic", "mission_seconds")]
+                          ("rm - basic", "success_rate"), ("rm - basic", "robot_seconds"),
+                          ("irm - basic", "robot_seconds")]
     one = rows[("irm - rm", "success_rate")]  # world 1 only: 0.5 - 0.2
     assert one["worlds"] == 1 and one["value_mean"] == pytest.approx(0.3)
     assert one["value_low"] is None and one["value_high"] is None
     assert rows[("irm - basic", "success_rate")]["value_mean"] == pytest.approx(0.2)
-    assert rows[("irm - basic", "mission_seconds")]["value_mean"] == pytest.approx(-10.0)
-    time = rows[("rm - basic", "mission_seconds")]  # 60 - 100, 50 - 80: -35, s / sqrt(2) 5
+    assert rows[("irm - basic", "robot_seconds")]["value_mean"] == pytest.approx(-10.0)
+    # the robot's 50 - 90 and 40 - 70: -35, s / sqrt(2) 5
+    time = rows[("rm - basic", "robot_seconds")]
     assert time["worlds"] == 2 and time["value_mean"] == -35.0
     assert time["value_low"] == pytest.approx(-35 - 5 * T975_1, abs=1e-4)
     harvest = rows[("rm - basic", "success_rate")]  # -0.1 and +0.1
@@ -263,7 +265,7 @@ def test_the_paired_differences_from_both_lanes() -> None:
     records = [*_records(), _record(RunSpec(1, "irm", "both"), _figures(8, 100.0), 50.0)]
     rows = [r for r in paired_rows(Results.of(records)) if r["sides"] == "both"]
     assert [(r["difference"], r["metric"]) for r in rows] == [
-        ("irm - basic", "success_rate"), ("irm - basic", "mission_seconds")]
+        ("irm - basic", "success_rate"), ("irm - basic", "robot_seconds")]
     assert rows[0]["value_mean"] == pytest.approx(0.2) and rows[1]["value_mean"] == -20.0
 
 
@@ -323,7 +325,7 @@ def test_the_world_rows_of_table3(results) -> None:
         ("basic", "both", 1), ("basic", "lane", 1), ("basic", "lane", 2), ("irm", "lane", 1),
         ("rm", "lane", 1), ("rm", "lane", 2)]
     assert rows[4] == {"system": "rm", "sides": "lane", "seed": 1, "success_rate": 0.2,
-                       "mission_seconds": 60.0}
+                       "mission_seconds": 60.0, "robot_seconds": 50.0, "compute_seconds": 10.0}
 
 
 def test_a_csv_has_every_rows_columns_in_first_seen_order(tmp_path) -> None:

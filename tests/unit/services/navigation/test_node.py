@@ -79,3 +79,13 @@ def test_lidar_returns_join_the_published_grid(tmp_path) -> None:
     blocked = refusal(nav, 2.5, -1.5)
     assert "a lidar return" in str(blocked) and blocked.code is FailureCode.NOT_REACHABLE
     assert service.bad_messages == 0
+
+
+def test_the_sim_time_a_plan_took_is_read_from_the_base_states_stamps(tmp_path) -> None:
+    nav, _, sim = navigation(tmp_path)
+    publish_base(sim, 1.0)
+    _, planned_from = nav._states.latest()
+    assert planned_from is not None
+    assert nav._waited_since(planned_from) == 0.0  # no newer state: nothing waited
+    publish_base(sim, 3.25)  # the simulator ran on while the planner computed
+    assert nav._waited_since(planned_from) == pytest.approx(2.25)
