@@ -95,7 +95,7 @@ def _table3(tables):
         return None
     figure, axes = plt.subplots(1, 2, figsize=(10, 3.6))
     for ax, metric, title, scale in ((axes[0], "success_rate", "success rate (%)", 100),
-                                     (axes[1], "mission_seconds", "mission time (s)", 1)):
+                                     (axes[1], "robot_seconds", "robot time (s)", 1)):
         for k, sides in enumerate(("lane", "both")):
             group = [r for r in rows if r["sides"] == sides]
             means, errors = _errors(group, metric, scale)
@@ -105,7 +105,7 @@ def _table3(tables):
             for xi, r in zip(x, group, strict=True):
                 ax.text(xi, 0, f"{r['system']}\n{sides}", ha="center", va="bottom", fontsize=7,
                         color="w")
-        ax.set(title=f"Table 3: {title}, mean and 95 % interval", xticks=[])
+        ax.set(title=f"Table 3: {title} and its 95 % interval", xticks=[])
     return figure
 
 
@@ -116,12 +116,13 @@ def _success_time(tables):
     figure, ax = plt.subplots(figsize=(6, 4))
     for system, colour in SYSTEM_COLOURS.items():
         for sides, marker in (("lane", "o"), ("both", "s")):
-            points = [(w["mission_seconds"], 100 * w["success_rate"]) for w in worlds
-                      if w["system"] == system and w["sides"] == sides]
+            points = [(w["robot_seconds"], 100 * w["success_rate"]) for w in worlds
+                      if w["system"] == system and w["sides"] == sides
+                      and w["robot_seconds"] is not None]
             if points:
                 xs, ys = zip(*points, strict=True)
                 ax.scatter(xs, ys, c=colour, marker=marker, label=f"{system} {sides}")
-    ax.set(xlabel="mission time (s)", ylabel="success rate (%)",
+    ax.set(xlabel="robot time (s)", ylabel="success rate (%)",
            title="each world: success against time")
     ax.legend(fontsize=7)
     return figure

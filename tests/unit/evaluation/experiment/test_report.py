@@ -28,7 +28,8 @@ def _report(spec: RunSpec) -> dict:
     return {"fruits": 50, "harvested": harvested, "attempts": harvested + 2,
             "success_rate": harvested / 50, "failed_attempts": 2, "error_rate": 0.04,
             "precision": harvested / (harvested + 2), "recall_vs_oracle": 0.9,
-            "mission_seconds": 300.0 + 5 * harvested, "decisions": decisions,
+            "mission_seconds": 300.0 + 5 * harvested, "robot_seconds": 290.0 + 5 * harvested,
+            "compute_seconds": 10.0, "decisions": decisions,
             "per_tree": {"tree1": {"harvested": harvested, "fruits": 50}}}
 
 
