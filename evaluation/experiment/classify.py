@@ -12,7 +12,8 @@ service's own decision) selects some of the pass's attempts; its row is computed
   harvest / fruits; `precision` = harvesting selected attempts / selected attempts;
 - `recall_vs_pass` = harvested / the true fruits the pass harvested (the positives: what
   really could be harvested from the stops);
-- `fruits` and `positives`: the rates' denominators, which the tables pool over worlds;
+- `hits` (selected attempts that harvested), `fruits` and `positives`: the rates' counts,
+  which the tables pool over worlds;
 - `seconds`: the pass's mission time less the attempts left out (their recorded seconds): the
   driving, looking and selected picks a mission of that configuration would spend.
 
@@ -83,8 +84,8 @@ def classify(report: dict, configuration: Configuration, threshold: float | None
     seconds = np.array([d["sim_seconds"] for d in attempted], float)
     return {
         "configuration": configuration.label, "percentile": configuration.percentile,
-        "attempts": selected, "harvested": len(harvested), "fruits": int(report["fruits"]),
-        "positives": len(positives),
+        "attempts": selected, "hits": hits, "harvested": len(harvested),
+        "fruits": int(report["fruits"]), "positives": len(positives),
         "failed_attempts": selected - hits,
         "success_rate": len(harvested) / fruits,
         "error_rate": (selected - hits) / fruits,

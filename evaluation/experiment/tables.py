@@ -34,7 +34,7 @@ RATE_COUNTS = {
     "success_rate": ("harvested", "fruits"), "error_rate": ("failed_attempts", "fruits"),
     "precision": ("hits", "attempts"), "recall_vs_pass": ("harvested", "positives"),
     "recall_vs_oracle": ("oracle_harvested", "oracle_positives")}
-COUNT_FIELDS = ("fruits", "attempts", "oracle_harvested", "oracle_positives")
+COUNT_FIELDS = ("fruits", "attempts", "oracle_harvested", "oracle_positives")  # Table 3's
 
 
 def table1_configurations(percentiles=PERCENTILES) -> list[Configuration]:
@@ -148,7 +148,8 @@ def table3_rows(results: Results) -> list[dict]:
                                         key=lambda kv: (SIDES.index(kv[0][1]),
                                                         SYSTEMS.index(kv[0][0]))):
         per_world = [{**{m: r["report"].get(m) for m in (*TABLE3_METRICS, *COUNT_FIELDS)},
-                      "wall_seconds": r["wall_seconds"]} for r in runs.values()]
+                      "hits": _hits(r["report"]), "wall_seconds": r["wall_seconds"]}
+                     for r in runs.values()]
         missing = [m["spec"]["seed"] for m in results.missing
                    if (m["spec"]["system"], m["spec"]["sides"]) == (system, sides)
                    and m["spec"].get("role") == "table3"]
@@ -243,13 +244,16 @@ def rate_counts(world: dict, rate: str) -> tuple[int, int] | None:
     """`rate`'s (successes, trials) in one world's row; None where it has no such rate (no
     oracle, no attempt) or a record from before the counts were kept."""
     successes, trials = RATE_COUNTS[rate]
-    if world.get(rate) is None or world.get(trials) is None:
-        return None
-    if successes == "hits":  # attempts that harvested: the ones that did not fail
-        return int(world["attempts"]) - int(world["failed_attempts"]), int(world["attempts"])
-    if world.get(successes) is None:
+    if world.get(rate) is None or world.get(successes) is None or world.get(trials) is None:
         return None
     return int(world[successes]), int(world[trials])
+
+
+def _hits(report: dict) -> int | None:
+    """A mission's attempts that harvested: the ones that did not fail."""
+    if report.get("attempts") is None:
+        return None
+    return int(report["attempts"]) - int(report["failed_attempts"])
 
 
 def _round(value):
