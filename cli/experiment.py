@@ -80,7 +80,8 @@ def _run(args: argparse.Namespace, console: Console) -> int:
     rmap = _map()
     extra = {"map": {"code_sha256": rmap.meta.get("code_sha256"),
                      "thresholds": _thresholds(configurations_for(percentiles, ratios), rmap)}}
-    specs = plan_runs(args.tables, args.seeds, tuple(args.trees) if args.trees else None)
+    specs = plan_runs(args.tables, args.seeds, tuple(args.trees) if args.trees else None,
+                      percentiles=percentiles, ratios=ratios)
     code = code_version()
     runner = local_pool(args.workers) if args.ray is None else _ray(args.ray)
     console.print(f"{len(specs)} runs for tables {sorted(args.tables)} on seeds "
@@ -129,13 +130,17 @@ def _plot(args: argparse.Namespace, console: Console) -> int:
 
 def _build(out: Path, percentiles, ratios, rmap, wall_seconds, console: Console) -> dict:
     from evaluation.experiment.report import build_report
+    from evaluation.tuning_worlds import not_held_out_note
 
     if not (out / "runs").is_dir():
         raise InputError(f"{out}: no runs/ here (write one with `orchard experiment run`)")
     try:
-        return build_report(out, percentiles, ratios, rmap, wall_seconds)
+        tables = build_report(out, percentiles, ratios, rmap, wall_seconds)
     except ValueError as exc:
         raise InputError(str(exc)) from exc
+    console.print(not_held_out_note(tables["results"].seeds) or "no seed here was used for "
+                  "tuning: the figures are held out")
+    return tables
 
 
 def _tables(out: Path, percentiles, ratios, rmap) -> dict:

@@ -6,15 +6,19 @@ CLI alone) against what the robot decided and believed.
 - `attempts`: picks tried; `failed_attempts`: those whose fruit is not in the bin;
 - `success_rate` = harvested / fruits, `error_rate` = failed_attempts / fruits;
 - `precision` of the decision to attempt: attempts that harvested their fruit / attempts;
-  `recall`: of the fruits that could actually be harvested from their tree's nominal stop,
+  `recall_vs_oracle`: of the fruits that could actually be harvested from their tree's nominal stop,
   the share harvested from there (not from a station or the far lane). "Could": a
   collision-free grasp of its true centre exists from the stop the robot reached (the pick's
-  own IK and collision model, on the truth);
+  own IK and collision model, on the truth); `oracle_positives` and `oracle_harvested` are its
+  counts (what the experiment's tables pool over worlds);
 - `hi_outcome_spearman`: the rank correlation of each attempted fruit's HI and its outcome;
 - `decisions`: every fruit the robot decided on, stop by stop, with its map indices (RI, MI,
   HI, CRS) where it stood, whether it was attempted, the true fruit it was and whether that
   ended in the bin, and the mission seconds it cost: what the experiments' Tables 1 and 2
-  classify (`evaluation/experiment/`).
+  classify (`evaluation/experiment/`);
+- `sim_seconds` (the CLI's `mission_seconds`): the stops' seconds and their harvests';
+  `compute_seconds` of it the robot stood waiting for a planner (navigation's path, the stop's
+  look, the harvest's planning); the CLI's `robot_seconds` is the rest, the robot's own time.
 """
 
 from __future__ import annotations
@@ -43,7 +47,7 @@ def harvest_report(result: MissionResult, before: list[FruitTruth], after: list[
                    feasible: Callable[[str], set[str]] | None = None) -> dict:
     """The report of `result` from the fruits' truth before the mission (where they hung) and
     after it (where they ended); `feasible(tree_id)` gives the true fruits of a tree that could
-    be harvested from its nominal stop (None: recall not computed)."""
+    be harvested from its nominal stop (None: recall_vs_oracle not computed)."""
     ended = {f.id: f.state for f in after}
     truth = [f.model_copy(update={"state": ended.get(f.id, f.state)}) for f in before]
     report = _figures(result, truth, None, feasible)
@@ -77,9 +81,10 @@ def _figures(result: MissionResult, truth: list[FruitTruth], tree: str | None,
         "success_rate": round(len(in_bin) / count, 4),
         "error_rate": round((len(attempts) - len(succeeded)) / count, 4),
         "precision": round(len(succeeded) / len(attempts), 4) if attempts else None,
-        "recall": _recall(stops, attempts, in_bin, feasible),
+        **_recall_vs_oracle(stops, attempts, in_bin, feasible),
         "hi_outcome_spearman": _spearman(attempts, in_bin),
         "sim_seconds": round(sum(s.sim_seconds + s.harvest_seconds for s in stops), 2),
+        "compute_seconds": round(sum(s.compute_seconds for s in stops), 2),
     }
     return figures
 
@@ -113,21 +118,24 @@ def _match(outcome: FruitOutcome, fruits: list[FruitTruth],
 
 
 def _nominal(stop) -> bool:
-    """The tree's nominal stop in the lane: where `recall`'s positives are judged from."""
+    """The tree's nominal stop in the lane: where `recall_vs_oracle`'s positives are judged from."""
     return not stop.station and stop.side == "lane"
 
 
-def _recall(stops, attempts, in_bin: set[str],
-            feasible: Callable[[str], set[str]] | None) -> float | None:
+def _recall_vs_oracle(stops, attempts, in_bin: set[str],
+                      feasible: Callable[[str], set[str]] | None) -> dict:
+    none = {"recall_vs_oracle": None, "oracle_positives": None, "oracle_harvested": None}
     if feasible is None:
-        return None
+        return none
     positives: set[str] = set()
     for tree in {s.tree_id for s in stops if _nominal(s) and s.reached}:
         positives |= feasible(tree)
     if not positives:
-        return None
+        return none
     from_nominal = {match for _, match, nominal in attempts if nominal and match in in_bin}
-    return round(len(positives & from_nominal) / len(positives), 4)
+    harvested = len(positives & from_nominal)
+    return {"recall_vs_oracle": round(harvested / len(positives), 4),
+            "oracle_positives": len(positives), "oracle_harvested": harvested}
 
 
 def _spearman(attempts, in_bin: set[str]) -> float | None:

@@ -10,7 +10,7 @@ from pathlib import Path
 from evaluation.experiment.classify import Configuration
 from evaluation.experiment.plan import PERCENTILES, TABLE2_RATIOS
 from evaluation.experiment.plots import write_plots
-from evaluation.experiment.stats import Interval, mean_interval
+from evaluation.experiment.stats import MIN_WORLDS, Interval, mean_interval
 from evaluation.experiment.sweep import RUNS_DIR
 from evaluation.experiment.tables import (
     Results,
@@ -26,6 +26,7 @@ from evaluation.experiment.tables import (
     table3_world_rows,
     write_csv,
 )
+from evaluation.tuning_worlds import not_held_out_note
 
 # What the paper's text states of its tables (section 5; the cells themselves are lost)
 PAPER_TABLE1 = {("basic", None): "66.0 % success, 28.0 % error", ("RI", 50.0): "50.0 %, 0 % error",
@@ -90,8 +91,14 @@ def _markdown(results: Results, tables: dict, plots: list[Path], out: Path,
              f"missing (crashed twice): {len(results.missing)}"
              + (" (" + ", ".join(m["key"] for m in results.missing) + ")"
                 if results.missing else "") + f". Code: {', '.join(codes)}.",
-             "Every figure is the mean over the worlds ± the half width of its 95 % "
-             "Student's t interval (none with one world)."]
+             "A rate (success, error, precision, recall) is pooled over the worlds' fruits: "
+             "successes / trials summed, with its 95 % Wilson score interval in brackets. A "
+             "count or a time is the mean over the worlds ± the half width of its 95 % "
+             f"Student's t interval; with fewer than {MIN_WORLDS} worlds, each world's value "
+             "(a / b)."]
+    note = not_held_out_note(results.seeds)
+    lines.append(note or "No seed here was used for tuning (evaluation/tuning_worlds.py): the "
+                         "figures are held out.")
     run_seconds = sum(r["wall_seconds"] for r in _all_records(results))
     lines.append(f"The runs' wall time summed: {run_seconds / 60:.1f} min"
                  + ("" if wall_seconds is None else
@@ -120,9 +127,11 @@ def _pct(row: dict, metric: str) -> str:
 
 
 def mean_of(row: dict, metric: str) -> Interval:
+    """The interval a table row's columns hold (`Interval.as_dict`'s)."""
     return Interval(row[f"{metric}_mean"] if row[f"{metric}_mean"] is not None
                     else float("nan"), row[f"{metric}_low"], row[f"{metric}_high"],
-                    row.get("worlds", 0))
+                    row.get("worlds", 0), tuple(row.get(f"{metric}_by_world") or ()),
+                    row.get(f"{metric}_trials"), row.get(f"{metric}_successes"))
 
 
 def _estimate_section(title: str, rows: list[dict], paper: dict) -> list[str]:
@@ -131,17 +140,25 @@ def _estimate_section(title: str, rows: list[dict], paper: dict) -> list[str]:
     lines = ["", f"## {title}", "",
              "Classified from each world's exhaustive pass (basic in the lane alone; "
              "docs/experiments.md): harvested, success and error rates of the world's fruits, "
-             "precision, recall against what the pass harvested, estimated mission time.", "",
-             "| configuration | percentile | harvested | success % | error % | precision % "
-             "| recall % | time s | paper |", "|---|---|---|---|---|---|---|---|---|"]
+             "precision, recall_vs_pass (against what the pass harvested), estimated mission "
+             "time. Every row is estimated: no mission of its own ran; `checked` counts the "
+             "worlds a real mission of it ran on (the next section).", "",
+             "| configuration | percentile | row | harvested | success % | error % | precision % "
+             "| recall_vs_pass % | time s | paper |", "|---" * 10 + "|"]
     for r in rows:
         percentile = "-" if r["percentile"] is None else f"{r['percentile']:g}"
         lines.append(
-            f"| {r['configuration']} | {percentile} | {mean_of(r, 'harvested').text()} | "
+            f"| {r['configuration']} | {percentile} | {_estimated(r)} | "
+            f"{mean_of(r, 'harvested').text()} | "
             f"{_pct(r, 'success_rate')} | {_pct(r, 'error_rate')} | {_pct(r, 'precision')} | "
-            f"{_pct(r, 'recall')} | {mean_of(r, 'seconds').text(digits=0)} | "
+            f"{_pct(r, 'recall_vs_pass')} | {mean_of(r, 'seconds').text(digits=0)} | "
             f"{paper.get((r['configuration'], r['percentile']), '')} |")
     return lines
+
+
+def _estimated(row: dict) -> str:
+    checked = row.get("checked_worlds", 0)
+    return f"estimated, checked on {checked}" if checked else "estimated"
 
 
 def _checks_section(rows: list[dict]) -> list[str]:
@@ -152,13 +169,13 @@ def _checks_section(rows: list[dict]) -> list[str]:
              "the configuration's weights and percentile, beside its estimate from the same "
              "world's pass.", "",
              "| configuration | world | harvested est / real | precision est / real | "
-             "recall est / real | time s est / real |", "|---|---|---|---|---|---|"]
+             "recall_vs_pass est / real | time s est / real |", "|---|---|---|---|---|---|"]
     for r in rows:
         lines.append(
             f"| {r['configuration']} @ {r['percentile']:g} | {r['seed']} | "
             f"{r['estimated_harvested']:.0f} / {r['real_harvested']:.0f} | "
             f"{_num(r['estimated_precision'])} / {_num(r['real_precision'])} | "
-            f"{_num(r['estimated_recall'])} / {_num(r['real_recall'])} | "
+            f"{_num(r['estimated_recall_vs_pass'])} / {_num(r['real_recall_vs_pass'])} | "
             f"{r['estimated_seconds']:.0f} / {r['real_seconds']:.0f} |")
     harvested = mean_interval([r["real_harvested"] - r["estimated_harvested"] for r in rows])
     seconds = mean_interval([(r["real_seconds"] - r["estimated_seconds"])
@@ -172,22 +189,27 @@ def _table3_section(rows: list[dict], paired: list[dict]) -> list[str]:
     if not rows:
         return []
     lines = ["", "## Table 3: basic, rm, irm", "",
-             "Real missions; `lane` is the paper's protocol. Recall as the harvest report "
-             "defines it (docs/experiments.md).", "",
+             "Real missions; `lane` is the paper's protocol. recall_vs_oracle: against "
+             "the grasp oracle, as the harvest report defines it (docs/experiments.md).", "",
+             "The robot's time (robot s: moving, sensing, holding) is what the paper's mission "
+             "time compares to; compute s is the time it stood waiting for a planner, which "
+             "moves with the machine; the two sum to the mission time.", "",
              "| system | sides | worlds | harvested | success % | failed attempts | precision % "
-             "| recall % | mission s | wall s | paper |", "|---" * 11 + "|"]
+             "| recall_vs_oracle % | robot s | compute s | wall s | paper |", "|---" * 12 + "|"]
     for r in rows:
         missing = f" ({r['missing']} missing)" if r["missing"] else ""
         lines.append(
             f"| {r['system']} | {r['sides']} | {r['worlds']}{missing} | "
             f"{mean_of(r, 'harvested').text()} | {_pct(r, 'success_rate')} | "
             f"{mean_of(r, 'failed_attempts').text()} | {_pct(r, 'precision')} | "
-            f"{_pct(r, 'recall')} | {mean_of(r, 'mission_seconds').text(digits=0)} | "
+            f"{_pct(r, 'recall_vs_oracle')} | {mean_of(r, 'robot_seconds').text(digits=0)} | "
+            f"{mean_of(r, 'compute_seconds').text(digits=0)} | "
             f"{mean_of(r, 'wall_seconds').text(digits=0)} | "
             f"{PAPER_TABLE3.get(r['system'], '') if r['sides'] == 'lane' else ''} |")
     if paired:
         lines += ["", "Paired differences on the same worlds:", "",
-                  "| sides | difference | of | worlds | mean ± 95 % |", "|---|---|---|---|---|"]
+                  f"| sides | difference | of | worlds | mean ± 95 % (each world's, under "
+                  f"{MIN_WORLDS}) |", "|---|---|---|---|---|"]
         for p in paired:
             scale, unit = (100, " points") if p["metric"] == "success_rate" else (1, " s")
             lines.append(f"| {p['sides']} | {p['difference']} | {p['metric']} | {p['worlds']} "
@@ -219,18 +241,24 @@ def _verdicts(tables: dict) -> list[str]:
             held = p["value_low"] is not None and p["value_low"] > 0
             out.append(f"- irm - rm ({sides}): {mean_of(p, 'value').text(100)} points "
                        f"(the paper, one lane: +32): "
-                       + ("holds, the interval above zero." if held else "not shown."))
-    p = paired.get(("lane", "rm - basic", "mission_seconds"))
+                       + _verdict(p, held, "holds, the interval above zero."))
+    p = paired.get(("lane", "rm - basic", "robot_seconds"))
     if p:
         held = p["value_high"] is not None and p["value_high"] < 0
-        out.append(f"- rm - basic mission time (lane): {mean_of(p, 'value').text()} s "
+        out.append(f"- rm - basic robot time (lane): {mean_of(p, 'value').text()} s "
                    "(the paper: 413.65 - 596.06 = -182.4 s): "
-                   + ("rm is faster, the interval below zero." if held else "not shown."))
+                   + _verdict(p, held, "rm is faster, the interval below zero."))
     rm = next((r for r in tables["table3"] if (r["system"], r["sides"]) == ("rm", "lane")), None)
     if rm and rm["precision_mean"] is not None:
         out.append(f"- rm's precision (lane): {_pct(rm, 'precision')} % (the paper: 100 %).")
     out += _best_trade_off(tables)
     return out or ["- (no finished runs to judge)"]
+
+
+def _verdict(paired: dict, held: bool, claim: str) -> str:
+    if paired["worlds"] < MIN_WORLDS:
+        return f"not judged on {paired['worlds']} worlds (fewer than {MIN_WORLDS})."
+    return claim if held else "not shown."
 
 
 def _best_trade_off(tables: dict) -> list[str]:

@@ -1,8 +1,9 @@
 """The experiment's tables from its run records: Table 1 (basic, RI alone, MI alone at
 percentiles) and Table 2 (ratios at percentiles) classified from the passes, Table 3 from the
 real missions, the paired differences, per-tree figures, the check of the estimate against
-real rm missions, and the run-to-run noise. Every figure is a mean over the worlds with its
-95 % t interval (`stats`)."""
+real rm missions, and the run-to-run noise. A rate is pooled over the worlds' fruits with its
+Wilson interval; a count or a time is a mean over the worlds with its 95 % t interval
+(`stats`)."""
 
 from __future__ import annotations
 
@@ -20,13 +21,20 @@ from evaluation.experiment.plan import (
     TABLE2_RATIOS,
     RunSpec,
 )
-from evaluation.experiment.stats import mean_interval, noise, paired_difference
+from evaluation.experiment.stats import mean_interval, noise, paired_difference, pooled_rate
 from services.harvest.reach.criterion import MapCriterion, Weights
 
 ESTIMATE_METRICS = ("harvested", "success_rate", "failed_attempts", "error_rate", "precision",
-                    "recall", "seconds")
+                    "recall_vs_pass", "seconds")
 TABLE3_METRICS = ("harvested", "success_rate", "failed_attempts", "error_rate", "precision",
-                  "recall", "mission_seconds", "wall_seconds")
+                  "recall_vs_oracle", "robot_seconds", "compute_seconds", "mission_seconds",
+                  "wall_seconds")
+# each rate's (successes, trials) in one world's row, the counts its pooled interval sums
+RATE_COUNTS = {
+    "success_rate": ("harvested", "fruits"), "error_rate": ("failed_attempts", "fruits"),
+    "precision": ("hits", "attempts"), "recall_vs_pass": ("harvested", "positives"),
+    "recall_vs_oracle": ("oracle_harvested", "oracle_positives")}
+COUNT_FIELDS = ("fruits", "attempts", "oracle_harvested", "oracle_positives")  # Table 3's
 
 
 def table1_configurations(percentiles=PERCENTILES) -> list[Configuration]:
@@ -103,12 +111,16 @@ def _threshold(record: dict, configuration: Configuration, rmap) -> float | None
 
 def estimated_rows(results: Results, configurations: list[Configuration], rmap=None
                    ) -> list[dict]:
-    """One row a configuration: each figure's mean and interval over the passes' worlds."""
+    """One row a configuration: each figure's mean and interval over the passes' worlds,
+    marked estimated (classified from the passes, no mission of its own), with the worlds a
+    real mission checked it on."""
+    checked = {check_configuration(*pair).key: len(runs) for pair, runs in results.checks.items()}
     rows = []
     for configuration in configurations:
         per_world = list(estimated_by_world(results, configuration, rmap).values())
         rows.append(_summary({"configuration": configuration.label,
-                              "percentile": configuration.percentile}, per_world,
+                              "percentile": configuration.percentile, "estimated": True,
+                              "checked_worlds": checked.get(configuration.key, 0)}, per_world,
                              ESTIMATE_METRICS, extra={"selected_unattempted": sum(
                                  w["selected_unattempted"] for w in per_world)}))
     return rows
@@ -135,8 +147,9 @@ def table3_rows(results: Results) -> list[dict]:
     for (system, sides), runs in sorted(results.missions.items(),
                                         key=lambda kv: (SIDES.index(kv[0][1]),
                                                         SYSTEMS.index(kv[0][0]))):
-        per_world = [{**{m: r["report"].get(m) for m in TABLE3_METRICS},
-                      "wall_seconds": r["wall_seconds"]} for r in runs.values()]
+        per_world = [{**{m: r["report"].get(m) for m in (*TABLE3_METRICS, *COUNT_FIELDS)},
+                      "hits": _hits(r["report"]), "wall_seconds": r["wall_seconds"]}
+                     for r in runs.values()]
         missing = [m["spec"]["seed"] for m in results.missing
                    if (m["spec"]["system"], m["spec"]["sides"]) == (system, sides)
                    and m["spec"].get("role") == "table3"]
@@ -146,7 +159,9 @@ def table3_rows(results: Results) -> list[dict]:
 
 
 def paired_rows(results: Results) -> list[dict]:
-    """irm - basic and irm - rm harvest, rm - basic time: on the worlds both ran."""
+    """irm - basic and irm - rm harvest, rm - basic time: on the worlds both ran. The time is
+    the robot's (`robot_seconds`), which the paper's mission time is: the planners' wall time
+    moves with the machine."""
     def by_world(system: str, sides: str, metric: str) -> dict:
         return {seed: r["report"].get(metric)
                 for seed, r in results.missions.get((system, sides), {}).items()}
@@ -154,8 +169,8 @@ def paired_rows(results: Results) -> list[dict]:
     rows = []
     for sides in ("lane", "both"):
         for a, b, metric in (("irm", "basic", "success_rate"), ("irm", "rm", "success_rate"),
-                             ("rm", "basic", "success_rate"), ("rm", "basic", "mission_seconds"),
-                             ("irm", "basic", "mission_seconds")):
+                             ("rm", "basic", "success_rate"), ("rm", "basic", "robot_seconds"),
+                             ("irm", "basic", "robot_seconds")):
             difference = paired_difference(by_world(a, sides, metric), by_world(b, sides, metric))
             if difference.n:
                 rows.append({"sides": sides, "difference": f"{a} - {b}", "metric": metric,
@@ -217,8 +232,28 @@ def noise_rows(results: Results, configurations: list[Configuration], rmap=None)
 def _summary(head: dict, per_world: list[dict], metrics, extra: dict) -> dict:
     row = {**head, "worlds": len(per_world)}
     for metric in metrics:
-        row |= mean_interval([w.get(metric) for w in per_world]).as_dict(metric)
+        if metric in RATE_COUNTS:
+            summary = pooled_rate([rate_counts(w, metric) for w in per_world])
+        else:
+            summary = mean_interval([w.get(metric) for w in per_world])
+        row |= summary.as_dict(metric)
     return row | extra
+
+
+def rate_counts(world: dict, rate: str) -> tuple[int, int] | None:
+    """`rate`'s (successes, trials) in one world's row; None where it has no such rate (no
+    oracle, no attempt) or a record from before the counts were kept."""
+    successes, trials = RATE_COUNTS[rate]
+    if world.get(rate) is None or world.get(successes) is None or world.get(trials) is None:
+        return None
+    return int(world[successes]), int(world[trials])
+
+
+def _hits(report: dict) -> int | None:
+    """A mission's attempts that harvested: the ones that did not fail."""
+    if report.get("attempts") is None:
+        return None
+    return int(report["attempts"]) - int(report["failed_attempts"])
 
 
 def _round(value):
@@ -238,6 +273,8 @@ def table3_world_rows(results: Results) -> list[dict]:
     """Each Table 3 mission, world by world."""
     return [{"system": system, "sides": sides, "seed": seed,
              "success_rate": r["report"]["success_rate"],
-             "mission_seconds": r["report"]["mission_seconds"]}
+             "mission_seconds": r["report"]["mission_seconds"],
+             "robot_seconds": r["report"].get("robot_seconds"),
+             "compute_seconds": r["report"].get("compute_seconds")}
             for (system, sides), runs in sorted(results.missions.items())
             for seed, r in sorted(runs.items())]

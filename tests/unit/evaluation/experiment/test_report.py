@@ -27,18 +27,21 @@ def _report(spec: RunSpec) -> dict:
                  for i in range(harvested + 2)]
     return {"fruits": 50, "harvested": harvested, "attempts": harvested + 2,
             "success_rate": harvested / 50, "failed_attempts": 2, "error_rate": 0.04,
-            "precision": harvested / (harvested + 2), "recall": 0.9,
-            "mission_seconds": 300.0 + 5 * harvested, "decisions": decisions,
+            "precision": harvested / (harvested + 2), "recall_vs_oracle": 0.9,
+            "mission_seconds": 300.0 + 5 * harvested, "robot_seconds": 290.0 + 5 * harvested,
+            "compute_seconds": 10.0, "decisions": decisions,
             "per_tree": {"tree1": {"harvested": harvested, "fruits": 50}}}
+
+
+GRID = ((20.0, 40.0), ((5, 3, 2),))  # percentiles, ratios
 
 
 @pytest.fixture
 def experiment(tmp_path):
     runs = tmp_path / RUNS_DIR
     runs.mkdir()
-    thresholds = {c.key: 0.3 for c in configurations_for((20.0, 40.0), ((5, 3, 2),))}
-    thresholds |= {"0:1:0@50": 0.3}  # the check's
-    specs = plan_runs({1, 2, 3}, [1, 2])
+    thresholds = {c.key: 0.3 for c in configurations_for(*GRID)}
+    specs = plan_runs({1, 2, 3}, [1, 2], percentiles=GRID[0], ratios=GRID[1])
     for spec in specs[:-1]:
         write_record(runs / f"{spec.key(CODE)}.json", {
             "key": spec.key(CODE), "spec": spec.as_dict(), "code": CODE, "status": "done",
@@ -63,8 +66,13 @@ def test_the_report_and_every_file_are_rebuilt_from_the_runs_alone(experiment) -
         rows = {(r["system"], r["sides"]): r for r in csv.DictReader(handle)}
     # irm lane harvested 41 and 42 on seeds 1 and 2: mean 41.5
     assert float(rows[("irm", "lane")]["harvested_mean"]) == pytest.approx(41.5)
-    # irm - rm in the lane: 41 - 29 and 42 - 30 fruits of 50, 24 points on both worlds
-    assert "irm - rm (lane): 24.0 ± 0.0 points (the paper, one lane: +32): holds" in report
+    # irm - rm in the lane: 41 - 29 and 42 - 30 fruits of 50, 24 points on both worlds, each
+    # shown; two worlds are too few to judge
+    assert ("irm - rm (lane): 24.0 / 24.0 points (the paper, one lane: +32): not judged on 2 "
+            "worlds (fewer than 3).") in report
+    # irm's success pooled: 41 + 42 of 100 fruits, with Wilson's bounds
+    assert float(rows[("irm", "lane")]["success_rate_mean"]) == pytest.approx(0.83)
+    assert float(rows[("irm", "lane")]["success_rate_trials"]) == 100
 
 
 def test_a_configuration_without_a_recorded_threshold_needs_the_map(experiment) -> None:
@@ -85,6 +93,7 @@ def test_the_check_puts_the_estimate_beside_the_real_mission(experiment) -> None
     out, _ = experiment
     records = [json.loads(p.read_text()) for p in (out / RUNS_DIR).glob("*.json")]
     rows = check_rows(Results.of(records))
-    assert {(r["configuration"], r["seed"]) for r in rows} == {
-        ("5:3:2", 1), ("5:3:2", 2), ("RI", 1), ("RI", 2)}
+    # the grid has six configurations (RI, MI, 5:3:2 at 20 and 40): every one checked
+    assert {(r["configuration"], r["percentile"], r["seed"]) for r in rows} == {
+        (c, p, s) for c in ("RI", "MI", "5:3:2") for p in GRID[0] for s in (1, 2)}
     assert all(r["real_harvested"] == 28 + r["seed"] for r in rows)  # rm's scripted figure

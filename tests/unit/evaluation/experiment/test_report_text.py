@@ -38,30 +38,34 @@ def _estimate_row(configuration, percentile) -> dict:
     return {"configuration": configuration, "percentile": percentile, "worlds": 2,
             **_interval("harvested", 3.0, 2.0, 4.0), **_interval("success_rate", 0.3, 0.2, 0.4),
             **_interval("error_rate", 0.05), **_interval("precision", None),
-            **_interval("recall", 1.0, 1.0, 1.0), **_interval("seconds", 86.4, 80.0, 92.8)}
+            **_interval("recall_vs_pass", 1.0, 1.0, 1.0),
+            **_interval("seconds", 86.4, 80.0, 92.8)}
 
 
 def test_an_estimate_section_line_by_line() -> None:
     assert _estimate_section("T", [], {}) == []
-    lines = _estimate_section("Table 9: x", [_estimate_row("5:3:2", 40.0),
-                                             _estimate_row("basic", None)],
+    checked = _estimate_row("5:3:2", 40.0) | {"checked_worlds": 3}
+    lines = _estimate_section("Table 9: x", [checked, _estimate_row("basic", None)],
                               {("5:3:2", 40.0): "best"})
     assert lines == [
         "", "## Table 9: x", "",
         "Classified from each world's exhaustive pass (basic in the lane alone; "
         "docs/experiments.md): harvested, success and error rates of the world's fruits, "
-        "precision, recall against what the pass harvested, estimated mission time.", "",
-        "| configuration | percentile | harvested | success % | error % | precision % "
-        "| recall % | time s | paper |", "|---|---|---|---|---|---|---|---|---|",
-        "| 5:3:2 | 40 | 3.0 ± 1.0 | 30.0 ± 10.0 | 5.0 | - | 100.0 ± 0.0 | 86 ± 6 | best |",
-        "| basic | - | 3.0 ± 1.0 | 30.0 ± 10.0 | 5.0 | - | 100.0 ± 0.0 | 86 ± 6 |  |"]
+        "precision, recall_vs_pass (against what the pass harvested), estimated mission "
+        "time. Every row is estimated: no mission of its own ran; `checked` counts the "
+        "worlds a real mission of it ran on (the next section).", "",
+        "| configuration | percentile | row | harvested | success % | error % | precision % "
+        "| recall_vs_pass % | time s | paper |", "|---|---|---|---|---|---|---|---|---|---|",
+        "| 5:3:2 | 40 | estimated, checked on 3 | 3.0 ± 1.0 | 30.0 ± 10.0 | 5.0 | - | "
+        "100.0 ± 0.0 | 86 ± 6 | best |",
+        "| basic | - | estimated | 3.0 ± 1.0 | 30.0 ± 10.0 | 5.0 | - | 100.0 ± 0.0 | 86 ± 6 |  |"]
 
 
 def _check_row(seed, harvested, real_harvested, seconds, real_seconds, **more) -> dict:
     return {"configuration": "RI", "percentile": 50.0, "seed": seed,
             "estimated_harvested": harvested, "real_harvested": real_harvested,
-            "estimated_precision": 0.5, "real_precision": None, "estimated_recall": 0.3333,
-            "real_recall": 1.0, "estimated_seconds": seconds, "real_seconds": real_seconds,
+            "estimated_precision": 0.5, "real_precision": None, "estimated_recall_vs_pass": 0.3333,
+            "real_recall_vs_pass": 1.0, "estimated_seconds": seconds, "real_seconds": real_seconds,
             **more}
 
 
@@ -69,33 +73,34 @@ def test_the_checks_section_line_by_line() -> None:
     assert _checks_section([]) == []
     lines = _checks_section([_check_row(1, 1.0, 2.0, 96.0, 72.0),
                              _check_row(2, 3.0, 3.0, 100.0, 110.0, real_precision=0.75)])
-    # real - estimated harvested 1 and 0: 0.5 ± t / 2; time (72 - 96) / 96 = -25 % and
-    # +10 %: mean -7.5 %, s / sqrt(2) = 17.5 %, half width 17.5 t = 222.4 %
+    # real - estimated harvested 1 and 0; time (72 - 96) / 96 = -25 % and +10 %: two runs,
+    # so each one's, not a mean ± t interval
     assert lines == [
         "", "## The estimate against the real rm mission", "",
         "The real rm mission in one lane with the map's verdict alone (`--decision map`), "
         "the configuration's weights and percentile, beside its estimate from the same "
         "world's pass.", "",
         "| configuration | world | harvested est / real | precision est / real | "
-        "recall est / real | time s est / real |", "|---|---|---|---|---|---|",
+        "recall_vs_pass est / real | time s est / real |", "|---|---|---|---|---|---|",
         "| RI @ 50 | 1 | 1 / 2 | 0.5 / - | 0.333 / 1 | 96 / 72 |",
         "| RI @ 50 | 2 | 3 / 3 | 0.5 / 0.75 | 0.333 / 1 | 100 / 110 |",
-        "", "Real minus estimated, over these 2 runs: harvested 0.50 ± 6.35 fruits, "
-        "mission time -7.5 ± 222.4 %."]
+        "", "Real minus estimated, over these 2 runs: harvested 1.00 / 0.00 fruits, "
+        "mission time -25.0 / 10.0 %."]
 
 
 def _table3_row(system, sides, worlds, missing) -> dict:
     return {"system": system, "sides": sides, "worlds": worlds, "missing": missing,
             **_interval("harvested", 3.0, 2.0, 4.0), **_interval("success_rate", 0.3, 0.2, 0.4),
             **_interval("failed_attempts", 1.0), **_interval("precision", 1.0, 1.0, 1.0),
-            **_interval("recall", None), **_interval("mission_seconds", 55.0, 0.0, 110.0),
+            **_interval("recall_vs_oracle", None), **_interval("robot_seconds", 55.0, 0.0, 110.0),
+            **_interval("compute_seconds", 12.0),
             **_interval("wall_seconds", 35.0)}
 
 
-PAIRED = [{"sides": "lane", "difference": "irm - rm", "metric": "success_rate", "worlds": 2,
+PAIRED = [{"sides": "lane", "difference": "irm - rm", "metric": "success_rate", "worlds": 3,
            **_interval("value", 0.24, 0.2, 0.28)},
-          {"sides": "lane", "difference": "rm - basic", "metric": "mission_seconds",
-           "worlds": 2, **_interval("value", -35.0, -40.0, -30.0)}]
+          {"sides": "lane", "difference": "rm - basic", "metric": "robot_seconds",
+           "worlds": 3, **_interval("value", -35.0, -40.0, -30.0)}]
 
 
 def test_the_table3_section_line_by_line() -> None:
@@ -103,25 +108,30 @@ def test_the_table3_section_line_by_line() -> None:
     rows = [_table3_row("rm", "lane", 2, 1), _table3_row("irm", "both", 1, 0)]
     head = [
         "", "## Table 3: basic, rm, irm", "",
-        "Real missions; `lane` is the paper's protocol. Recall as the harvest report "
-        "defines it (docs/experiments.md).", "",
+        "Real missions; `lane` is the paper's protocol. recall_vs_oracle: against "
+        "the grasp oracle, as the harvest report defines it (docs/experiments.md).", "",
+        "The robot's time (robot s: moving, sensing, holding) is what the paper's mission time "
+        "compares to; compute s is the time it stood waiting for a planner, which moves with "
+        "the machine; the two sum to the mission time.", "",
         "| system | sides | worlds | harvested | success % | failed attempts | precision % "
-        "| recall % | mission s | wall s | paper |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "| recall_vs_oracle % | robot s | compute s | wall s | paper |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
         "| rm | lane | 2 (1 missing) | 3.0 ± 1.0 | 30.0 ± 10.0 | 1.0 | 100.0 ± 0.0 | - | "
-        "55 ± 55 | 35 | 58.0 %, 413.65 s, precision 1.00, recall 0.879 |",
-        "| irm | both | 1 | 3.0 ± 1.0 | 30.0 ± 10.0 | 1.0 | 100.0 ± 0.0 | - | 55 ± 55 | 35 |  |"]
+        "55 ± 55 | 12 | 35 | 58.0 %, 413.65 s, precision 1.00, recall 0.879 |",
+        "| irm | both | 1 | 3.0 ± 1.0 | 30.0 ± 10.0 | 1.0 | 100.0 ± 0.0 | - | 55 ± 55 | 12 | "
+        "35 |  |"]
     assert _table3_section(rows, []) == head
     assert _table3_section(rows, PAIRED) == [
         *head, "", "Paired differences on the same worlds:", "",
-        "| sides | difference | of | worlds | mean ± 95 % |", "|---|---|---|---|---|",
-        "| lane | irm - rm | success_rate | 2 | 24.0 ± 4.0 points |",
-        "| lane | rm - basic | mission_seconds | 2 | -35.0 ± 5.0 s |"]
+        "| sides | difference | of | worlds | mean ± 95 % (each world's, under 3) |",
+        "|---|---|---|---|---|",
+        "| lane | irm - rm | success_rate | 3 | 24.0 ± 4.0 points |",
+        "| lane | rm - basic | robot_seconds | 3 | -35.0 ± 5.0 s |"]
 
 
 def test_a_system_the_paper_does_not_name_has_no_paper_figure() -> None:
     (line,) = _table3_section([_table3_row("x", "lane", 1, 0)], [])[-1:]
-    assert line.endswith(" | 55 ± 55 | 35 |  |")
+    assert line.endswith(" | 55 ± 55 | 12 | 35 |  |")
 
 
 def test_the_noise_section_line_by_line() -> None:
@@ -148,16 +158,25 @@ def _tables(paired=(), table3=(), table2=()) -> dict:
 
 
 def test_the_verdicts_of_table3() -> None:
-    both = {"sides": "both", "difference": "irm - rm", "metric": "success_rate", "worlds": 2,
+    both = {"sides": "both", "difference": "irm - rm", "metric": "success_rate", "worlds": 3,
             **_interval("value", 0.1, -0.1, 0.3)}
     rm_both = {**_table3_row("rm", "both", 2, 0), **_interval("precision", 0.5, 0.5, 0.5)}
     assert _verdicts(_tables([*PAIRED, both], [rm_both, _table3_row("rm", "lane", 2, 0)])) == [
         "- irm - rm (lane): 24.0 ± 4.0 points (the paper, one lane: +32): holds, the interval "
         "above zero.",
         "- irm - rm (both): 10.0 ± 20.0 points (the paper, one lane: +32): not shown.",
-        "- rm - basic mission time (lane): -35.0 ± 5.0 s (the paper: 413.65 - 596.06 = "
+        "- rm - basic robot time (lane): -35.0 ± 5.0 s (the paper: 413.65 - 596.06 = "
         "-182.4 s): rm is faster, the interval below zero.",
         "- rm's precision (lane): 100.0 ± 0.0 % (the paper: 100 %)."]
+
+
+def test_a_verdict_on_fewer_than_three_worlds_is_not_judged() -> None:
+    two = [{**p, "worlds": 2, "value_by_world": [p["value_mean"]] * 2} for p in PAIRED]
+    assert _verdicts(_tables(two)) == [
+        "- irm - rm (lane): 24.0 / 24.0 points (the paper, one lane: +32): not judged on 2 "
+        "worlds (fewer than 3).",
+        "- rm - basic robot time (lane): -35.0 / -35.0 s (the paper: 413.65 - 596.06 = "
+        "-182.4 s): not judged on 2 worlds (fewer than 3)."]
 
 
 def test_an_interval_touching_zero_shows_nothing() -> None:
@@ -226,14 +245,14 @@ def test_another_ratio_best_is_compared_with_the_papers_on_the_same_worlds() -> 
     tables = {"results": Results.of(records), "rmap": None,
               "configurations": table2_configurations(((5, 3, 2), (4, 3, 3)), (40.0,)),
               "table2": [_t2("5:3:2", 0.1, 1.0), _t2("4:3:3", 0.2, 0.99)]}
-    # success 4:3:3 - 5:3:2: .2 - .1 on both worlds; precision 1 - 1 and 2/3 - 1: mean -1/6,
-    # s / sqrt(2) = 1/6, half width t / 6 = 2.118
+    # success 4:3:3 - 5:3:2: .2 - .1 on both worlds; precision 1 - 1 and 2/3 - 1: two worlds,
+    # so each one's difference
     assert _best_trade_off(tables) == [
         "- Best trade-off of Table 2 (the highest mean success with mean precision >= 98%): "
         "4:3:3 at the 40th percentile, 20.0 % success, 99.0 % precision.",
         "- 5:3:2 at the 40th percentile (the paper's best): 10.0 % success, 100.0 % "
         "precision: not the best here (4:3:3 at the 40th percentile is: paired on the same "
-        "worlds, 10.0 ± 0.0 points of success and -16.7 ± 211.8 of precision)."]
+        "worlds, 10.0 / 10.0 points of success and 0.0 / -33.3 of precision)."]
 
 
 def test_both_intervals_holding_zero_show_no_configuration_better() -> None:
@@ -300,12 +319,16 @@ def test_the_reports_head_and_plots(tmp_path) -> None:
     text = _markdown(tables["results"], tables, plots, tmp_path, 120.0)
     missing = sorted(r["key"] for r in _records() if r["status"] == "missing")
     # 10 finished records (the first world's pass counted once), 470 s of runs
-    assert text.splitlines()[:5] == [
+    assert text.splitlines()[:6] == [
         "# Experiment report", "",
         f"Worlds (seeds): 1, 2. Runs finished: 10; missing (crashed twice): 2 "
         f"({missing[0]}, {missing[1]}). Code: {CODE}.",
-        "Every figure is the mean over the worlds ± the half width of its 95 % Student's t "
-        "interval (none with one world).",
+        "A rate (success, error, precision, recall) is pooled over the worlds' fruits: "
+        "successes / trials summed, with its 95 % Wilson score interval in brackets. A count "
+        "or a time is the mean over the worlds ± the half width of its 95 % Student's t "
+        "interval; with fewer than 3 worlds, each world's value (a / b).",
+        "Seeds 1, 2 were used for tuning (evaluation/tuning_worlds.py): figures on them are "
+        "not held out.",
         "The runs' wall time summed: 7.8 min; the sweep that finished them: 2.0 min."]
     assert text.endswith("\n\n## Plots\n\n![table1](plots/table1.png)\n")
     assert "\n\n## What holds and what does not\n\n- irm - rm (lane): " in text
@@ -326,7 +349,7 @@ def test_the_head_names_every_code_and_no_missing_run(tmp_path) -> None:
     head = _markdown(tables["results"], tables, [], tmp_path, 150.0).splitlines()
     assert head[2] == (f"Worlds (seeds): 1, 2. Runs finished: 10; missing (crashed twice): 0. "
                        f"Code: {'b' * 40}, {CODE}.")
-    assert head[4] == "The runs' wall time summed: 7.8 min; the sweep that finished them: 2.5 min."
+    assert head[5] == "The runs' wall time summed: 7.8 min; the sweep that finished them: 2.5 min."
 
 
 def test_build_report_writes_the_tables_it_has_and_asks_the_map(tmp_path, monkeypatch) -> None:
@@ -382,10 +405,11 @@ def _spanning(thresholds: dict, rmap=None) -> dict:
 
 
 def test_a_success_interval_holding_zero_alone_is_not_both() -> None:
-    # success +0 and +0.1: 5.0 ± 100 t / 20 = 63.5 points; precision -0.5 twice: -50 ± 0
+    # success +0 and +0.1: its t interval (5.0 ± 100 t / 20) holds zero; precision -0.5
+    # twice: -50 ± 0 does not. Two worlds: each one's difference shown
     lines = _best_trade_off(_spanning({"5:3:2@40": 0.6, "4:3:3@40": 0.4}))
     assert lines[1].endswith("(4:3:3 at the 40th percentile is: paired on the same worlds, "
-                             "5.0 ± 63.5 points of success and -50.0 ± 0.0 of precision).")
+                             "0.0 / 10.0 points of success and -50.0 / -50.0 of precision).")
 
 
 def test_the_best_trade_offs_comparison_asks_the_map_for_a_threshold_not_recorded() -> None:
@@ -394,7 +418,7 @@ def test_the_best_trade_offs_comparison_asks_the_map_for_a_threshold_not_recorde
                   "crs": np.zeros(1)}
 
     lines = _best_trade_off(_spanning({"5:3:2@40": 0.6}, Map()))
-    assert "paired on the same worlds, 5.0 ± 63.5 points of success" in lines[1]
+    assert "paired on the same worlds, 0.0 / 10.0 points of success" in lines[1]
 
 
 def test_tables_of_asks_the_map_for_every_threshold_not_recorded(tmp_path) -> None:

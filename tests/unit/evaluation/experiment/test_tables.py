@@ -49,12 +49,14 @@ def _record(spec: RunSpec, report: dict, wall: float, status: str = "done") -> d
 
 def _figures(harvested: int, seconds: float, **more) -> dict:
     return {"fruits": 10, "harvested": harvested, "success_rate": harvested / 10,
-            "failed_attempts": 1, "error_rate": 0.1, "precision": 0.75, "recall": 1.0,
-            "mission_seconds": seconds, **more}
+            "failed_attempts": 1, "error_rate": 0.1, "attempts": 4, "precision": 0.75,
+            "recall_vs_oracle": 1.0, "oracle_positives": harvested, "oracle_harvested": harvested,
+            "mission_seconds": seconds, "robot_seconds": seconds - 10.0,
+            "compute_seconds": 10.0, **more}  # the planners' 10 s of it
 
 
 # World 1: a, b, d harvested; c failed; e (RI 0.6) left out. basic: 3 of 10, precision 3/4.
-# RI >= 0.5 selects a and c: 1 harvested, 1 failed, precision 1/2, recall 1/3, 100 - 4 s.
+# RI >= 0.5 selects a and c: 1 harvested, 1 failed, precision 1/2, recall_vs_pass 1/3, 100 - 4 s.
 WORLD1 = [_decision("a", True, 0.9), _decision("b", True, 0.2), _decision("c", False, 0.8),
           _decision("d", True, 0.1), _decision("e", False, 0.6, attempted=False)]
 # World 2: a, b, c harvested, d failed. RI selects a and b: 2 harvested, precision 1, 80 - 4 s.
@@ -187,8 +189,17 @@ def test_the_estimated_rows_are_means_over_the_worlds(results) -> None:
     assert ri["harvested_high"] == pytest.approx(1.5 + 0.5 * T975_1, abs=1e-4)
     assert ri["success_rate_mean"] == pytest.approx(0.15)
     assert ri["failed_attempts_mean"] == 0.5 and ri["error_rate_mean"] == pytest.approx(0.05)
-    assert ri["precision_mean"] == 0.75 and ri["recall_mean"] == pytest.approx(0.5)
+    assert ri["precision_mean"] == 0.75 and ri["recall_vs_pass_mean"] == pytest.approx(0.5)
     assert ri["seconds_mean"] == 86.0
+    # rates pooled over the worlds' counts: RI harvested 1 + 2 of 10 + 10 fruits, hit 1 + 2 of
+    # 2 + 2 attempts; basic hit 3 + 3 of 4 + 4
+    assert (ri["success_rate_successes"], ri["success_rate_trials"]) == (3, 20)
+    assert (ri["precision_successes"], ri["precision_trials"]) == (3, 4)
+    assert (basic["precision_successes"], basic["precision_trials"]) == (6, 8)
+    assert ri["harvested_by_world"] == [1.0, 2.0]
+    # every row estimated; RI @ 50's checks ran on worlds 1 and 3 (2's is missing)
+    assert basic["estimated"] and ri["estimated"]
+    assert (basic["checked_worlds"], ri["checked_worlds"]) == (0, 2)
 
 
 def test_best_against_another_configuration_that_wins(results) -> None:
@@ -215,7 +226,7 @@ def test_table3_rows_in_the_papers_order_with_the_missing_counted(results) -> No
     assert rm["worlds"] == 2 and rm["missing"] == 0
     assert rm["harvested_mean"] == 3.0 and rm["success_rate_mean"] == pytest.approx(0.3)
     assert rm["mission_seconds_mean"] == 55.0 and rm["wall_seconds_mean"] == 35.0
-    assert rm["precision_mean"] == 0.75 and rm["recall_mean"] == 1.0
+    assert rm["precision_mean"] == 0.75 and rm["recall_vs_oracle_mean"] == 1.0
     assert rm["failed_attempts_mean"] == 1.0 and rm["error_rate_mean"] == pytest.approx(0.1)
     # 60 and 50 s: mean 55, s / sqrt(2) = 5
     assert rm["mission_seconds_high"] == pytest.approx(55 + 5 * T975_1, abs=1e-4)
@@ -234,14 +245,15 @@ def test_the_paired_differences_on_the_worlds_both_ran(results) -> None:
     rows = {(r["difference"], r["metric"]): r for r in paired_rows(results)}
     assert all(r["sides"] == "lane" for r in rows.values())  # no pair from both lanes
     assert list(rows) == [("irm - basic", "success_rate"), ("irm - rm", "success_rate"),
-                          ("rm - basic", "success_rate"), ("rm - basic", "mission_seconds"),
-                          ("irm - basic", "mission_seconds")]
+                          ("rm - basic", "success_rate"), ("rm - basic", "robot_seconds"),
+                          ("irm - basic", "robot_seconds")]
     one = rows[("irm - rm", "success_rate")]  # world 1 only: 0.5 - 0.2
     assert one["worlds"] == 1 and one["value_mean"] == pytest.approx(0.3)
     assert one["value_low"] is None and one["value_high"] is None
     assert rows[("irm - basic", "success_rate")]["value_mean"] == pytest.approx(0.2)
-    assert rows[("irm - basic", "mission_seconds")]["value_mean"] == pytest.approx(-10.0)
-    time = rows[("rm - basic", "mission_seconds")]  # 60 - 100, 50 - 80: -35, s / sqrt(2) 5
+    assert rows[("irm - basic", "robot_seconds")]["value_mean"] == pytest.approx(-10.0)
+    # the robot's 50 - 90 and 40 - 70: -35, s / sqrt(2) 5
+    time = rows[("rm - basic", "robot_seconds")]
     assert time["worlds"] == 2 and time["value_mean"] == -35.0
     assert time["value_low"] == pytest.approx(-35 - 5 * T975_1, abs=1e-4)
     harvest = rows[("rm - basic", "success_rate")]  # -0.1 and +0.1
@@ -253,7 +265,7 @@ def test_the_paired_differences_from_both_lanes() -> None:
     records = [*_records(), _record(RunSpec(1, "irm", "both"), _figures(8, 100.0), 50.0)]
     rows = [r for r in paired_rows(Results.of(records)) if r["sides"] == "both"]
     assert [(r["difference"], r["metric"]) for r in rows] == [
-        ("irm - basic", "success_rate"), ("irm - basic", "mission_seconds")]
+        ("irm - basic", "success_rate"), ("irm - basic", "robot_seconds")]
     assert rows[0]["value_mean"] == pytest.approx(0.2) and rows[1]["value_mean"] == -20.0
 
 
@@ -276,11 +288,11 @@ def test_the_check_beside_the_estimate_of_the_same_world(results) -> None:
     assert row == {"configuration": "RI", "percentile": 50.0, "seed": 1,
                    "estimated_harvested": 1.0, "estimated_success_rate": 0.1,
                    "estimated_failed_attempts": 1.0, "estimated_error_rate": 0.1,
-                   "estimated_precision": 0.5, "estimated_recall": 0.3333,
+                   "estimated_precision": 0.5, "estimated_recall_vs_pass": 0.3333,
                    "estimated_seconds": 96.0,
                    "real_harvested": 1.0, "real_success_rate": 0.1,
                    "real_failed_attempts": 1.0, "real_error_rate": 0.1,
-                   "real_precision": 0.5, "real_recall": 0.3333, "real_seconds": 70.0}
+                   "real_precision": 0.5, "real_recall_vs_pass": 0.3333, "real_seconds": 70.0}
 
 
 def test_the_noise_of_the_first_worlds_pass(results) -> None:
@@ -313,7 +325,7 @@ def test_the_world_rows_of_table3(results) -> None:
         ("basic", "both", 1), ("basic", "lane", 1), ("basic", "lane", 2), ("irm", "lane", 1),
         ("rm", "lane", 1), ("rm", "lane", 2)]
     assert rows[4] == {"system": "rm", "sides": "lane", "seed": 1, "success_rate": 0.2,
-                       "mission_seconds": 60.0}
+                       "mission_seconds": 60.0, "robot_seconds": 50.0, "compute_seconds": 10.0}
 
 
 def test_a_csv_has_every_rows_columns_in_first_seen_order(tmp_path) -> None:
