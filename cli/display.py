@@ -98,6 +98,17 @@ def summary_table(summary: dict) -> Table:
     return table
 
 
+def visible_table(recall_by_visible: dict, threshold: float) -> Table:
+    """The detector's recall by the share of each fruit's disc that shows."""
+    table = Table(title=f"recall by visible share, at {threshold}")
+    for column in ("visible", "fruits", "found", "recall"):
+        table.add_column(column, justify="right")
+    for bin_name, row in recall_by_visible.items():
+        recall = "n/a" if row["recall"] is None else f"{row['recall']:.3f}"
+        table.add_row(f"{bin_name} %", str(row["fruits"]), str(row["found"]), recall)
+    return table
+
+
 def emit(args: argparse.Namespace, console: Console, payload: dict, message: str | None) -> None:
     """With --json the payload is stdout's last line; otherwise the message, if any, on the
     console."""

@@ -17,7 +17,7 @@ from pathlib import Path
 from rich.console import Console
 
 from cli import argtypes
-from cli.display import emit
+from cli.display import emit, visible_table
 from cli.errors import InputError
 from cli.world import DEFAULT_WORLD_SEED
 
@@ -152,6 +152,8 @@ def _eval(args: argparse.Namespace, console: Console) -> int:
     del summary["_coco"]
     summary.update(world=world.name, model=str(model), wind=args.wind,
                    wall_seconds=round(time.monotonic() - started, 1))
+    if not args.json:
+        console.print(visible_table(summary["recall_by_visible"], summary["score_threshold"]))
     emit(args, console, summary,
          f"{world.name}, {summary['views']} views: mAP50 {summary['map50']:.3f}, mAP50-95 "
          f"{summary['map50_95']:.3f}, precision {summary['precision']:.3f}, recall "

@@ -1,5 +1,6 @@
 """Scoring perception against the simulator's truth: the detector's mAP, precision and recall,
-its time per frame, and the 3D error of the fruit centres it localises.
+its recall by how much of each fruit shows, its time per frame, and the 3D error of the fruit
+centres it localises.
 
 Views are rendered in this process by the robot's own camera (the fleet simulator's seed: the
 camera the shipped calibration is for) and sent through JPEG as the simulator sends them. Each
@@ -12,9 +13,11 @@ camera pose) only scores.
 
 from __future__ import annotations
 
+import bisect
 import json
 import time
 from dataclasses import dataclass, field
+from itertools import pairwise
 from pathlib import Path
 
 import numpy as np
@@ -38,21 +41,35 @@ RANGE_M = (0.5, 2.0)  # fruits this far from the camera count for the 3D errors
 MAP_SCORE_FLOOR = 0.001  # mAP ranks every detection down to this score
 MATCH_IOU = 0.5
 FUSED_MATCH_M = 0.05
+# recall is also reported by the share of its disc each fruit shows, in bins between these edges:
+# a bin holds its lower edge (0.5 is in 50-75 %), the last its upper one too. The first edge is
+# the label rule's: a fruit showing less is an ignore region (labelled_views.LabelRule)
+VISIBLE_EDGES = (0.25, 0.5, 0.75, 1.0)
 
 
 @dataclass
 class Scores:
     truth: list[list[tuple[float, ...]]] = field(default_factory=list)  # per image
+    visible: list[list[float]] = field(default_factory=list)  # per image, each truth box's
     ignored: list[list[tuple[float, ...]]] = field(default_factory=list)
     detections: list[list[Detection]] = field(default_factory=list)
     detect_ms: list[float] = field(default_factory=list)
     errors_m: list[float] = field(default_factory=list)
 
     def coco_files(self, width: int, height: int) -> tuple[dict, list[dict]]:
-        """COCO ground truth (ignore regions as crowds) and every detection mAP ranks."""
+        """COCO ground truth (ignore regions as crowds; each fruit's `visible` share, where
+        known) and every detection mAP ranks."""
         ranked = [[d for d in found if d.score >= MAP_SCORE_FLOOR] for found in self.detections]
-        return coco_files(self.truth, self.ignored, [[d.box for d in found] for found in ranked],
-                          [[d.score for d in found] for found in ranked], (width, height))
+        truth, results = coco_files(self.truth, self.ignored,
+                                    [[d.box for d in found] for found in ranked],
+                                    [[d.score for d in found] for found in ranked],
+                                    (width, height))
+        if self.visible:  # the fruits' annotations come in the order of self.truth
+            shares = iter([share for image in self.visible for share in image])
+            for annotation in truth["annotations"]:
+                if not annotation["iscrowd"]:
+                    annotation["visible"] = round(next(shares), 4)
+        return truth, results
 
 
 def evaluate(world: World, views: int, detector: Detector, lens: CameraInfo,
@@ -84,6 +101,7 @@ def _score_view(view: View, camera: Transform, detector: Detector, rays: Rays, s
     scores.detect_ms.append((time.perf_counter() - started) * 1000)
     kept = [label for label in view.labels if not label.ignore]
     scores.truth.append([label.box for label in kept])
+    scores.visible.append([label.visible for label in kept])
     scores.ignored.append([label.box for label in view.labels if label.ignore])
     scores.detections.append(detections)
     observations = []
@@ -119,20 +137,53 @@ def _iou(a, b) -> float:
 def precision_recall(scores: Scores, threshold: float) -> tuple[float, float, int, int, int]:
     """At the service's threshold, one to one at IoU 0.5 (greedy by score); a detection on an
     ignore region is neither right nor wrong."""
-    tp = fp = total = 0
-    for truth, ignored, found in zip(scores.truth, scores.ignored, scores.detections,
-                                     strict=True):
-        total += len(truth)
-        free = list(truth)
-        for d in sorted((d for d in found if d.score >= threshold), key=lambda d: -d.score):
-            ious = [_iou(d.box, box) for box in free]
-            if ious and max(ious) >= MATCH_IOU:
-                free.pop(int(np.argmax(ious)))
-                tp += 1
-            elif not any(_iou(d.box, box) >= MATCH_IOU for box in ignored):
-                fp += 1
+    found, fp = _matches(scores, threshold)
+    tp, total = sum(len(hits) for hits in found), sum(len(truth) for truth in scores.truth)
     precision = tp / (tp + fp) if tp + fp else 1.0
     return precision, (tp / total if total else 1.0), tp, fp, total
+
+
+def recall_by_visible(scores: Scores, threshold: float,
+                      edges: tuple[float, ...] = VISIBLE_EDGES) -> dict[str, dict]:
+    """Per bin of visible share ("25-50": ...), its truth boxes, how many of them
+    `precision_recall`'s matching found, and that share (None for an empty bin)."""
+    found, _ = _matches(scores, threshold)
+    bins = list(pairwise(edges))
+    fruits, hits = [0] * len(bins), [0] * len(bins)
+    for visible, matched in zip(scores.visible, found, strict=True):
+        for i, share in enumerate(visible):
+            which = _visible_bin(share, edges)
+            if which is not None:
+                fruits[which] += 1
+                hits[which] += i in matched
+    return {f"{round(lo * 100)}-{round(hi * 100)}":
+            {"fruits": n, "found": k, "recall": round(k / n, 4) if n else None}
+            for (lo, hi), n, k in zip(bins, fruits, hits, strict=True)}
+
+
+def _visible_bin(share: float, edges: tuple[float, ...]) -> int | None:
+    """The bin holding `share`: each its lower edge, the last its upper one too."""
+    if share == edges[-1]:
+        return len(edges) - 2
+    which = bisect.bisect_right(edges, share) - 1
+    return which if 0 <= which < len(edges) - 1 else None
+
+
+def _matches(scores: Scores, threshold: float) -> tuple[list[set[int]], int]:
+    """Per image, the truth boxes (by index) detections at `threshold` matched, one to one at
+    IoU 0.5, greedy by score; and the false positives, less those on ignore regions."""
+    found, fp = [], 0
+    for truth, ignored, detections in zip(scores.truth, scores.ignored, scores.detections,
+                                          strict=True):
+        free, hits = list(range(len(truth))), set[int]()
+        for d in sorted((d for d in detections if d.score >= threshold), key=lambda d: -d.score):
+            ious = [_iou(d.box, truth[i]) for i in free]
+            if ious and max(ious) >= MATCH_IOU:
+                hits.add(free.pop(int(np.argmax(ious))))
+            elif not any(_iou(d.box, box) >= MATCH_IOU for box in ignored):
+                fp += 1
+        found.append(hits)
+    return found, fp
 
 
 def _fused_errors(fused: FruitMap, truth_by_id: dict[str, np.ndarray]) -> list[float]:
@@ -162,6 +213,7 @@ def _summary(scores: Scores, fused: FruitMap, truth_by_id: dict[str, np.ndarray]
         "map50": round(map50, 4), "map50_95": round(map50_95, 4),
         "score_threshold": threshold, "precision": round(precision, 4),
         "recall": round(recall, 4), "true_positives": tp, "false_positives": fp,
+        "recall_by_visible": recall_by_visible(scores, threshold),
         "ms_per_frame": round(float(np.median(scores.detect_ms)), 2),
         "localised": len(errors), "loc_error_median_m": stat(errors, 50),
         "loc_error_p95_m": stat(errors, 95),
