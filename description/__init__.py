@@ -45,6 +45,8 @@ STOW_JOINTS = (0.0, 1.6, -2.6, 0.0, -0.6, 0.0)
 
 # The harvest bin: a link of the URDF whose collision box is the bin (see bin_box()).
 BIN_LINK = "fruit_bin"
+# The flange link that carries the gripper's palm and fingers (see jaws()).
+GRIPPER_LINK = "link6"
 
 
 @dataclass(frozen=True)
@@ -128,16 +130,54 @@ def arm_max_velocities() -> tuple[float, ...]:
     return tuple(joints[n].velocity or 0.0 for n in ARM_JOINTS)
 
 
+def collision_boxes(link: str) -> list[UrdfBox]:
+    """Every box collision element of `link`, in file order."""
+    return [UrdfBox(size=_floats(collision, "geometry/box", "size", ""),  # type: ignore[arg-type]
+                    xyz=_floats(collision, "origin", "xyz", "0 0 0"))  # type: ignore[arg-type]
+            for element in _urdf_root().iter("link") if element.get("name") == link
+            for collision in element.iter("collision")
+            if collision.find("geometry/box") is not None]
+
+
 def collision_box(link: str) -> UrdfBox:
     """The first box collision element of `link`."""
-    for element in _urdf_root().iter("link"):
-        if element.get("name") != link:
-            continue
-        for collision in element.iter("collision"):
-            if collision.find("geometry/box") is not None:
-                return UrdfBox(size=_floats(collision, "geometry/box", "size", ""),  # type: ignore[arg-type]
-                               xyz=_floats(collision, "origin", "xyz", "0 0 0"))  # type: ignore[arg-type]
-    raise KeyError(f"link {link!r} has no box collision in {URDF_PATH.name}")
+    boxes = collision_boxes(link)
+    if not boxes:
+        raise KeyError(f"link {link!r} has no box collision in {URDF_PATH.name}")
+    return boxes[0]
+
+
+@dataclass(frozen=True)
+class Jaws:
+    """The gripper's palm and fingers in the tcp frame. The tcp_joint only shifts the flange's
+    frame along its z, and the fingers stand out of the palm along +z either side of the tcp:
+    tcp z is the approach axis, y the direction the fingers close along, x their width."""
+
+    palm_z: float  # the palm's face, behind the tcp (negative)
+    tip_z: float  # the fingers' tips, ahead of it
+    gap_m: float  # between the fingers' inner faces
+    pad_width_m: float  # of a finger, across the closing direction (along x)
+
+    @property
+    def depth_m(self) -> float:
+        """How far the fingers reach out of the palm."""
+        return self.tip_z - self.palm_z
+
+
+@cache
+def jaws() -> Jaws:
+    """The jaws as the URDF draws them: the palm is GRIPPER_LINK's box on its axis, the fingers
+    its boxes off it."""
+    tcp = urdf_joints()["tcp_joint"]
+    if tcp.parent != GRIPPER_LINK or tcp.rpy != (0.0, 0.0, 0.0) or tcp.xyz[:2] != (0.0, 0.0):
+        raise ValueError("the tcp must sit on the gripper link's z axis, unturned")
+    boxes = collision_boxes(GRIPPER_LINK)
+    palm = next(b for b in boxes if b.xyz[1] == 0.0)
+    fingers = [b for b in boxes if b.xyz[1] != 0.0]
+    inner = min(abs(f.xyz[1]) - f.size[1] / 2 for f in fingers)
+    return Jaws(palm_z=palm.xyz[2] + palm.size[2] / 2 - tcp.xyz[2],
+                tip_z=min(f.xyz[2] + f.size[2] / 2 for f in fingers) - tcp.xyz[2],
+                gap_m=2 * inner, pad_width_m=min(f.size[0] for f in fingers))
 
 
 def bin_box() -> UrdfBox:

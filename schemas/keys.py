@@ -138,6 +138,11 @@ class Keys:
         return self.of("sim", "evaluation", "ground_truth")
 
     @property
+    def contacts_truth(self) -> str:
+        """Evaluation only: every contact of the robot (Contacts), sensed or not."""
+        return self.of("sim", "evaluation", "contacts")
+
+    @property
     def camera_truth(self) -> str:
         """Evaluation only: the true camera (CameraTruth) of every capture reply."""
         return self.of("sim", "evaluation", "camera_truth")

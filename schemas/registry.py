@@ -43,6 +43,7 @@ def _by_subject() -> dict[tuple[str, str], type[BaseModel]]:
         k.gripper: sim.GripperRequest,
         k.ground_truth: sim.GroundTruth,
         k.camera_truth: sim.CameraTruth,
+        k.contacts_truth: sim.Contacts,
         k.calibration_board: sim.CalibrationBoardRequest,
         k.cmd_vel: sim.BaseCommand,
         k.path: navigation.Path,

@@ -231,9 +231,16 @@ class Contact(Strict):
     blocked: bool = Field(default=False,
                           description="The base was stopped here: the simulator refused its "
                                       "step into body_b (a trunk, an obstacle or the map edge)")
+    kind: str = Field(default="", description="What body_b is: wood (a trunk, a branch), an "
+                                              "obstacle's kind (post, crate), fruit, foliage, "
+                                              "or edge (the map's)")
 
 
 class Contacts(Message):
+    """On `sim/contacts`: what the base's bumper felt (`blocked`), all a robot can sense. On the
+    evaluation key `sim/evaluation/contacts`: every contact of the robot's links with wood,
+    obstacles, fruit and foliage too, which the robot has no sensor for (for the judge alone)."""
+
     sim_time: float
     contacts: list[Contact]
 

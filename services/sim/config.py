@@ -120,7 +120,22 @@ class SimConfig(Strict):
         default="none", description="Fruits sway on their stems in seeded gusts "
                                     "(services/sim/wind.py; the levels in docs/simulation.md); the "
                                     "motion shows only in images and on the evaluation key")
-    grasp_radius_m: float = Field(default=0.03, gt=0)
+    # The jaws' closing volume (services/sim/fruits.py): along the approach axis the fingers'
+    # depth, from the palm's face to the tips (description.jaws(): 0.05 m); across it this share
+    # of the fruit's radius. Why 0.5: a finger is 0.02 m wide across the closing direction and
+    # squeezes the fruit on its equator only while the centre is within 0.01 m of the fingers'
+    # mid-plane; farther off, a finger's edge presses at a tilt asin((d - 0.01) / r) and the
+    # fruit slips out once that tilt passes the friction angle, atan 0.3 = 17 degrees for waxy
+    # skin on bare fingers (sin 0.29). For the largest fruit (r 0.05 m, the world generator's)
+    # that allows d <= 0.01 + 0.29 r = 0.49 r: one share for every fruit, the largest's.
+    jaw_centring_share: float = Field(
+        default=0.5, gt=0, le=1,
+        description="A grasp holds a fruit whose centre is within this share of its radius "
+                    "of the approach axis (and between the palm and the fingers' tips along it)")
+    push_drop_m: float = Field(
+        default=0.02, gt=0,
+        description="A fruit on the tree pushed this far from where it hangs by the robot "
+                    "(not by the wind) breaks off and falls")
     arm_accel_limit: float = Field(default=ARM_MAX_ACCEL, gt=0,
                                    description="rad/s^2, every joint")
     reuse_still_sensing: bool = Field(

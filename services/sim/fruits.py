@@ -1,13 +1,20 @@
 """The fruits' life: on the tree, in the gripper (following the tcp), harvested into the bin
-(riding on the base) or dropped on the ground."""
+(riding on the base) or dropped on the ground.
+
+The gripper holds a fruit only where its jaws can close on it: the fruit's centre between the
+palm's face and the fingers' tips along the approach axis (tcp z), and within a share of its
+radius of that axis (SimConfig.jaw_centring_share says why 0.5). The same volume, open ahead of
+the palm, is the jaws' mouth: a fruit there is the one the fingers pass either side of, not one
+they push (the URDF draws the fingers as they close, narrower than a fruit).
+"""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from description import UrdfBox
+from description import Jaws, UrdfBox
 from schemas.world import Fruit
 from services.sim.frames import Transform
 
@@ -22,6 +29,8 @@ class TrackedFruit:
     state: str = "on_tree"
     carrier: str | None = None  # the link it rides on
     offset: np.ndarray | None = None  # its centre in the carrier's frame
+    # how far the robot has pushed it from where it hangs (on the tree; the wind sways it more)
+    pushed: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
 
 @dataclass(frozen=True)
@@ -41,31 +50,61 @@ def above_bin(point_in_bin: np.ndarray, box: UrdfBox) -> bool:
                 and rim <= local[2] <= rim + BIN_DROP_HEIGHT_M)
 
 
+@dataclass(frozen=True)
+class JawVolume:
+    """Where the jaws close on a fruit, in the tcp frame."""
+
+    jaws: Jaws
+    share: float  # of the fruit's radius, across the approach axis
+
+    def misses(self, in_tcp: np.ndarray, radius: float) -> str:
+        """Why a fruit whose centre is at `in_tcp` is not between the closed jaws ('' if it
+        is)."""
+        across, along = float(np.hypot(in_tcp[0], in_tcp[1])), float(in_tcp[2])
+        if across > self.share * radius:
+            return (f"{across:.3f} m off the approach axis (the jaws hold within "
+                    f"{self.share * radius:.3f} m)")
+        if not self.jaws.palm_z <= along <= self.jaws.tip_z:
+            return (f"{along:+.3f} m along the approach axis (the fingers reach "
+                    f"{self.jaws.palm_z:+.3f} to {self.jaws.tip_z:+.3f} m)")
+        return ""
+
+    def in_mouth(self, in_tcp: np.ndarray, radius: float) -> bool:
+        """Whether the open fingers pass either side of it: ahead of the palm, on the axis."""
+        return (float(np.hypot(in_tcp[0], in_tcp[1])) <= self.share * radius
+                and float(in_tcp[2]) >= self.jaws.palm_z)
+
+
 class Fruits:
     def __init__(self, fruits: list[Fruit], bodies: dict[str, int]) -> None:
         self.items = {f.id: TrackedFruit(f, bodies[f.id], np.array(f.position)) for f in fruits}
         self.holding: str | None = None
 
-    def nearest_on_tree(self, point: np.ndarray) -> tuple[TrackedFruit, float] | None:
-        candidates = [f for f in self.items.values() if f.state == "on_tree"]
-        if not candidates:
-            return None
-        distances = [float(np.linalg.norm(f.position - point)) for f in candidates]
-        best = int(np.argmin(distances))
-        return candidates[best], distances[best]
+    def on_tree(self) -> list[TrackedFruit]:
+        return [f for f in self.items.values() if f.state == "on_tree"]
 
-    def grasp(self, tcp: Transform, tcp_link: str, radius: float) -> Outcome:
+    def grasp(self, tcp: Transform, tcp_link: str, volume: JawVolume) -> Outcome:
         if self.holding is not None:
             return Outcome(False, self.holding, f"already holding {self.holding}",
                            "the gripper already holds something")
-        nearest = self.nearest_on_tree(tcp.translation)
-        if nearest is None or nearest[1] > radius:
-            why = ("no fruit left on the trees" if nearest is None else
-                   f"nearest fruit {nearest[0].fruit.id} is {nearest[1]:.3f} m from the tcp "
-                   f"(grasp radius {radius:.3f} m)")
+        candidates = self.on_tree()
+        if not candidates:
+            return Outcome(False, None, "no fruit left on the trees", "the gripper closed on "
+                           "nothing")
+        to_tcp = tcp.inverse()
+        local = [to_tcp.apply(f.position) for f in candidates]
+        nearest = int(np.argmin([np.linalg.norm(p) for p in local]))
+        held = [i for i, p in enumerate(local)
+                if not volume.misses(p, candidates[i].fruit.radius)]
+        if not held:
+            fruit = candidates[nearest]
+            why = (f"nearest fruit {fruit.fruit.id} is "
+                   f"{volume.misses(local[nearest], fruit.fruit.radius)}")
             return Outcome(False, None, why, "the gripper closed on nothing")
-        fruit = nearest[0]
-        self._carry(fruit, "in_gripper", tcp_link, tcp.inverse().apply(fruit.position))
+        best = min(held, key=lambda i: float(np.hypot(local[i][0], local[i][1])))
+        fruit = candidates[best]
+        # closing, the fingers bring its centre onto their mid-plane: it rides there
+        self._carry(fruit, "in_gripper", tcp_link, local[best] * np.array([1.0, 0.0, 1.0]))
         self.holding = fruit.fruit.id
         return Outcome(True, self.holding, f"grasped {fruit.fruit.id}", "holding")
 
@@ -81,10 +120,15 @@ class Fruits:
                              + fruit.fruit.radius])
             self._carry(fruit, "harvested", bin_link, rest)
             return Outcome(True, None, f"{fruit.fruit.id} harvested", "released")
-        fruit.state, fruit.carrier, fruit.offset = "dropped", None, None
-        fruit.position = np.array([fruit.position[0], fruit.position[1], fruit.fruit.radius])
+        self.drop(fruit)
         return Outcome(True, None, f"{fruit.fruit.id} dropped: the tcp was not above the bin",
                        "released")
+
+    @staticmethod
+    def drop(fruit: TrackedFruit) -> None:
+        """Onto the ground below where it is."""
+        fruit.state, fruit.carrier, fruit.offset = "dropped", None, None
+        fruit.position = np.array([fruit.position[0], fruit.position[1], fruit.fruit.radius])
 
     def follow(self, carriers: dict[str, Transform]) -> list[TrackedFruit]:
         """Move every carried fruit with its carrier; returns the fruits whose body must move."""

@@ -264,8 +264,11 @@ class SimService:
         if transforms:
             publish(keys.tf, FrameTransforms, express=False, transforms=transforms)
         contacts = sim.contacts()
-        if contacts:
-            publish(keys.contacts, Contacts, sim_time=sim.time, contacts=contacts)
+        if contacts:  # the judge's; the fleet's are those the bumper felt
+            publish(keys.contacts_truth, Contacts, sim_time=sim.time, contacts=contacts)
+        sensed = [c for c in contacts if c.blocked]
+        if sensed:
+            publish(keys.contacts, Contacts, sim_time=sim.time, contacts=sensed)
 
     def _on_loop(self, work: Callable[[], T]) -> T:
         """Run `work` on the loop's thread; a query that cannot be served gets an error reply."""

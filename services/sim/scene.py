@@ -36,6 +36,7 @@ GROUND_MARGIN_M = 5.0
 GROUND_THICKNESS_M = 0.02
 BACKDROP_DISTANCE_M = 4.0  # beyond each lane's outer bound
 BACKDROP_HEIGHT_M = 6.0
+WOOD = "wood"  # a trunk's or a branch's kind
 
 
 @dataclass(frozen=True)
@@ -70,6 +71,10 @@ class Scene:
 
     names: dict[int, str] = field(default_factory=dict)
     solids: set[int] = field(default_factory=set)
+    # what each solid is, for the judge's count of collisions: wood (trunks, branches) or the
+    # obstacle's kind (post, crate)
+    kinds: dict[int, str] = field(default_factory=dict)
+    leaves: list[int] = field(default_factory=list)  # in the order of `spheres`
     fruits: dict[str, int] = field(default_factory=dict)
     appearance: Appearance | None = None
     spheres: list[Sphere] = field(default_factory=list)
@@ -172,12 +177,14 @@ class SceneBuilder:
         trunk = _cylinder(self.client, (*t.position, t.height / 2), t.radius, t.height,
                           (0, 0, 0, 1), self.look.bark)
         self._add(trunk, f"{tree.id}/trunk", SOLID)
+        self.scene.kinds[trunk] = WOOD
         self.scene.cylinders.append(Cylinder((*t.position, 0.0), (*t.position, t.height), t.radius))
         for i, branch in enumerate(tree.branches):
             self._branch(branch, f"{tree.id}/branch_{i}")
         for i, leaf in enumerate(tree.foliage):
-            self._add(_sphere(self.client, leaf.center, leaf.radius, next(self._leaves)),
-                      f"{tree.id}/leaf_{i}", SOFT)
+            self.scene.leaves.append(self._add(
+                _sphere(self.client, leaf.center, leaf.radius, next(self._leaves)),
+                f"{tree.id}/leaf_{i}", SOFT))
             self.scene.spheres.append(Sphere(leaf.center, leaf.radius))
 
     def _branch(self, branch: Branch, name: str) -> None:
@@ -189,6 +196,7 @@ class SceneBuilder:
         body = _cylinder(self.client, (start + end) / 2, branch.radius, length, z_to(axis),
                          self.look.bark)
         self._add(body, name, SOLID)
+        self.scene.kinds[body] = WOOD
         self.scene.cylinders.append(Cylinder(branch.start, branch.end, branch.radius))
 
     def _fruit(self, fruit: Fruit, folder: Path) -> None:
@@ -203,6 +211,7 @@ class SceneBuilder:
     def _obstacle(self, obstacle: Obstacle) -> None:
         body = _box(self.client, obstacle.center, obstacle.size, obstacle.yaw, OBSTACLE)
         self._add(body, obstacle.id, SOLID)
+        self.scene.kinds[body] = obstacle.kind
         half = (obstacle.size[0] / 2, obstacle.size[1] / 2, obstacle.size[2] / 2)
         self.scene.boxes.append(Box(obstacle.center, half, obstacle.yaw))
 

@@ -26,19 +26,22 @@ from services.sim.clearance import ContactClearance, RobotReach
 from services.sim.config import SimConfig
 from services.sim.drive import DiffDrive, WheelOdometry
 from services.sim.frames import Transform
-from services.sim.fruits import Fruits, Outcome
+from services.sim.fruits import Fruits, JawVolume, Outcome, TrackedFruit
 from services.sim.lens import Lens, draw_truth
 from services.sim.lidar import LidarCaster, Scan
 from services.sim.persist import FruitState, ParentId, SimState, WorldId
 from services.sim.robot import Robot
-from services.sim.scene import SceneBuilder, checkerboard
+from services.sim.scene import WOOD, SceneBuilder, checkerboard
+from services.sim.touch import SoftTouch, Spheres
 from services.sim.trajectory import Trajectory, build_trajectory
-from services.sim.wind import wind_for
+from services.sim.wind import LEVELS, wind_for
 from worldmap.footprint import Contact as FootprintContact
+from worldmap.grid import MAP_EDGE
 
 log = logging.getLogger(__name__)
 # beyond Bullet's AABB margins (0.04 m): a solid no nearer cannot touch the robot
 CONTACT_SEARCH_M = 0.1
+FRUIT, FOLIAGE = "fruit", "foliage"  # contacts' kinds besides the solids' (scene.kinds)
 
 
 @dataclass
@@ -95,6 +98,19 @@ class Simulator:
             RobotReach(self.client, self.robot.body, self.robot.arm_indices),
             np.array([self.client.getAABB(body) for body in sorted(self.scene.solids)]))
         self.bin_box = description.bin_box()
+        self._jaws = JawVolume(description.jaws(), config.jaw_centring_share)
+        self._gripper_link = self.robot.links[description.GRIPPER_LINK]
+        self._soft = SoftTouch(
+            self._clearance.reach,
+            Spheres.of(self.scene.leaves, [s.centre for s in self.scene.spheres],
+                       [s.radius for s in self.scene.spheres]),
+            Spheres.of([self.scene.fruits[f.id] for f in world.fruits],
+                       [f.position for f in world.fruits], [f.radius for f in world.fruits]),
+            self._fruit_reach_m())
+        # what the bumper's names are (bumper.py), for the judge
+        self._bumped_kinds = {f"{t.id}'s trunk": WOOD for t in world.trees} | {
+            f"obstacle {o.id}": o.kind for o in world.obstacles} | {MAP_EDGE: "edge"}
+        self._soft_contacts: list[Contact] = []  # the fruits and leaves the robot touches now
         self.time = 0.0
         self.arm_motion: ArmMotion | None = None
         self.arm_velocities = np.zeros(len(self.robot.arm_indices))
@@ -120,6 +136,14 @@ class Simulator:
             self.scene_version += 1
             self._carried_placed = False
         self.time += dt
+        if self.drive.moving or arm_moved:
+            self._press()
+
+    def _fruit_reach_m(self) -> float:
+        """How far from where it hangs a fruit on the tree can be: the wind's sway (and the
+        rise it brings, well under 1 cm), and the robot's pushes short of a fall."""
+        sway = 0.0 if self.config.wind == "none" else LEVELS[self.config.wind].amplitude_m
+        return sway + 0.01 + self.config.push_drop_m
 
     def _bump(self, hit: FootprintContact | None) -> None:
         """Keep `base_contact` up to date after a drive step that was refused (`hit`) or not."""
@@ -182,7 +206,7 @@ class Simulator:
         moved = self.wind.displacement(self.time)
         for fruit, offset in zip(self.fruits.items.values(), moved, strict=True):
             if fruit.state == "on_tree":
-                fruit.position = np.array(fruit.fruit.position) + offset
+                fruit.position = np.array(fruit.fruit.position) + offset + fruit.pushed
                 self.client.resetBasePositionAndOrientation(fruit.body, fruit.position.tolist(),
                                                             [0, 0, 0, 1])
 
@@ -271,16 +295,20 @@ class Simulator:
         return True
 
     def contacts(self) -> list[Contact]:
-        """Robot links touching trunks, branches or obstacles, and what the base was stopped at
-        (`blocked`: a trunk, an obstacle or the map edge) while it is still there."""
+        """Robot links touching trunks, branches, obstacles, fruits or leaves, and what the base
+        was stopped at (`blocked`: a trunk, an obstacle or the map edge) while it is still
+        there; each with its kind (scene.kinds, FRUIT, FOLIAGE or edge). Only `blocked` ones
+        are sensed (the bumper): the rest is for the judge."""
         found = []
         if self.base_contact is not None:
             hit = self.base_contact
             found.append(Contact(body_a=description.BASE_FRAME, body_b=hit.what,
                                  position=Vector3(x=hit.x, y=hit.y,
                                                   z=description.BASE_LINK_HEIGHT),
-                                 normal_force=0.0, penetration_m=0.0, blocked=True))
-        return found + self._unless_still("contacts", self._link_contacts)
+                                 normal_force=0.0, penetration_m=0.0, blocked=True,
+                                 kind=self._bumped_kinds.get(hit.what, "")))
+        return (found + self._unless_still("contacts", self._link_contacts)
+                + self._soft_contacts)
 
     @property
     def contact_queries(self) -> int:
@@ -303,12 +331,14 @@ class Simulator:
         for other in self._solids_near_robot(base, arm):
             for point in self.client.getClosestPoints(bodyA=self.robot.body, bodyB=other,
                                                       distance=0.0):
-                found.append(Contact(body_a=self.robot.link_names[point[3]],
-                                     body_b=self.scene.names[other],
-                                     position=Vector3(x=point[6][0], y=point[6][1],
-                                                      z=point[6][2]),
-                                     normal_force=0.0, penetration_m=max(0.0, -point[8])))
+                found.append(self._contact(point, other, self.scene.kinds[other]))
         return found
+
+    def _contact(self, point: tuple, other: int, kind: str) -> Contact:
+        """A PyBullet closest point of the robot and `other` as a Contact."""
+        return Contact(body_a=self.robot.link_names[point[3]], body_b=self.scene.names[other],
+                       position=Vector3(x=point[6][0], y=point[6][1], z=point[6][2]),
+                       normal_force=0.0, penetration_m=max(0.0, -point[8]), kind=kind)
 
     def _solids_near_robot(self, base: Pose2D, arm: np.ndarray) -> list[int]:
         """The trunks, branches and obstacles whose bounds are within CONTACT_SEARCH_M of the
@@ -321,11 +351,63 @@ class Simulator:
         near = self.client.getOverlappingObjects(low.tolist(), high.tolist()) or ()
         return sorted({body for body, _ in near if body in self.scene.solids})
 
+    # --- fruits and leaves pressed into
+    def _press(self) -> None:
+        """After a step that moved the robot: the fruits and leaves its links touch (kept for
+        `contacts`), and every fruit on a tree pushed out of the link it presses into, by the
+        depth along the contact's normal; one pushed `push_drop_m` from where it hangs falls.
+        The fruit in the jaws' mouth is the one being grasped: the open fingers pass either
+        side of it, so the gripper link neither touches nor pushes it."""
+        base, arm = self.robot.base, self.robot.arm_positions()
+        if not self._soft.clearance.must_query(base, arm):
+            self._soft_contacts = []
+            return
+        self.robot.sync()
+        self._sway_fruits()
+        boxes = np.array([self.client.getAABB(self.robot.body, link)
+                          for link in self._clearance.reach.links])
+        self._soft.clearance.queried(base, arm, boxes)
+        on_tree = {f.body: f for f in self.fruits.on_tree()}
+        leaves, fruits = self._soft.near(boxes, Spheres.of(
+            list(on_tree), [f.position for f in on_tree.values()],
+            [f.fruit.radius for f in on_tree.values()]))
+        found = [self._contact(point, leaf, FOLIAGE) for leaf in leaves.tolist()
+                 for point in self.client.getClosestPoints(self.robot.body, leaf, 0.0)]
+        to_tcp = (Transform.from_pose(*self.robot.link_pose(description.TOOL_FRAME)).inverse()
+                  if len(fruits) else None)
+        for body in fruits.tolist():
+            fruit = on_tree[body]
+            points = self.client.getClosestPoints(self.robot.body, body, 0.0)
+            if to_tcp is not None and self._jaws.in_mouth(to_tcp.apply(fruit.position),
+                                                          fruit.fruit.radius):
+                points = [p for p in points if p[3] != self._gripper_link]
+            found += [self._contact(point, body, FRUIT) for point in points]
+            if points:
+                self._push(fruit, min(points, key=lambda p: p[8]))
+        self._soft_contacts = found
+
+    def _push(self, fruit: TrackedFruit, deepest: tuple) -> None:
+        """Out of the link by the depth of its deepest point (the normal points from the fruit
+        to the robot); a fall once it is `push_drop_m` from where it hangs."""
+        if deepest[8] >= 0:
+            return
+        step = np.array(deepest[7]) * deepest[8]
+        fruit.pushed = fruit.pushed + step
+        fruit.position = fruit.position + step
+        if np.linalg.norm(fruit.pushed) > self.config.push_drop_m:
+            log.info("sim %.2f s: %s knocked off its tree by %s", self.time, fruit.fruit.id,
+                     self.robot.link_names[deepest[3]])
+            self.fruits.drop(fruit)
+        self.client.resetBasePositionAndOrientation(fruit.body, fruit.position.tolist(),
+                                                    [0, 0, 0, 1])
+        self._fruits_version += 1
+
     # --- gripper
     def grasp(self) -> Outcome:
         self.place_bodies()
         tcp = Transform.from_pose(*self.robot.link_pose(description.TOOL_FRAME))
-        outcome = self.fruits.grasp(tcp, description.TOOL_FRAME, self.config.grasp_radius_m)
+        outcome = self.fruits.grasp(tcp, description.TOOL_FRAME, self._jaws)
+        self._soft_contacts = [c for c in self._soft_contacts if c.body_b != outcome.holding]
         self._fruits_version += 1
         self.scene_version += 1
         return outcome
@@ -379,9 +461,14 @@ class Simulator:
         self.robot.set_base(state.base_pose)
         self.robot.set_arm(state.arm_positions)
         self.fruits.holding = None
-        for fruit_id, fruit in self.fruits.items.items():
+        # where the wind had each fruit when it was saved: the rest of its offset, the robot's
+        swayed = (self.wind.displacement(state.sim_time) if self.wind is not None
+                  else np.zeros((len(self.fruits.items), 3)))
+        for (fruit_id, fruit), sway in zip(self.fruits.items.items(), swayed, strict=True):
             s = saved[fruit_id]
             fruit.state, fruit.position, fruit.carrier = s.state, np.array(s.position), s.carrier
+            fruit.pushed = (fruit.position - fruit.fruit.position - sway if s.state == "on_tree"
+                            else np.zeros(3))
             fruit.offset = None if s.offset is None else np.array(s.offset)
             if s.state == "in_gripper":
                 self.fruits.holding = fruit_id
@@ -390,6 +477,7 @@ class Simulator:
         self._place_carried_fruits()
         self._carried_placed = True
         self._swayed_at = None
+        self._soft_contacts = []
         for name, rng in (("odometry", self._odometry_rng),
                           ("localization", self._localization_rng)):
             if name in state.rng:

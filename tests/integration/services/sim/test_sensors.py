@@ -91,10 +91,11 @@ def _fruit_at_tcp(sim_world_maker, offset=(0.0, 0.0, 0.0)) -> Simulator:
     return sim_world_maker(one_tree_world(fruits=[fruit]))
 
 
-def test_grasp_fails_beyond_the_radius_and_says_how_far(make_sim) -> None:
+def test_grasp_fails_beyond_the_fingers_and_says_how_far(make_sim) -> None:
     sim = _fruit_at_tcp(make_sim, offset=(0.0, 0.0, 0.05))
     outcome = sim.grasp()
-    assert not outcome.ok and "apple" in outcome.reason and "0.050 m" in outcome.reason
+    assert not outcome.ok and "apple" in outcome.reason and "+0.050 m" in outcome.reason
+    assert "apple" not in outcome.public
     assert sim.fruits.items["apple"].state == "on_tree"
 
 
@@ -108,7 +109,8 @@ def test_grasped_fruit_follows_the_tcp_and_drops_off_the_bin(make_sim) -> None:
     sim.place_bodies()  # PyBullet is read here directly, as a render would read it
     tcp = Transform.from_pose(*sim.robot.link_pose(description.TOOL_FRAME))
     body_position, _ = sim.client.getBasePositionAndOrientation(sim.scene.fruits["apple"])
-    np.testing.assert_allclose(body_position, tcp.apply((0.0, 0.01, 0.01)), atol=1e-6)
+    # the fingers closed along tcp y: it rides on their mid-plane
+    np.testing.assert_allclose(body_position, tcp.apply((0.0, 0.0, 0.01)), atol=1e-6)
     outcome = sim.release()
     apple = sim.fruits.items["apple"]
     assert outcome.ok and apple.state == "dropped" and apple.position[2] == pytest.approx(0.04)
