@@ -1,6 +1,7 @@
 """The judge of a mission in simulation: the fruits' truth before and after it (the simulator's
 evaluation channel) and the grasp oracle make the report's harvested, success, precision and
-recall. Attached only where that channel exists: `orchard demo`, which starts the simulator, and
+recall; the robot's contacts on the same channel, its collisions and foliage contacts.
+Attached only where that channel exists: `orchard demo`, which starts the simulator, and
 `orchard run --judge`. A robot in an orchard has no such channel, and `orchard run` there
 reports what the robot itself believes, without waiting for one."""
 
@@ -8,14 +9,27 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
-from evaluation.fruit_truth import BeforeAfter, FruitTruthWatch, load_fruits, save_fruits
+from evaluation.contact_events import ContactEvent, ContactEvents
+from evaluation.fruit_truth import FruitTruthWatch, load_fruits, save_fruits
 from fabric.node import Node
 from schemas.mission import MissionGoal, MissionResult
+from schemas.sim import Contacts, FruitTruth
 from schemas.world import World
 
 TRUTH_BEFORE_FILE = "mission-truth-before.json"  # the fruits at a mission's start
+
+
+@dataclass(frozen=True)
+class MissionTruth:
+    """What the judge saw of a harvest: the fruits before and after it, the robot's contacts
+    (those of this session: a resumed mission's before it are not counted)."""
+
+    before: list[FruitTruth]
+    after: list[FruitTruth]
+    contacts: list[ContactEvent]
 
 
 class Judge:
@@ -25,6 +39,8 @@ class Judge:
 
     def __init__(self, node: Node, run_dir: Path | None) -> None:
         self._truth = FruitTruthWatch(node)
+        self._contacts = ContactEvents()
+        node.subscribe(node.keys.contacts_truth, Contacts, self._contacts.add)
         self._path = None if run_dir is None else Path(run_dir) / TRUTH_BEFORE_FILE
         self._before = None
 
@@ -38,18 +54,18 @@ class Judge:
         if self._path is not None and self._before is not None:
             save_fruits(self._path, self._before)
 
-    def ended(self, result: MissionResult) -> BeforeAfter | None:
+    def ended(self, result: MissionResult) -> MissionTruth | None:
         if self._before is None or result.kind != "harvest":
             return None
         after = self._truth.after(time.monotonic())
-        return (self._before, after) if after else None
+        return MissionTruth(self._before, after, self._contacts.events()) if after else None
 
 
 def judging(run_dir: Path | None) -> Callable[[Node], Judge]:
     return lambda node: Judge(node, run_dir)
 
 
-def judged_report(report: dict, result: MissionResult, truth: BeforeAfter | None,
+def judged_report(report: dict, result: MissionResult, truth: MissionTruth | None,
                   world: World | None = None,
                   oracle: Callable[[str], set[str]] | None = None) -> dict:
     """The robot's report with the judge's figures added (a harvest with its truth);
@@ -61,7 +77,7 @@ def judged_report(report: dict, result: MissionResult, truth: BeforeAfter | None
 
     if oracle is None and world is not None:
         oracle = grasp_oracle(world)
-    judged = harvest_report(result, *truth, oracle)
+    judged = harvest_report(result, truth.before, truth.after, oracle, truth.contacts)
     report = report | {k: v for k, v in judged.items() if k != "sim_seconds"}
     report["mission_seconds"] = judged["sim_seconds"]
     return report

@@ -17,8 +17,6 @@ from schemas.sim import FruitTruth, GroundTruth
 from schemas.world import World, load_world
 
 TRUTH_WAIT_S = 5.0
-# the fruits before a harvest and after it: what the report is judged on
-BeforeAfter = tuple[list[FruitTruth], list[FruitTruth]]
 
 
 class FruitTruthWatch:

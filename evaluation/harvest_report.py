@@ -11,6 +11,14 @@ CLI alone) against what the robot decided and believed.
   collision-free grasp of its true centre exists from the stop the robot reached (the pick's
   own IK and collision model, on the truth);
 - `hi_outcome_spearman`: the rank correlation of each attempted fruit's HI and its outcome;
+- `dropped`: fruits on the ground at the end, whatever put them there: knocked off a tree by the
+  robot (a link pushed it more than 2 cm from where it hangs) or released by the gripper away
+  from the bin; per tree too;
+- with the robot's contacts (`evaluation/contact_events.py`, the simulator's evaluation channel):
+  `collisions`, the contact events of a robot link with wood (trunks, branches), a post or a
+  crate; `foliage_contacts`, those with leaves; `fruit_contacts`, those with fruits on the
+  trees; `contacts`, every event (link, body, kind, first and last sim time, deepest
+  penetration). Without them (no channel) the first three are None and `contacts` empty;
 - `decisions`: every fruit the robot decided on, stop by stop, with its map indices (RI, MI,
   HI, CRS) where it stood, whether it was attempted, the true fruit it was and whether that
   ended in the bin, and the mission seconds it cost: what the experiments' Tables 1 and 2
@@ -26,6 +34,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from evaluation.contact_events import ContactEvent, contact_figures
 from fabric.service import lowest_priority_for_this_thread
 from schemas.harvest import FruitOutcome
 from schemas.mission import MissionResult
@@ -40,13 +49,18 @@ PAPER_TABLE_3 = {  # section 5.4, Table 3
 
 
 def harvest_report(result: MissionResult, before: list[FruitTruth], after: list[FruitTruth],
-                   feasible: Callable[[str], set[str]] | None = None) -> dict:
+                   feasible: Callable[[str], set[str]] | None = None,
+                   contacts: list[ContactEvent] | None = None) -> dict:
     """The report of `result` from the fruits' truth before the mission (where they hung) and
     after it (where they ended); `feasible(tree_id)` gives the true fruits of a tree that could
-    be harvested from its nominal stop (None: recall not computed)."""
+    be harvested from its nominal stop (None: recall not computed); `contacts`, the robot's
+    contact events (None: not heard)."""
     ended = {f.id: f.state for f in after}
     truth = [f.model_copy(update={"state": ended.get(f.id, f.state)}) for f in before]
     report = _figures(result, truth, None, feasible)
+    report |= (contact_figures(contacts) if contacts is not None else
+               {"collisions": None, "foliage_contacts": None, "fruit_contacts": None,
+                "contacts": []})
     trees = sorted({f.tree_id for f in truth})
     report["per_tree"] = {tree: _figures(result, truth, tree, feasible) for tree in trees}
     report["decisions"] = _decisions(result, truth)
@@ -74,6 +88,7 @@ def _figures(result: MissionResult, truth: list[FruitTruth], tree: str | None,
     figures = {
         "fruits": len(fruits), "detected": len(seen), "attempts": len(attempts),
         "harvested": len(in_bin), "failed_attempts": len(attempts) - len(succeeded),
+        "dropped": sum(f.state == "dropped" for f in fruits),
         "success_rate": round(len(in_bin) / count, 4),
         "error_rate": round((len(attempts) - len(succeeded)) / count, 4),
         "precision": round(len(succeeded) / len(attempts), 4) if attempts else None,

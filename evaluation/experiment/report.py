@@ -172,17 +172,21 @@ def _table3_section(rows: list[dict], paired: list[dict]) -> list[str]:
     if not rows:
         return []
     lines = ["", "## Table 3: basic, rm, irm", "",
-             "Real missions; `lane` is the paper's protocol. Recall as the harvest report "
-             "defines it (docs/experiments.md).", "",
+             "Real missions; `lane` is the paper's protocol. Recall, collisions (contact "
+             "events with wood, posts, crates), dropped and foliage (contact events) as the "
+             "harvest report defines them (docs/experiments.md).", "",
              "| system | sides | worlds | harvested | success % | failed attempts | precision % "
-             "| recall % | mission s | wall s | paper |", "|---" * 11 + "|"]
+             "| recall % | collisions | dropped | foliage | mission s | wall s | paper |",
+             "|---" * 14 + "|"]
     for r in rows:
         missing = f" ({r['missing']} missing)" if r["missing"] else ""
         lines.append(
             f"| {r['system']} | {r['sides']} | {r['worlds']}{missing} | "
             f"{mean_of(r, 'harvested').text()} | {_pct(r, 'success_rate')} | "
             f"{mean_of(r, 'failed_attempts').text()} | {_pct(r, 'precision')} | "
-            f"{_pct(r, 'recall')} | {mean_of(r, 'mission_seconds').text(digits=0)} | "
+            f"{_pct(r, 'recall')} | {mean_of(r, 'collisions').text()} | "
+            f"{mean_of(r, 'dropped').text()} | {mean_of(r, 'foliage_contacts').text()} | "
+            f"{mean_of(r, 'mission_seconds').text(digits=0)} | "
             f"{mean_of(r, 'wall_seconds').text(digits=0)} | "
             f"{PAPER_TABLE3.get(r['system'], '') if r['sides'] == 'lane' else ''} |")
     if paired:

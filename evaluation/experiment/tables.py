@@ -26,7 +26,8 @@ from services.harvest.reach.criterion import MapCriterion, Weights
 ESTIMATE_METRICS = ("harvested", "success_rate", "failed_attempts", "error_rate", "precision",
                     "recall", "seconds")
 TABLE3_METRICS = ("harvested", "success_rate", "failed_attempts", "error_rate", "precision",
-                  "recall", "mission_seconds", "wall_seconds")
+                  "recall", "collisions", "dropped", "foliage_contacts", "mission_seconds",
+                  "wall_seconds")
 
 
 def table1_configurations(percentiles=PERCENTILES) -> list[Configuration]:

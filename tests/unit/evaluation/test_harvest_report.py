@@ -26,6 +26,7 @@ import pytest
 from scipy.stats import spearmanr
 
 import evaluation.harvest_report as report_module
+from evaluation.contact_events import ContactEvent
 from evaluation.harvest_report import (
     grasp_oracle,
     grasp_oracle_in_background,
@@ -90,6 +91,7 @@ def test_a_made_up_missions_figures_are_the_ones_worked_out_by_hand() -> None:
         "attempts": 6,  # a, b, ghost, c (at the station), e, f: c's skip is no attempt
         "harvested": 3,  # a, c, e in the bin; b, which the robot believes harvested, dropped
         "failed_attempts": 3,  # b, the ghost, f
+        "dropped": 1,  # b
         "success_rate": 0.4286,  # 3 harvested / 7 fruits
         "error_rate": 0.4286,  # 3 failed attempts / 7 fruits
         "precision": 0.5,  # 3 attempts whose fruit is in the bin / 6 attempts
@@ -101,10 +103,13 @@ def test_a_made_up_missions_figures_are_the_ones_worked_out_by_hand() -> None:
         # 17.5 and 13.5: rho = 13.5 / sqrt(17.5 * 13.5) = 0.87831
         "hi_outcome_spearman": 0.8783,
         "sim_seconds": 105.0,  # (30 + 20) + (10 + 5) + (25 + 15)
+        # no contacts heard: not counted
+        "collisions": None, "foliage_contacts": None, "fruit_contacts": None, "contacts": [],
     }
     assert per_tree == {
         "t1": {
             "fruits": 4, "detected": 3, "attempts": 4, "harvested": 2, "failed_attempts": 2,
+            "dropped": 1,  # b
             "success_rate": 0.5, "error_rate": 0.5,  # 2 / 4 each
             "precision": 0.5,  # a and c of a, b, the ghost, c
             "recall": 0.3333,  # of {a, b, d}, a alone from the nominal stop
@@ -115,6 +120,7 @@ def test_a_made_up_missions_figures_are_the_ones_worked_out_by_hand() -> None:
         },
         "t2": {
             "fruits": 3, "detected": 2, "attempts": 2, "harvested": 1, "failed_attempts": 1,
+            "dropped": 0,
             "success_rate": 0.3333, "error_rate": 0.3333,  # 1 / 3 each: g counts, unseen
             "precision": 0.5,  # e of e and f
             "recall": 0.5,  # of {e, f}, e
@@ -122,6 +128,31 @@ def test_a_made_up_missions_figures_are_the_ones_worked_out_by_hand() -> None:
             "sim_seconds": 40.0,  # 25 + 15
         },
     }
+
+
+def _event(link: str, body: str, kind: str, first: float) -> ContactEvent:
+    return ContactEvent(link, body, kind, first, first + 0.08, 0.01)
+
+
+def test_collisions_are_wood_post_and_crate_events_and_dropped_every_fruit_on_the_ground(
+        ) -> None:
+    events = [_event("link3", "t1/branch_0", "wood", 10.0),
+              _event("link6", "t1/branch_0", "wood", 10.0),  # another link: its own event
+              _event("base_link", "post1", "post", 20.0),
+              _event("link2", "crate1", "crate", 30.0),
+              _event("link6", "t1/leaf_3", "foliage", 11.0),
+              _event("link6", "t1/leaf_3", "foliage", 14.0),  # again, later
+              _event("link5", "d", "fruit", 12.0),
+              _event("base_link", "the map edge", "edge", 40.0)]  # a bump, not a body
+    after = [*AFTER_TRUTH, _truth("g", "dropped")]  # g knocked off, never attempted
+    report = harvest_report(MISSION, BEFORE, after, contacts=events)
+    assert (report["collisions"], report["foliage_contacts"], report["fruit_contacts"]) == (
+        4, 2, 1)
+    assert report["dropped"] == 2  # b released away from the bin, g knocked off
+    assert (report["per_tree"]["t1"]["dropped"], report["per_tree"]["t2"]["dropped"]) == (1, 1)
+    assert report["contacts"][0] == {"link": "link3", "body": "t1/branch_0", "kind": "wood",
+                                     "first_s": 10.0, "last_s": 10.08, "max_depth_m": 0.01}
+    assert len(report["contacts"]) == 8
 
 
 def test_every_decision_is_listed_with_its_true_fruit_and_whether_that_is_in_the_bin() -> None:

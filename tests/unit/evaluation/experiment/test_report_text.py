@@ -88,7 +88,9 @@ def _table3_row(system, sides, worlds, missing) -> dict:
     return {"system": system, "sides": sides, "worlds": worlds, "missing": missing,
             **_interval("harvested", 3.0, 2.0, 4.0), **_interval("success_rate", 0.3, 0.2, 0.4),
             **_interval("failed_attempts", 1.0), **_interval("precision", 1.0, 1.0, 1.0),
-            **_interval("recall", None), **_interval("mission_seconds", 55.0, 0.0, 110.0),
+            **_interval("recall", None), **_interval("collisions", 2.0, 1.0, 3.0),
+            **_interval("dropped", 0.5), **_interval("foliage_contacts", None),
+            **_interval("mission_seconds", 55.0, 0.0, 110.0),
             **_interval("wall_seconds", 35.0)}
 
 
@@ -103,14 +105,16 @@ def test_the_table3_section_line_by_line() -> None:
     rows = [_table3_row("rm", "lane", 2, 1), _table3_row("irm", "both", 1, 0)]
     head = [
         "", "## Table 3: basic, rm, irm", "",
-        "Real missions; `lane` is the paper's protocol. Recall as the harvest report "
-        "defines it (docs/experiments.md).", "",
+        "Real missions; `lane` is the paper's protocol. Recall, collisions (contact events "
+        "with wood, posts, crates), dropped and foliage (contact events) as the harvest report "
+        "defines them (docs/experiments.md).", "",
         "| system | sides | worlds | harvested | success % | failed attempts | precision % "
-        "| recall % | mission s | wall s | paper |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "| recall % | collisions | dropped | foliage | mission s | wall s | paper |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
         "| rm | lane | 2 (1 missing) | 3.0 ± 1.0 | 30.0 ± 10.0 | 1.0 | 100.0 ± 0.0 | - | "
-        "55 ± 55 | 35 | 58.0 %, 413.65 s, precision 1.00, recall 0.879 |",
-        "| irm | both | 1 | 3.0 ± 1.0 | 30.0 ± 10.0 | 1.0 | 100.0 ± 0.0 | - | 55 ± 55 | 35 |  |"]
+        "2.0 ± 1.0 | 0.5 | - | 55 ± 55 | 35 | 58.0 %, 413.65 s, precision 1.00, recall 0.879 |",
+        "| irm | both | 1 | 3.0 ± 1.0 | 30.0 ± 10.0 | 1.0 | 100.0 ± 0.0 | - | 2.0 ± 1.0 | 0.5 "
+        "| - | 55 ± 55 | 35 |  |"]
     assert _table3_section(rows, []) == head
     assert _table3_section(rows, PAIRED) == [
         *head, "", "Paired differences on the same worlds:", "",
