@@ -3,9 +3,10 @@
 
 The gripper holds a fruit only where its jaws can close on it: the fruit's centre between the
 palm's face and the fingers' tips along the approach axis (tcp z), and within a share of its
-radius of that axis (SimConfig.jaw_centring_share says why 0.5). The same volume, open ahead of
-the palm, is the jaws' mouth: a fruit there is the one the fingers pass either side of, not one
-they push (the URDF draws the fingers as they close, narrower than a fruit).
+radius of that axis (SimConfig.jaw_centring_share says why 0.5). The URDF draws the fingers
+closed, 6.6 cm apart, narrower than most fruit; on the way in they stand open, so a fruit whose
+centre is between them, ahead of the palm (the jaws' mouth), is one they pass either side of and
+may close on, not one they push.
 """
 
 from __future__ import annotations
@@ -69,9 +70,10 @@ class JawVolume:
                     f"{self.jaws.palm_z:+.3f} to {self.jaws.tip_z:+.3f} m)")
         return ""
 
-    def in_mouth(self, in_tcp: np.ndarray, radius: float) -> bool:
-        """Whether the open fingers pass either side of it: ahead of the palm, on the axis."""
-        return (float(np.hypot(in_tcp[0], in_tcp[1])) <= self.share * radius
+    def in_mouth(self, in_tcp: np.ndarray) -> bool:
+        """Whether the open fingers pass either side of a fruit whose centre is at `in_tcp`:
+        ahead of the palm's face, between the fingers' inner faces."""
+        return (abs(float(in_tcp[1])) <= self.jaws.gap_m / 2
                 and float(in_tcp[2]) >= self.jaws.palm_z)
 
 

@@ -378,8 +378,7 @@ class Simulator:
         for body in fruits.tolist():
             fruit = on_tree[body]
             points = self.client.getClosestPoints(self.robot.body, body, 0.0)
-            if to_tcp is not None and self._jaws.in_mouth(to_tcp.apply(fruit.position),
-                                                          fruit.fruit.radius):
+            if to_tcp is not None and self._jaws.in_mouth(to_tcp.apply(fruit.position)):
                 points = [p for p in points if p[3] != self._gripper_link]
             found += [self._contact(point, body, FRUIT) for point in points]
             if points:

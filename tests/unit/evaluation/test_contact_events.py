@@ -4,7 +4,7 @@ worked out by hand here:
     sim s   pairs in the message (depth, m)
     1.00    link6-branch 0.002
     1.04    link6-branch 0.005, link5-leaf 0
-    1.08    link6-branch 0.001 and 0.004 (two points)
+    1.08    link6-branch 0.006 and 0.001 (two points: the deeper counts)
     1.12    link5-leaf 0                       the branch's run ends: absent here
     1.16    link6-branch 0.003                 a new run; the leaf's ends
     2.00    base-post 0 (blocked)              nothing for 0.84 s before
@@ -13,7 +13,7 @@ worked out by hand here:
     1.50    base-post 0                        the clock went back (a restored simulator)
 
     event  link       body      kind     first  last   depth
-    1      link6      branch    wood     1.00   1.08   0.005
+    1      link6      branch    wood     1.00   1.08   0.006
     2      link5      leaf      foliage  1.04   1.04   0
     3      link5      leaf      foliage  1.12   1.12   0
     4      link6      branch    wood     1.16   1.16   0.003
@@ -50,7 +50,7 @@ def _message(t: float, *contacts: tuple[tuple[str, str, str], float]) -> Contact
 MESSAGES = [
     _message(1.00, (BRANCH, 0.002)),
     _message(1.04, (BRANCH, 0.005), (LEAF, 0.0)),
-    _message(1.08, (BRANCH, 0.001), (BRANCH, 0.004)),
+    _message(1.08, (BRANCH, 0.006), (BRANCH, 0.001)),
     _message(1.12, (LEAF, 0.0)),
     _message(1.16, (BRANCH, 0.003)),
     _message(2.00, (POST, 0.0)),
@@ -70,7 +70,7 @@ def test_a_run_of_messages_groups_into_the_events_worked_out_by_hand() -> None:
     for message in MESSAGES:
         events.add(message)
     assert events.events() == [
-        _event(BRANCH, 1.00, 1.08, 0.005),
+        _event(BRANCH, 1.00, 1.08, 0.006),
         _event(LEAF, 1.04, 1.04, 0.0),
         _event(LEAF, 1.12, 1.12, 0.0),
         _event(BRANCH, 1.16, 1.16, 0.003),

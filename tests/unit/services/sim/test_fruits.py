@@ -52,7 +52,8 @@ def test_the_closed_fingers_bring_the_fruit_onto_their_mid_plane() -> None:
     np.testing.assert_allclose(fruits.items["apple"].offset, (0.01, 0.0, 0.02))
 
 
-def test_the_mouth_is_the_volume_open_ahead_of_the_palm() -> None:
-    assert VOLUME.in_mouth(np.array([0.0, 0.0, 0.2]), RADIUS)  # ahead, on the axis
-    assert not VOLUME.in_mouth(np.array([0.0, 0.045, 0.0]), RADIUS)  # where a finger is
-    assert not VOLUME.in_mouth(np.array([0.0, 0.0, -0.03]), RADIUS)  # behind the palm
+def test_the_mouth_is_between_the_fingers_ahead_of_the_palm() -> None:
+    assert VOLUME.in_mouth(np.array([0.0, 0.0, 0.2]))  # ahead, on the axis
+    assert VOLUME.in_mouth(np.array([0.05, 0.032, 0.0]))  # off it, still between them
+    assert not VOLUME.in_mouth(np.array([0.0, 0.034, 0.0]))  # in a finger
+    assert not VOLUME.in_mouth(np.array([0.0, 0.0, -0.021]))  # behind the palm's face
