@@ -106,11 +106,14 @@ class Simulator:
                        [s.radius for s in self.scene.spheres]),
             Spheres.of([self.scene.fruits[f.id] for f in world.fruits],
                        [f.position for f in world.fruits], [f.radius for f in world.fruits]),
-            self._fruit_reach_m())
+            self._fruit_reach_m(), world.robot_start)
         # what the bumper's names are (bumper.py), for the judge
         self._bumped_kinds = {f"{t.id}'s trunk": WOOD for t in world.trees} | {
             f"obstacle {o.id}": o.kind for o in world.obstacles} | {MAP_EDGE: "edge"}
-        self._soft_contacts: list[Contact] = []  # the fruits and leaves the robot touches now
+        self._fruit_contacts: list[Contact] = []  # the fruits on the trees it touches now
+        # bound once: BulletClient binds its client id anew at every call, a third of the cost
+        # of the per-step queries of the links' bounds and the spheres they meet
+        self._aabb, self._closest = self.client.getAABB, self.client.getClosestPoints
         self.time = 0.0
         self.arm_motion: ArmMotion | None = None
         self.arm_velocities = np.zeros(len(self.robot.arm_indices))
@@ -308,7 +311,7 @@ class Simulator:
                                  normal_force=0.0, penetration_m=0.0, blocked=True,
                                  kind=self._bumped_kinds.get(hit.what, "")))
         return (found + self._unless_still("contacts", self._link_contacts)
-                + self._soft_contacts)
+                + self._unless_still("foliage", self._foliage_contacts) + self._fruit_contacts)
 
     @property
     def contact_queries(self) -> int:
@@ -343,8 +346,7 @@ class Simulator:
     def _solids_near_robot(self, base: Pose2D, arm: np.ndarray) -> list[int]:
         """The trunks, branches and obstacles whose bounds are within CONTACT_SEARCH_M of the
         robot's bounding box (a broadphase query), the robot synced at (base, arm)."""
-        boxes = np.array([self.client.getAABB(self.robot.body, link)
-                          for link in self._clearance.reach.links])  # those with shapes
+        boxes = self._link_boxes()
         self._clearance.queried(base, arm, boxes)
         low = boxes[:, 0].min(axis=0) - CONTACT_SEARCH_M
         high = boxes[:, 1].max(axis=0) + CONTACT_SEARCH_M
@@ -353,37 +355,58 @@ class Simulator:
 
     # --- fruits and leaves pressed into
     def _press(self) -> None:
-        """After a step that moved the robot: the fruits and leaves its links touch (kept for
-        `contacts`), and every fruit on a tree pushed out of the link it presses into, by the
-        depth along the contact's normal; one pushed `push_drop_m` from where it hangs falls.
-        The fruit in the jaws' mouth is the one being grasped: the open fingers pass either
-        side of it, so the gripper link neither touches nor pushes it."""
+        """After a step that moved the robot: the fruits on the trees its links touch (kept for
+        `contacts`), each pushed out of the link it presses into, by the depth along the
+        contact's normal; one pushed `push_drop_m` from where it hangs falls. A fruit in the
+        jaws' mouth is one the open fingers pass either side of: the gripper link neither
+        touches nor pushes it."""
         base, arm = self.robot.base, self.robot.arm_positions()
-        if not self._soft.clearance.must_query(base, arm):
-            self._soft_contacts = []
+        self._soft.local(base)
+        if not self._soft.fruit_clearance.must_query(base, arm):
+            self._fruit_contacts = []
             return
-        self.robot.sync()
         self._sway_fruits()
-        boxes = np.array([self.client.getAABB(self.robot.body, link)
-                          for link in self._clearance.reach.links])
-        self._soft.clearance.queried(base, arm, boxes)
-        on_tree = {f.body: f for f in self.fruits.on_tree()}
-        leaves, fruits = self._soft.near(boxes, Spheres.of(
-            list(on_tree), [f.position for f in on_tree.values()],
-            [f.fruit.radius for f in on_tree.values()]))
-        found = [self._contact(point, leaf, FOLIAGE) for leaf in leaves.tolist()
-                 for point in self.client.getClosestPoints(self.robot.body, leaf, 0.0)]
-        to_tcp = (Transform.from_pose(*self.robot.link_pose(description.TOOL_FRAME)).inverse()
-                  if len(fruits) else None)
-        for body in fruits.tolist():
-            fruit = on_tree[body]
-            points = self.client.getClosestPoints(self.robot.body, body, 0.0)
-            if to_tcp is not None and self._jaws.in_mouth(to_tcp.apply(fruit.position)):
-                points = [p for p in points if p[3] != self._gripper_link]
-            found += [self._contact(point, body, FRUIT) for point in points]
-            if points:
-                self._push(fruit, min(points, key=lambda p: p[8]))
-        self._soft_contacts = found
+        boxes = self._link_boxes()
+        self._soft.fruit_clearance.queried(base, arm, boxes)
+        on_tree = {f.body: f for f in self.fruits.on_tree() if f.body in self._soft.fruit_bodies}
+        pairs = self._soft.pairs(Spheres.of(list(on_tree), [f.position for f in on_tree.values()],
+                                            [f.fruit.radius for f in on_tree.values()]),
+                                 boxes, self._clearance.reach.links)
+        if pairs:
+            to_tcp = Transform.from_pose(*self.robot.link_pose(description.TOOL_FRAME)).inverse()
+            mouth = {body for body, _ in pairs
+                     if self._jaws.in_mouth(to_tcp.apply(on_tree[body].position))}
+            pairs = [(body, link) for body, link in pairs
+                     if not (link == self._gripper_link and body in mouth)]
+        points: dict[int, list] = {}
+        for body, link in pairs:
+            points.setdefault(body, []).extend(self._closest(self.robot.body, body, 0.0,
+                                                             linkIndexA=link))
+        self._fruit_contacts = [self._contact(point, body, FRUIT)
+                                for body, found in points.items() for point in found]
+        for body, found in points.items():
+            if found:
+                self._push(on_tree[body], min(found, key=lambda p: p[8]))
+
+    def _foliage_contacts(self) -> list[Contact]:
+        """Robot links touching leaves (they yield: counted, never stopping anything)."""
+        base, arm = self.robot.base, self.robot.arm_positions()
+        self._soft.local(base)
+        if not self._soft.leaf_clearance.must_query(base, arm):
+            return []
+        boxes = self._link_boxes()
+        self._soft.leaf_clearance.queried(base, arm, boxes)
+        return [self._contact(point, leaf, FOLIAGE)
+                for leaf, link in self._soft.pairs(self._soft.leaves, boxes,
+                                                   self._clearance.reach.links)
+                for point in self._closest(self.robot.body, leaf, 0.0, linkIndexA=link)]
+
+    def _link_boxes(self) -> np.ndarray:
+        """(links, 2, 3) the AABBs of the robot's links with shapes (`reach.links` order), the
+        robot synced."""
+        self.robot.sync()
+        return np.array([self._aabb(self.robot.body, link)
+                         for link in self._clearance.reach.links])
 
     def _push(self, fruit: TrackedFruit, deepest: tuple) -> None:
         """Out of the link by the depth of its deepest point (the normal points from the fruit
@@ -406,7 +429,7 @@ class Simulator:
         self.place_bodies()
         tcp = Transform.from_pose(*self.robot.link_pose(description.TOOL_FRAME))
         outcome = self.fruits.grasp(tcp, description.TOOL_FRAME, self._jaws)
-        self._soft_contacts = [c for c in self._soft_contacts if c.body_b != outcome.holding]
+        self._fruit_contacts = [c for c in self._fruit_contacts if c.body_b != outcome.holding]
         self._fruits_version += 1
         self.scene_version += 1
         return outcome
@@ -476,7 +499,7 @@ class Simulator:
         self._place_carried_fruits()
         self._carried_placed = True
         self._swayed_at = None
-        self._soft_contacts = []
+        self._fruit_contacts = []
         for name, rng in (("odometry", self._odometry_rng),
                           ("localization", self._localization_rng)):
             if name in state.rng:

@@ -69,19 +69,23 @@ def test_lidar_measures_the_trunk_and_ignores_the_robot(make_sim) -> None:
     assert scan.ranges[0] == lidar.range_max + 1 and scan.ranges[-1] == lidar.range_max + 1
 
 
-def test_contacts_report_the_chassis_against_a_post_but_not_foliage(make_sim) -> None:
-    post = Obstacle(id="post1", center=(0.55, 0.0, 0.5), size=(0.2, 0.2, 1.0))
+def test_contacts_report_the_chassis_against_a_post_and_foliage_apart(make_sim) -> None:
+    post = Obstacle(id="post1", kind="post", center=(0.55, 0.0, 0.5), size=(0.2, 0.2, 1.0))
     # a world file may not start the robot in a post (schemas.world refuses it): put it there
     sim = make_sim(one_tree_world(obstacles=[post]))
     sim.robot.set_base(Pose2D(x=0.0, y=0.0, yaw=0.0))
     contacts = sim.contacts()
-    assert contacts and {c.body_b for c in contacts} == {"post1"}
+    assert contacts and {(c.body_b, c.kind) for c in contacts} == {("post1", "post")}
     assert "base_link" in {c.body_a for c in contacts}
     assert max(c.penetration_m for c in contacts) > 0.01
-    # a leaf right where the arm is: seen by sensors, but no contact
-    sim.robot.set_base(Pose2D(x=2.3, y=0.0, yaw=0.0))
+    # the upright arm (0.39 m ahead of the base) in a leaf at (2.3, 0, 1.8): a contact of its
+    # own kind, which stops nothing
+    sim.robot.set_base(Pose2D(x=1.91, y=0.0, yaw=0.0))
     sim.robot.set_arm([0.0] * 6)
-    assert all(not c.body_b.startswith("tree1/leaf") for c in sim.contacts())
+    sim.scene_version += 1  # moved by hand: a step would count it
+    leaves = {(c.body_b, c.kind) for c in sim.contacts() if c.body_b.startswith("tree1/leaf")}
+    assert leaves and {kind for _, kind in leaves} == {"foliage"}
+    assert not any(c.blocked for c in sim.contacts())
 
 
 def _fruit_at_tcp(sim_world_maker, offset=(0.0, 0.0, 0.0)) -> Simulator:
