@@ -31,12 +31,14 @@ from schemas.sim import (
     CameraRequest,
     Clock,
     CompressedImage,
+    Contacts,
     FrameTransforms,
     GripperRequest,
     GripperResponse,
     JointState,
     TrajectoryPoint,
 )
+from schemas.world import Leaf
 from services.sim.config import SimConfig
 from services.sim.node import SimService
 from tests.integration.probes import RawRequest, wait_for_queryable
@@ -190,6 +192,31 @@ def test_a_missed_grasp_says_only_that_the_gripper_is_empty(sim_client) -> None:
                               GripperResponse)
     assert not response.ok and not response.holding
     assert response.reason == "the gripper closed on nothing"  # no fruit id, no distance
+
+
+def test_contacts_the_robot_cannot_sense_go_to_the_judge_alone(make_node, tmp_path) -> None:
+    # a leaf on the stowed gripper from the start: a foliage contact, which no sensor feels
+    world = one_tree_world()
+    tree = world.trees[0]
+    leafy = tree.model_copy(update={"foliage": [*tree.foliage,
+                                                Leaf(center=(0.46, -1.69, 0.85), radius=0.1)]})
+    world_file = tmp_path / "world.json"
+    world_file.write_text(world.model_copy(update={"trees": [leafy]}).model_dump_json())
+    sim_node, client = make_node("sim"), make_node("client")
+    config = SimConfig(world=str(world_file), real_time_factor=5.0, state_file=None)
+    judged = Latest(client, client.keys.contacts_truth, Contacts)
+    sensed = Latest(client, client.keys.contacts, Contacts)
+    clock = Latest(client, client.keys.clock, Clock)
+    thread = threading.Thread(target=SimService(sim_node, config).run, name="sim-run")
+    thread.start()
+    try:
+        seen = judged.wait_for(lambda m: True)
+        assert {(c.body_a, c.kind) for c in seen.contacts} >= {("link6", "foliage")}
+        clock.wait_for(lambda m: m.sim_time > seen.sim_time + 1.0)
+        assert sensed.count == 0
+    finally:
+        sim_node.shutdown.set()
+        thread.join(10)
 
 
 def test_bad_requests_get_error_replies_and_the_clock_keeps_running(sim_client) -> None:
