@@ -9,27 +9,15 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
 
-from evaluation.contact_events import ContactEvent, ContactEvents
-from evaluation.fruit_truth import FruitTruthWatch, load_fruits, save_fruits
+from evaluation.contact_events import watch_contacts
+from evaluation.fruit_truth import FruitTruthWatch, MissionTruth, load_fruits, save_fruits
 from fabric.node import Node
 from schemas.mission import MissionGoal, MissionResult
-from schemas.sim import Contacts, FruitTruth
 from schemas.world import World
 
 TRUTH_BEFORE_FILE = "mission-truth-before.json"  # the fruits at a mission's start
-
-
-@dataclass(frozen=True)
-class MissionTruth:
-    """What the judge saw of a harvest: the fruits before and after it, the robot's contacts
-    (those of this session: a resumed mission's before it are not counted)."""
-
-    before: list[FruitTruth]
-    after: list[FruitTruth]
-    contacts: list[ContactEvent]
 
 
 class Judge:
@@ -39,8 +27,7 @@ class Judge:
 
     def __init__(self, node: Node, run_dir: Path | None) -> None:
         self._truth = FruitTruthWatch(node)
-        self._contacts = ContactEvents()
-        node.subscribe(node.keys.contacts_truth, Contacts, self._contacts.add)
+        self._contacts = watch_contacts(node)
         self._path = None if run_dir is None else Path(run_dir) / TRUTH_BEFORE_FILE
         self._before = None
 

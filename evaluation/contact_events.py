@@ -15,6 +15,7 @@ from __future__ import annotations
 import threading
 from dataclasses import asdict, dataclass
 
+from fabric.node import Node
 from schemas.sim import Contacts
 
 MAX_GAP_S = 0.1  # 2.5 of the simulator's state periods (25 Hz): one late message is no gap
@@ -72,6 +73,13 @@ class ContactEvents:
     def events(self) -> list[ContactEvent]:
         with self._lock:
             return list(self._events)
+
+
+def watch_contacts(node: Node) -> ContactEvents:
+    """The events of every contact the simulator reports on `node`'s session from now on."""
+    events = ContactEvents()
+    node.subscribe(node.keys.contacts_truth, Contacts, events.add)
+    return events
 
 
 def contact_figures(events: list[ContactEvent]) -> dict:

@@ -8,15 +8,28 @@ from __future__ import annotations
 
 import threading
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 from pydantic import TypeAdapter
 
+from evaluation.contact_events import ContactEvent
 from fabric.node import Node
 from schemas.sim import FruitTruth, GroundTruth
 from schemas.world import World, load_world
 
 TRUTH_WAIT_S = 5.0
+
+
+@dataclass(frozen=True)
+class MissionTruth:
+    """What the judge saw of a harvest: the fruits before and after it, and the robot's
+    contact events (those this session heard: a resumed mission's from before are not
+    counted)."""
+
+    before: list[FruitTruth]
+    after: list[FruitTruth]
+    contacts: list[ContactEvent]
 
 
 class FruitTruthWatch:
