@@ -62,27 +62,32 @@ def report_table(result: MissionResult) -> Table:
 
 
 def paper_table(report: dict) -> Table:
-    """Our run beside the paper's Table 3 (success rate and mission time), with what the paper
-    does not count: the decision's precision, collisions (contact events with wood, posts and
-    crates), fruits dropped and contact events with foliage."""
+    """Our run beside the paper's Table 3 (success rate and mission time)."""
     table = Table(title=f"{report['system']} against the paper's Table 3")
-    for column in ("", "fruits", "harvested", "success rate", "error rate", "precision",
-                   "collisions", "dropped", "foliage", "mission s"):
+    for column in ("", "fruits", "harvested", "success rate", "error rate", "mission s"):
         table.add_column(column, justify="right")
     table.add_row("ours", str(report["fruits"]), str(report["harvested"]),
                   f"{report['success_rate']:.1%}", f"{report['error_rate']:.1%}",
-                  _share(report.get("precision")), _count(report.get("collisions")),
-                  _count(report.get("dropped")), _count(report.get("foliage_contacts")),
                   f"{report['mission_seconds']:.1f}")
     paper = report.get("paper") or {}
     seconds = paper.get("sim_seconds")
     table.add_row("paper", "40-50", "-", f"{paper.get('success_rate', float('nan')):.1%}", "-",
-                  "-", "-", "-", "-", f"{seconds:.2f}" if seconds else "-")
+                  f"{seconds:.2f}" if seconds else "-")
     return table
 
 
-def _share(value: float | None) -> str:
-    return "-" if value is None else f"{value:.1%}"
+def judged_table(report: dict) -> Table:
+    """What the paper's Table 3 does not count (a table of its own: both fit 80 columns): the
+    decision's precision, collisions (contact events with wood, posts and crates), fruits on
+    the ground at the end, and contact events with foliage and with fruits."""
+    table = Table(title="and what it does not count")
+    for column in ("precision", "collisions", "dropped", "foliage", "fruit contacts"):
+        table.add_column(column, justify="right")
+    precision = report.get("precision")
+    table.add_row("-" if precision is None else f"{precision:.1%}",
+                  *(_count(report.get(key))
+                    for key in ("collisions", "dropped", "foliage_contacts", "fruit_contacts")))
+    return table
 
 
 def _count(value: int | None) -> str:

@@ -13,7 +13,7 @@ from rich.console import Console
 from rich.logging import RichHandler
 
 from cli.argtypes import endpoint, new_file, pace, percentile, tls_endpoint, tree_ids, weights
-from cli.display import emit, paper_table, status_table
+from cli.display import emit, judged_table, paper_table, status_table
 from cli.errors import FleetError
 from cli.lifecycle import (
     GUI_REAL_TIME_FACTOR,
@@ -237,6 +237,7 @@ def _finish(args: argparse.Namespace, console: Console, report: dict) -> int:
     if "harvested" in report:
         if not args.json:
             console.print(paper_table(report))
+            console.print(judged_table(report))
         closing += (f"; {report['harvested']}/{report['fruits']} fruits harvested "
                     f"({report['success_rate']:.1%}), {report['failed_attempts']} failed "
                     "attempts")
