@@ -77,6 +77,24 @@ def paper_table(report: dict) -> Table:
     return table
 
 
+def judged_table(report: dict) -> Table:
+    """What the paper's Table 3 does not count (a table of its own: both fit 80 columns): the
+    decision's precision, collisions (contact events with wood, posts and crates), fruits on
+    the ground at the end, and contact events with foliage and with fruits."""
+    table = Table(title="and what it does not count")
+    for column in ("precision", "collisions", "dropped", "foliage", "fruit contacts"):
+        table.add_column(column, justify="right")
+    precision = report.get("precision")
+    table.add_row("-" if precision is None else f"{precision:.1%}",
+                  *(_count(report.get(key))
+                    for key in ("collisions", "dropped", "foliage_contacts", "fruit_contacts")))
+    return table
+
+
+def _count(value: int | None) -> str:
+    return "-" if value is None else str(value)
+
+
 def status_table(fleet: FleetStatus) -> Table:
     table = Table(title=f"fleet {fleet.robot}")
     for column in ("service", "state", "pid", "restarts"):

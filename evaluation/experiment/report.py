@@ -190,19 +190,24 @@ def _table3_section(rows: list[dict], paired: list[dict]) -> list[str]:
         return []
     lines = ["", "## Table 3: basic, rm, irm", "",
              "Real missions; `lane` is the paper's protocol. recall_vs_oracle: against "
-             "the grasp oracle, as the harvest report defines it (docs/experiments.md).", "",
+             "the grasp oracle; collisions (contact events with wood, posts, crates), dropped "
+             "and foliage (contact events): as the harvest report defines them "
+             "(docs/experiments.md).", "",
              "The robot's time (robot s: moving, sensing, holding) is what the paper's mission "
              "time compares to; compute s is the time it stood waiting for a planner, which "
              "moves with the machine; the two sum to the mission time.", "",
              "| system | sides | worlds | harvested | success % | failed attempts | precision % "
-             "| recall_vs_oracle % | robot s | compute s | wall s | paper |", "|---" * 12 + "|"]
+             "| recall_vs_oracle % | collisions | dropped | foliage | robot s | compute s "
+             "| wall s | paper |", "|---" * 15 + "|"]
     for r in rows:
         missing = f" ({r['missing']} missing)" if r["missing"] else ""
         lines.append(
             f"| {r['system']} | {r['sides']} | {r['worlds']}{missing} | "
             f"{mean_of(r, 'harvested').text()} | {_pct(r, 'success_rate')} | "
             f"{mean_of(r, 'failed_attempts').text()} | {_pct(r, 'precision')} | "
-            f"{_pct(r, 'recall_vs_oracle')} | {mean_of(r, 'robot_seconds').text(digits=0)} | "
+            f"{_pct(r, 'recall_vs_oracle')} | {mean_of(r, 'collisions').text()} | "
+            f"{mean_of(r, 'dropped').text()} | {mean_of(r, 'foliage_contacts').text()} | "
+            f"{mean_of(r, 'robot_seconds').text(digits=0)} | "
             f"{mean_of(r, 'compute_seconds').text(digits=0)} | "
             f"{mean_of(r, 'wall_seconds').text(digits=0)} | "
             f"{PAPER_TABLE3.get(r['system'], '') if r['sides'] == 'lane' else ''} |")

@@ -27,7 +27,8 @@ from services.harvest.reach.criterion import MapCriterion, Weights
 ESTIMATE_METRICS = ("harvested", "success_rate", "failed_attempts", "error_rate", "precision",
                     "recall_vs_pass", "seconds")
 TABLE3_METRICS = ("harvested", "success_rate", "failed_attempts", "error_rate", "precision",
-                  "recall_vs_oracle", "robot_seconds", "compute_seconds", "mission_seconds",
+                  "recall_vs_oracle", "collisions", "dropped", "foliage_contacts",
+                  "robot_seconds", "compute_seconds", "mission_seconds",
                   "wall_seconds")
 # each rate's (successes, trials) in one world's row, the counts its pooled interval sums
 RATE_COUNTS = {

@@ -69,19 +69,23 @@ def test_lidar_measures_the_trunk_and_ignores_the_robot(make_sim) -> None:
     assert scan.ranges[0] == lidar.range_max + 1 and scan.ranges[-1] == lidar.range_max + 1
 
 
-def test_contacts_report_the_chassis_against_a_post_but_not_foliage(make_sim) -> None:
-    post = Obstacle(id="post1", center=(0.55, 0.0, 0.5), size=(0.2, 0.2, 1.0))
+def test_contacts_report_the_chassis_against_a_post_and_foliage_apart(make_sim) -> None:
+    post = Obstacle(id="post1", kind="post", center=(0.55, 0.0, 0.5), size=(0.2, 0.2, 1.0))
     # a world file may not start the robot in a post (schemas.world refuses it): put it there
     sim = make_sim(one_tree_world(obstacles=[post]))
     sim.robot.set_base(Pose2D(x=0.0, y=0.0, yaw=0.0))
     contacts = sim.contacts()
-    assert contacts and {c.body_b for c in contacts} == {"post1"}
+    assert contacts and {(c.body_b, c.kind) for c in contacts} == {("post1", "post")}
     assert "base_link" in {c.body_a for c in contacts}
     assert max(c.penetration_m for c in contacts) > 0.01
-    # a leaf right where the arm is: seen by sensors, but no contact
-    sim.robot.set_base(Pose2D(x=2.3, y=0.0, yaw=0.0))
+    # the upright arm (0.39 m ahead of the base) in a leaf at (2.3, 0, 1.8): a contact of its
+    # own kind, which stops nothing
+    sim.robot.set_base(Pose2D(x=1.91, y=0.0, yaw=0.0))
     sim.robot.set_arm([0.0] * 6)
-    assert all(not c.body_b.startswith("tree1/leaf") for c in sim.contacts())
+    sim.scene_version += 1  # moved by hand: a step would count it
+    leaves = {(c.body_b, c.kind) for c in sim.contacts() if c.body_b.startswith("tree1/leaf")}
+    assert leaves and {kind for _, kind in leaves} == {"foliage"}
+    assert not any(c.blocked for c in sim.contacts())
 
 
 def _fruit_at_tcp(sim_world_maker, offset=(0.0, 0.0, 0.0)) -> Simulator:
@@ -91,10 +95,11 @@ def _fruit_at_tcp(sim_world_maker, offset=(0.0, 0.0, 0.0)) -> Simulator:
     return sim_world_maker(one_tree_world(fruits=[fruit]))
 
 
-def test_grasp_fails_beyond_the_radius_and_says_how_far(make_sim) -> None:
+def test_grasp_fails_beyond_the_fingers_and_says_how_far(make_sim) -> None:
     sim = _fruit_at_tcp(make_sim, offset=(0.0, 0.0, 0.05))
     outcome = sim.grasp()
-    assert not outcome.ok and "apple" in outcome.reason and "0.050 m" in outcome.reason
+    assert not outcome.ok and "apple" in outcome.reason and "+0.050 m" in outcome.reason
+    assert "apple" not in outcome.public
     assert sim.fruits.items["apple"].state == "on_tree"
 
 
@@ -108,7 +113,8 @@ def test_grasped_fruit_follows_the_tcp_and_drops_off_the_bin(make_sim) -> None:
     sim.place_bodies()  # PyBullet is read here directly, as a render would read it
     tcp = Transform.from_pose(*sim.robot.link_pose(description.TOOL_FRAME))
     body_position, _ = sim.client.getBasePositionAndOrientation(sim.scene.fruits["apple"])
-    np.testing.assert_allclose(body_position, tcp.apply((0.0, 0.01, 0.01)), atol=1e-6)
+    # the fingers closed along tcp y: it rides on their mid-plane
+    np.testing.assert_allclose(body_position, tcp.apply((0.0, 0.0, 0.01)), atol=1e-6)
     outcome = sim.release()
     apple = sim.fruits.items["apple"]
     assert outcome.ok and apple.state == "dropped" and apple.position[2] == pytest.approx(0.04)
