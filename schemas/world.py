@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 import unicodedata
 from pathlib import Path
-from typing import Annotated, Any, Literal, Self
+from typing import Annotated, Any, Self
 
 from pydantic import AfterValidator, Field, ValidationError, model_validator
 
@@ -146,8 +146,12 @@ class Fruit(Strict):
     tree_id: Id
     position: Point3
     radius: Annotated[float, _finite(*FRUIT_RADIUS_M)]
-    placement: Literal["front", "behind", "high", "deep"] | None = Field(
-        default=None, description="How the generator placed it, for evaluation by category")
+    branch: Annotated[int, Field(strict=True, ge=0)] | None = Field(
+        default=None, description="The index in its tree's branches of the wood its spur grows "
+        "on; None where the world's author did not say")
+    stem: Point3 | None = Field(
+        default=None, description="Where its stem meets the spur it hangs from (above the fruit): "
+        "the point a fruit pulled off its place is judged from")
 
 
 ObstacleSide = Annotated[float, _finite(0.0, MAX_BOUNDS_SIDE_M, gt=True)]
@@ -213,10 +217,14 @@ class World(Strict):
         _unique("trees", [t.id for t in self.trees])
         _unique("fruits", [f.id for f in self.fruits])
         _unique("obstacles", [o.id for o in self.obstacles])
-        tree_ids = {t.id for t in self.trees}
+        branch_counts = {t.id: len(t.branches) for t in self.trees}
         for i, fruit in enumerate(self.fruits):
-            if fruit.tree_id not in tree_ids:
+            if fruit.tree_id not in branch_counts:
                 raise ValueError(f"fruits.{i}.tree_id: unknown tree {fruit.tree_id!r}")
+            branches = branch_counts[fruit.tree_id]
+            if fruit.branch is not None and fruit.branch >= branches:
+                raise ValueError(f"fruits.{i}.branch: {fruit.branch}, but tree "
+                                 f"{fruit.tree_id!r} has {branches} branches")
         for i, tree in enumerate(self.trees):
             if not self.bounds.contains(*tree.trunk.position):
                 raise ValueError(f"trees.{i}.trunk.position: {_xy(tree.trunk.position)} lies "

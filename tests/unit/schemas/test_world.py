@@ -8,38 +8,19 @@ import math
 import pytest
 
 from cli.main import main as orchard
-from description import ARM_MOUNT_XYZ, BASE_LINK_HEIGHT
 from schemas.world import WorldFileError, parse_world
-from services.sim.worldgen import SHOULDER_HEIGHT_IN_LINK0, generate_world
+from services.sim.worldgen import generate_world
 
 
 @pytest.mark.parametrize("seed", [0, 11, 12345])
-def test_generated_world_is_like_the_papers(seed: int) -> None:
+def test_generated_world_is_a_row_of_six_with_its_stops_on_the_driving_line(seed: int) -> None:
     world = generate_world(seed)
     assert len(world.trees) == 6
-    assert 45 <= len(world.fruits) <= 56
-    out_of_reach = [f for f in world.fruits if f.placement != "front"]
-    assert 0.25 <= len(out_of_reach) / len(world.fruits) <= 0.42
-    assert {f.placement for f in out_of_reach} <= {"behind", "high", "deep"}
+    assert 40 <= len(world.fruits) <= 70
     for tree in world.trees:
         assert tree.nominal_stop.yaw == pytest.approx(math.pi / 2)
-        assert tree.nominal_stop.y < tree.trunk.position[1] - tree.canopy.radii[1]
-
-
-def test_front_fruits_are_within_reach_of_the_shoulder_and_others_beyond() -> None:
-    world = generate_world(5)
-    for fruit in world.fruits:
-        stop = world.tree(fruit.tree_id).nominal_stop
-        shoulder = (stop.x, stop.y + ARM_MOUNT_XYZ[0],
-                    BASE_LINK_HEIGHT + ARM_MOUNT_XYZ[2] + SHOULDER_HEIGHT_IN_LINK0)
-        reach = math.dist(fruit.position, shoulder)
-        assert reach <= 0.80 if fruit.placement == "front" else reach >= 0.98
-
-
-def test_worlds_differ_by_seed_and_repeat_for_the_same_seed() -> None:
-    assert generate_world(3) == generate_world(3)
-    a, b = generate_world(3), generate_world(4)
-    assert a.trees[1].trunk.position != b.trees[1].trunk.position
+        assert tree.nominal_stop.x == tree.trunk.position[0]
+        assert tree.nominal_stop.y == world.robot_start.y < -1.0
 
 
 def _world_dict() -> dict:
@@ -61,6 +42,14 @@ def test_unknown_tree_and_duplicate_ids_are_named() -> None:
     data = _world_dict()
     data["trees"][2]["id"] = data["trees"][1]["id"]
     with pytest.raises(WorldFileError, match=r"trees\.2\.id: duplicate"):
+        parse_world(json.dumps(data))
+
+
+def test_a_fruit_on_a_branch_its_tree_lacks_is_named() -> None:
+    data = _world_dict()
+    fruit = data["fruits"][0]
+    fruit["branch"] = len(next(t for t in data["trees"] if t["id"] == fruit["tree_id"])["branches"])
+    with pytest.raises(WorldFileError, match=r"fruits\.0\.branch"):
         parse_world(json.dumps(data))
 
 

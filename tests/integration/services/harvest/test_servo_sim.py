@@ -87,7 +87,7 @@ def setting(make_sim):
     scene = PlanningScene(tree_obstacles(world.trees, stop))
     stow = np.array(description.STOW_JOINTS)
     for fruit in world.fruits:
-        if fruit.tree_id != tree.id or fruit.placement != "front":
+        if fruit.tree_id != tree.id or fruit.position[1] > tree.trunk.position[1]:
             continue
         link0 = map_to_arm_base(np.array([fruit.position]), stop)[0]
         grasp = solve_grasp(scene, link0 + OFFSET, stow)

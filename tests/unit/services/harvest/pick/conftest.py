@@ -29,9 +29,10 @@ def orchard() -> Orchard:
     world = generate_world(11)
     tree = world.trees[0]
     obstacles = tree_obstacles(world.trees, tree.nominal_stop)
-    front = [f.position for f in world.fruits if f.tree_id == tree.id and f.placement == "front"]
+    lane_side = [f.position for f in world.fruits
+                 if f.tree_id == tree.id and f.position[1] < tree.trunk.position[1]]
     return Orchard(PlanningScene(obstacles), PlanningScene(obstacles, padding_m=0.0),
-                   map_to_arm_base(np.array(front), tree.nominal_stop))
+                   map_to_arm_base(np.array(lane_side), tree.nominal_stop))
 
 
 def tcp_in_link0(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
