@@ -17,22 +17,32 @@ STOW = np.array(description.STOW_JOINTS)
 DENSE_STEP_RAD = 0.005  # four times finer than the planner's checks
 
 
+# The generator hangs fruit where trees carry it, not where the arm reaches: a world whose first
+# tree has five fruits within an arm's length of the shoulder at its nominal stop (seed 11's has
+# none), the closest the pick's poses and motions are tested on.
+PICK_WORLD_SEED = 14
+ARM_LENGTH_M = 0.8
+
+
 @dataclass(frozen=True)
 class Orchard:
     scene: PlanningScene
     bare: PlanningScene  # the same obstacles without the planner's padding
-    fruits: np.ndarray  # (N, 3) the tree's lane-side fruits in link0
+    fruits: np.ndarray  # (N, 3) the tree's fruits within ARM_LENGTH_M of the shoulder, in link0,
+    # the nearest first
 
 
 @pytest.fixture(scope="package")
 def orchard() -> Orchard:
-    world = generate_world(11)
+    world = generate_world(PICK_WORLD_SEED)
     tree = world.trees[0]
     obstacles = tree_obstacles(world.trees, tree.nominal_stop)
-    lane_side = [f.position for f in world.fruits
-                 if f.tree_id == tree.id and f.position[1] < tree.trunk.position[1]]
-    return Orchard(PlanningScene(obstacles), PlanningScene(obstacles, padding_m=0.0),
-                   map_to_arm_base(np.array(lane_side), tree.nominal_stop))
+    local = map_to_arm_base(np.array([f.position for f in world.fruits if f.tree_id == tree.id]),
+                            tree.nominal_stop)
+    shoulder = np.array([0.0, 0.0, description.SHOULDER_HEIGHT_IN_LINK0])
+    reach = np.linalg.norm(local - shoulder, axis=1)
+    near = local[np.argsort(reach)][np.sort(reach) <= ARM_LENGTH_M]  # the nearest first
+    return Orchard(PlanningScene(obstacles), PlanningScene(obstacles, padding_m=0.0), near)
 
 
 def tcp_in_link0(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -56,7 +56,11 @@ def test_the_chosen_solution_moves_least_of_the_valid_ones(orchard, choices) -> 
         assert choice.displacement == pytest.approx(moves.min())
         np.testing.assert_array_equal(choice.alternatives[0], choice.pre_grasp)
         assert all(orchard.scene.valid(q) for q in choice.alternatives)
-        assert choice.pre_grasp[5] == choice.grasp[5] == STOW[5]  # the roll is free: kept
+        assert choice.pre_grasp[5] == choice.grasp[5]
+        if choice.grasp[5] != STOW[5]:  # the roll is free: kept unless it collides
+            kept = [np.append(q[:5], STOW[5]) for q in (choice.pre_grasp, choice.grasp)]
+            assert not (all(orchard.scene.valid(q) for q in kept)
+                        and orchard.scene.motion_valid(*kept, APPROACH_STEP_RAD))
 
 
 def test_random_restarts_find_no_valid_pick_nearer_than_the_chosen_one(orchard, choices) -> None:

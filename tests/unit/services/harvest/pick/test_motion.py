@@ -35,8 +35,13 @@ def detour(blocked):
 
 @pytest.fixture(scope="module")
 def to_fruit(orchard):
-    choice = solve_grasp(orchard.scene, orchard.fruits[0], STOW)
-    return plan_motion(orchard.scene, STOW, choice.pre_grasp, MotionSettings(straight_first=False))
+    """Planned to the first fruit whose pre-grasp a straight move from the stow reaches, so that
+    planning's answer can be compared with the straight one."""
+    step = MotionSettings().check_step_rad
+    goal = next(choice.pre_grasp for choice in (solve_grasp(orchard.scene, fruit, STOW)
+                                                  for fruit in orchard.fruits)
+                if orchard.scene.motion_valid(STOW, choice.pre_grasp, step))
+    return plan_motion(orchard.scene, STOW, goal, MotionSettings(straight_first=False))
 
 
 def _all_valid(scene: PlanningScene, plan) -> None:

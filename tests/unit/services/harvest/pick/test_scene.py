@@ -36,8 +36,10 @@ def test_only_the_wood_within_reach_is_kept() -> None:
     world = generate_world(11)
     tree = world.trees[0]
     rods = tree_obstacles(world.trees, tree.nominal_stop)
-    assert {r.name for r in rods} == {f"{tree.id}/trunk"} | {
-        f"{tree.id}/branch_{i}" for i in range(len(tree.branches))}
+    names = {r.name for r in rods}
+    own = {f"{tree.id}/trunk"} | {f"{tree.id}/branch_{i}" for i in range(len(tree.branches))}
+    # the neighbours' wood is out of reach, and so is the far side of the tree's own top
+    assert f"{tree.id}/trunk" in names and 1 < len(names) < len(own) and names <= own
     trunk = next(r for r in rods if r.name.endswith("trunk"))
     assert not trunk.capped and trunk.radius == tree.trunk.radius
     ground = -(description.BASE_LINK_HEIGHT + description.ARM_MOUNT_XYZ[2])
