@@ -18,10 +18,12 @@ from tests.placement_plans import SEEDS, plan_worlds
 from worldmap.footprint import Footprint
 from worldmap.grid import grid_from_world
 
-# Stations per seed (worlds of 53-54 fruits), as measured when the planner was accepted: a change
-# in either count is a change in what the planner decides, to be explained, not absorbed.
-STATIONS = {1: {"cover": 14, "paper": 27}, 2: {"cover": 13, "paper": 24},
-            3: {"cover": 18, "paper": 30}}
+# Stations per seed, as measured when the planner was accepted and again when the generator
+# came to hang fruit on the trees' wood (worlds of 70, 51 and 70 fruits; it was 14/27, 13/24,
+# 18/30 on the reach-placed worlds of 53-54): a change in either count is a change in what the
+# planner decides, to be explained, not absorbed.
+STATIONS = {1: {"cover": 14, "paper": 33}, 2: {"cover": 16, "paper": 20},
+            3: {"cover": 16, "paper": 30}}
 
 
 @pytest.fixture(scope="module")
