@@ -103,12 +103,12 @@ def lidar_poses(world: World) -> dict[str, Pose]:
         "a branch's end cap": Pose(
             np.array(outwards.end) + 0.1 * axis, facing_the_cap.as_quat(), "tree4/branch_0", {}
         ),
-        "in the canopy": _pose((8.4, -0.45, 1.1), 0.2, "tree4/leaf_8"),
+        "in the canopy": _pose((8.4, -0.45, 1.1), 0.2, "tree4/leaf_12"),
         "tilted down": _pose(
             (3.0, -1.2, LIDAR_HEIGHT_M), 0.4, "tree3/trunk", roll=0.06, pitch=0.05
         ),
         "tilted up": _pose(
-            (9.0, -1.3, LIDAR_HEIGHT_M), 2.6, "tree3/leaf_7", roll=-0.05, pitch=-0.2
+            (9.0, -1.3, LIDAR_HEIGHT_M), 2.6, "tree3/leaf_4", roll=-0.05, pitch=-0.2
         ),
     }
 

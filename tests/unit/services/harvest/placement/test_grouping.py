@@ -24,7 +24,9 @@ def test_principal_yaw_near_pi_stays_wrapped(centre):
     assert abs(np.angle(np.exp(1j * (yaw - centre)))) < 1e-6
 
 
-GROUPS_OF_SEED_1 = 17  # multi-fruit groups the paper method forms on world seed 1 (measured)
+# Multi-fruit groups the paper method forms on world seed 1 (measured: 24 on the world of 70
+# fruits hung on the wood, 17 on the reach-placed world of 53)
+GROUPS_OF_SEED_1 = 24
 
 
 def test_principal_yaw_of_one_direction_is_that_direction():
