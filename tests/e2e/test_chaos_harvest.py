@@ -12,6 +12,7 @@ own: a kill leaves the bin and the robot where the fault left them."""
 from __future__ import annotations
 
 import json
+import math
 import os
 import signal
 import subprocess
@@ -117,6 +118,12 @@ def test_a_harvest_survives_a_service_killed_mid_pick(tmp_path, default_world, l
     nominal = [(s["tree_id"], s["side"]) for s in report["stops"] if not s["station"]]
     assert nominal == [(TREE, "lane")]  # one mission, its stop once
     if victim == "control":  # the harvest it left running was adopted: its outcomes reported
-        stop = next(s for s in report["stops"] if not s["station"])
-        assert any(o["outcome"] == "harvested" for o in stop["outcomes"]), stop
+        # the kill came at the first grasp, at the stop where the no-fault run first harvested
+        # (a station: the lane stop may reach none of the fruit hung on the wood); the resumed
+        # report lists the adopted stop first, so it is found by where it stood
+        first = next(s for s in no_fault["stops"]
+                     if any(o["outcome"] == "harvested" for o in s["outcomes"]))
+        stop = min(report["stops"], key=lambda s: math.dist(
+            (s["target"]["x"], s["target"]["y"]), (first["target"]["x"], first["target"]["y"])))
+        assert any(o["outcome"] == "harvested" for o in stop["outcomes"]), (first, stop)
     assert any(s["station"] for s in report["stops"])  # and the relocation after the fault

@@ -17,7 +17,10 @@ pytestmark = pytest.mark.e2e
 
 def test_a_harvest_in_moderate_wind_is_servoed_and_the_truth_shows_the_sway(tmp_path) -> None:
     world = tmp_path / "w.json"
-    assert orchard("world", "generate", "--seed", "11", "--out", str(world)).returncode == 0
+    # seed 14: its tree1 has five fruits within an arm's length of the nominal stop that rm
+    # harvests from (the default seed 11's tree1 has none: the generator hangs fruit on the
+    # wood, not within reach)
+    assert orchard("world", "generate", "--seed", "14", "--out", str(world)).returncode == 0
     recording = tmp_path / "wind.mcap"
     run = orchard("demo", "--system", "rm", "--sides", "lane", "--trees", "tree1", "--world",
                   str(world), "--wind", "moderate", "--record", str(recording), "--json",
