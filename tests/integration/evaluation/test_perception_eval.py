@@ -42,7 +42,8 @@ def test_the_shipped_model_places_the_fruits_of_an_unseen_world(summary, tmp_pat
 
 
 @pytest.mark.xfail(strict=True, reason="the shipped model was trained on the reach-placed "
-                   "worlds (each fruit alone, near the canopy surface); on fruit in clusters on the wood it "
+                   "worlds (each fruit alone, near the canopy surface); on fruit in clusters "
+                   "on the wood it "
                    "scores mAP50 0.85, recall 0.80 (seed 7, 30 views) until retrained on them")
 def test_the_shipped_model_finds_the_fruits_of_an_unseen_world(summary) -> None:
     assert summary["map50"] >= 0.9 and summary["recall"] >= 0.85, summary
