@@ -30,7 +30,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 import description
 from services.harvest.pick.grasp_pose import seed_table, solve_grasp
 from services.harvest.pick.motion import MotionSettings, path_length, plan_motion
-from services.harvest.pick.scene import PlanningScene, map_to_arm_base, tree_obstacles
+from services.harvest.pick.scene import PlanningScene, map_to_arm_base, world_obstacles
 from services.sim.trajectory import Trajectory
 from services.sim.worldgen import generate_world
 
@@ -76,7 +76,7 @@ def main() -> int:
     world = generate_world(args.world_seed)
     tree = world.trees[0]
     began = time.perf_counter()
-    scene = PlanningScene(tree_obstacles(world.trees, tree.nominal_stop))
+    scene = PlanningScene(world_obstacles(world.trees, world.obstacles, tree.nominal_stop))
     seed_table(scene.kinematics)
     setup_ms = (time.perf_counter() - began) * 1e3
     fruits = [f for f in world.fruits if f.tree_id == tree.id]

@@ -183,7 +183,7 @@ def grasp_oracle(world) -> Callable[[str], set[str]]:
     test, as base placement asks it."""
     from services.harvest.pick.station_check import station_grasp_check
 
-    check = station_grasp_check(world.trees)
+    check = station_grasp_check(world.trees, world.obstacles)
 
     def feasible(tree_id: str) -> set[str]:
         stop = next(t for t in world.trees if t.id == tree_id).nominal_stop

@@ -10,7 +10,7 @@ clear in navigation's grid (its own margin), and from each the harvest service's
 rendered by the simulator's camera as built (the robot moved there, arm and all).
 
 Of the fruits some view shows, `reachable` counts those the pick's own IK (the harvest's
-grasp test, with the surveyed trunks and branches) finds a collision-free grasp for from some
+grasp test, with the surveyed trees, posts and crates) finds a collision-free grasp for from some
 clear base pose: the sweep's, or one facing the fruit from either lane at 0.35-0.65 m from the
 arm base, slid and turned a little (the harvest's own search, placement/ik_search.py, on a finer
 grid). A fruit beyond that (the generator's highest hang 1.6-1.75 m
@@ -127,7 +127,7 @@ def visibility_ceiling(world: World, sim_seed: int = 0, rule: LabelRule = RULE,
 
 def _reachable(world: World, fruits) -> set[str]:
     """The ids of `fruits` the pick's IK grasps from some clear base pose."""
-    check = station_grasp_check(world.trees)
+    check = station_grasp_check(world.trees, world.obstacles)
     footprint = _footprint(world)
     trees = {t.id: t for t in world.trees}
     arm = np.asarray(arm_kinematics().base_in_root.translation, float)[:2]

@@ -21,8 +21,9 @@ base poses for fruits out of reach. Its rooms follow the paper's sections.
   (`plot`).
 - `pick/` (paper 3.3): one pick: its sequence against a small `Arm` protocol (`sequence`), grasp
   and pre-grasp poses and their joints (`grasp_pose`), the arm's collision world with the trees'
-  wood (`scene`), RRT-Connect with shortcutting (`motion`), the timing under the joint limits
-  (`timing`), and the pick's own grasp test at a candidate station (`station_check`).
+  wood, posts and crates (`scene`), RRT-Connect with shortcutting (`motion`), the timing under
+  the joint limits (`timing`), and the pick's own grasp test at a candidate station
+  (`station_check`).
 
 Everything but `node`, `fabric_arm` and `goal_run` is pure logic, without Zenoh. The `orchard
 map` and `orchard plan` commands live with the rest of the CLI in `cli/`.

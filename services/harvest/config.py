@@ -53,7 +53,7 @@ class HarvestConfig(Strict):
     decision: Literal["map", "map_and_trees"] = Field(
         default="map_and_trees", description="What rm and irm attempt: map: the CRS threshold "
         "alone (the paper's; Tables 1 and 2); map_and_trees: also a collision-free grasp by "
-        "the pick's IK among the surveyed trunks and branches")
+        "the pick's IK among the surveyed trunks, branches, posts and crates")
     percentile: float = Field(default=40.0, ge=0, le=100, description="rm and irm attempt a "
                               "fruit whose CRS reaches this percentile of the map's")
     weights: tuple[float, float, float] | None = Field(

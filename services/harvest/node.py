@@ -46,7 +46,7 @@ from services.harvest.goal_run import GoalRun
 from services.harvest.mission_clock import MissionClock
 from services.harvest.pick.grasp_pose import solve_grasp
 from services.harvest.pick.motion import MotionPlanningError, MotionSettings
-from services.harvest.pick.scene import PlanningScene, map_to_arm_base, tree_obstacles
+from services.harvest.pick.scene import PlanningScene, map_to_arm_base, world_obstacles
 from services.harvest.pick.sequence import ArmFailed, Canceled, Picker
 from services.harvest.placement.config import BasePlanConfig
 from services.harvest.placement.planner import PlanningMaps
@@ -119,9 +119,9 @@ class HarvestService:
         spent = MissionClock(self._config)
         base = self._settled_base(goal.goal.base_after_sim_s)
         arm = FabricArm(self._node, self._arm, self._robot, self._config, goal.cancel_requested)
-        picker = Picker(PlanningScene(tree_obstacles(self._world.trees, base)),
-                        np.array(self._config.drop_joints), MotionSettings(
-                            seed=self._config.plan_seed), self._config.servo)
+        scene = PlanningScene(world_obstacles(self._world.trees, self._world.obstacles, base))
+        picker = Picker(scene, np.array(self._config.drop_joints),
+                        MotionSettings(seed=self._config.plan_seed), self._config.servo)
         goal.publish_feedback(HarvestFeedback(phase="perceive", recognised=0, harvested=0,
                                               remaining=0))
         wanted, looks = goal.goal.fruit_ids, self._config.look_joints

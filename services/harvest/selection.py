@@ -5,8 +5,8 @@
   map, or any others over its stored indices) clears the percentile threshold (40th by default),
   the paper's best (`reach/criterion.py`: the experiments ask the same); and, unless the
   decision is the map's alone (`decision = "map"`, what Tables 1 and 2 evaluate), only those the
-  pick's own IK finds a collision-free grasp for among the surveyed trunks and branches, which
-  the map's model of the arm does not know.
+  pick's own IK finds a collision-free grasp for among the surveyed trunks, branches, posts and
+  crates, which the map's model of the arm does not know.
 
 Fruits are attempted nearest the camera first (section 3.3). At a station planned for known
 fruits, the views perceived from are those that look nearest them.

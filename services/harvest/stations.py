@@ -59,7 +59,7 @@ class StationPlanner:
         start = (base.x, base.y) if base is not None else None
         fruits = [FruitTarget(f.id, (f.position_map.x, f.position_map.y, f.position_map.z))
                   for f in request.fruits]
-        check = station_grasp_check(self._world.trees)
+        check = station_grasp_check(self._world.trees, self._world.obstacles)
         plan = plan_bases(fruits, self._world, self._maps, start=start, context=self._context,
                           facing=request.facing_yaw, grasp_check=check)
 

@@ -1,12 +1,14 @@
-"""The arm's collision world for one pick: itself, the Husky, the ground and the trees' wood.
+"""The arm's collision world for one pick: itself, the Husky, the ground, the trees' wood and
+the world's obstacles.
 
 The self, Husky and ground pairs are `arm.collision`'s (every body inflated by its clearance);
-the trees' trunks and branches are added as static obstacles against every arm body. Trunks are
-cylinders standing on the ground, branches capsules: round ends cover the simulator's flat-ended
-branch cylinders and close the gap where a branch leaves the trunk. Foliage and fruit are soft
-(the arm pushes leaves aside and grasps fruit) and are left out. Each obstacle is grown by a
-padding for the survey's and the localisation's error and for the arm's travel between two
-checked states of a motion.
+the trees' trunks and branches and the world's obstacles (trellis posts, crates) within the arm's
+reach are added as static obstacles against every arm body. Trunks are cylinders standing on the
+ground, branches capsules: round ends cover the simulator's flat-ended branch cylinders and close
+the gap where a branch leaves the trunk. Posts and crates are boxes turned by their yaw, as the
+simulator builds them. Foliage and fruit are soft (the arm pushes leaves aside and grasps fruit)
+and are left out. Each obstacle is grown by a padding for the survey's and the localisation's
+error and for the arm's travel between two checked states of a motion.
 
 One configuration is checked at a time on the calling thread, stopping at the first hit: inside
 a planner that costs a few hundredths of a millisecond, where the parallel batch check pays
@@ -26,7 +28,7 @@ import pinocchio as pin
 
 from description import BASE_LINK_HEIGHT, URDF_PATH
 from schemas.geometry import Pose2D
-from schemas.world import Tree
+from schemas.world import Obstacle, Tree
 from services.harvest.arm.collision import collision_checker
 
 # Farther than anything on the arm gets from link0 (the tcp reaches 1.33 m, the hand and camera
@@ -52,6 +54,17 @@ class Rod:
         return float(np.linalg.norm(point - (self.start + share * axis)))
 
 
+@dataclass(frozen=True)
+class Block:
+    """A static obstacle in link0: a box at center with half extents `half`, turned by yaw about
+    z."""
+
+    name: str
+    center: np.ndarray
+    half: np.ndarray
+    yaw: float
+
+
 def arm_base_to_map(points: np.ndarray, base: Pose2D) -> np.ndarray:
     """(N, 3) points in link0 of the arm on a base_link at `base` -> `map`."""
     mount = collision_checker().kinematics.base_in_root.translation
@@ -72,9 +85,15 @@ def map_to_arm_base(points: np.ndarray, base: Pose2D) -> np.ndarray:
     return in_base - mount
 
 
-def tree_obstacles(trees: Sequence[Tree], base: Pose2D, reach_m: float = REACH_M) -> list[Rod]:
-    """The trunks and branches of `trees` (in `map`) that the arm at `base` could touch, in
-    link0."""
+def world_obstacles(trees: Sequence[Tree], obstacles: Sequence[Obstacle], base: Pose2D,
+                    reach_m: float = REACH_M) -> list[Rod | Block]:
+    """The trunks and branches of `trees` and the boxes of `obstacles` (in `map`) that the arm at
+    `base` could touch, in link0."""
+    return [*_rods(trees, base, reach_m), *_blocks(obstacles, base, reach_m)]
+
+
+def _rods(trees: Sequence[Tree], base: Pose2D, reach_m: float) -> list[Rod]:
+    """The trunks and branches of `trees` within reach_m of link0."""
     shapes, ends = [], []  # (name, radius, capped) and the two ends in `map`, of every rod
     for tree in trees:
         trunk = tree.trunk
@@ -95,19 +114,32 @@ def tree_obstacles(trees: Sequence[Tree], base: Pose2D, reach_m: float = REACH_M
     return [r for r in rods if r.distance_to(np.zeros(3)) <= reach_m + r.radius]
 
 
+def _blocks(obstacles: Sequence[Obstacle], base: Pose2D, reach_m: float) -> list[Block]:
+    """The boxes of `obstacles` whose bounding sphere comes within reach_m of link0."""
+    if not obstacles:
+        return []
+    centers = map_to_arm_base(np.array([o.center for o in obstacles], float), base)
+    halves = np.array([o.size for o in obstacles], float) / 2
+    beyond = np.linalg.norm(centers, axis=1) - np.linalg.norm(halves, axis=1)
+    return [Block(o.id, center, half, o.yaw - base.yaw)
+            for o, center, half, gap in zip(obstacles, centers, halves, beyond, strict=True)
+            if gap <= reach_m + 1e-6]
+
+
 class PlanningScene:
     """Validity of single arm configurations: joint limits, self, Husky, ground and obstacles."""
 
-    def __init__(self, obstacles: Sequence[Rod] = (), padding_m: float = OBSTACLE_PADDING_M,
-                 urdf_path: Path = URDF_PATH) -> None:
+    def __init__(self, obstacles: Sequence[Rod | Block] = (),
+                 padding_m: float = OBSTACLE_PADDING_M, urdf_path: Path = URDF_PATH) -> None:
         checker = collision_checker(Path(urdf_path))
         self.kinematics = checker.kinematics
         self.obstacles = tuple(obstacles)
         self.geometry = checker.geometry.copy()
         arm = [i for i, item in enumerate(self.geometry.geometryObjects) if item.parentJoint >= 1]
         root_from_link0 = self.kinematics.base_in_root
-        for rod in self.obstacles:
-            index = self.geometry.addGeometryObject(_geometry(rod, padding_m, root_from_link0))
+        for obstacle in self.obstacles:
+            index = self.geometry.addGeometryObject(
+                _geometry(obstacle, padding_m, root_from_link0))
             for body in arm:
                 self.geometry.addCollisionPair(pin.CollisionPair(body, index))
         self._data = self.kinematics.model.createData()
@@ -160,8 +192,15 @@ def _bisection_order(count: int) -> list[int]:
     return order
 
 
-def _geometry(rod: Rod, padding_m: float, root_from_link0: pin.SE3) -> pin.GeometryObject:
-    """The rod as a coal shape fixed to the root (base_link), grown by padding_m."""
+def _geometry(obstacle: Rod | Block, padding_m: float,
+              root_from_link0: pin.SE3) -> pin.GeometryObject:
+    """The obstacle as a coal shape fixed to the root (base_link), grown by padding_m."""
+    if isinstance(obstacle, Block):
+        box = coal.Box(*(2.0 * (obstacle.half + padding_m)))
+        turn = pin.rpy.rpyToMatrix(0.0, 0.0, obstacle.yaw)
+        placement = root_from_link0 * pin.SE3(turn, obstacle.center)
+        return pin.GeometryObject(obstacle.name, 0, 0, placement, box)
+    rod = obstacle
     axis = rod.end - rod.start
     length = float(np.linalg.norm(axis))
     radius = rod.radius + padding_m

@@ -45,7 +45,8 @@ def _branch_across_the_straight_path(make_sim) -> Branch:
     bare = _world([])
     stow = np.array(description.STOW_JOINTS)
     fruit = map_to_arm_base(np.array([FRUIT]), STOP)[0]
-    grasp = solve_grasp(PlanningScene(pick_scene.tree_obstacles(bare.trees, STOP)), fruit, stow)
+    scene = PlanningScene(pick_scene.world_obstacles(bare.trees, bare.obstacles, STOP))
+    grasp = solve_grasp(scene, fruit, stow)
     assert grasp is not None
     probe = make_sim(bare)
     flange = []
@@ -95,7 +96,7 @@ class SteppedArm:
 def _pick(make_sim, world: World) -> tuple[bool, dict]:
     sim = make_sim(world)
     arm = SteppedArm(sim)
-    scene = PlanningScene(pick_scene.tree_obstacles(world.trees, STOP))
+    scene = PlanningScene(pick_scene.world_obstacles(world.trees, world.obstacles, STOP))
     fruit = map_to_arm_base(np.array([FRUIT]), STOP)[0]
     outcome = Picker(scene, np.array(DROP_JOINTS)).pick(arm, fruit)
     return outcome.harvested, contact_figures(arm.events.events())
@@ -110,9 +111,9 @@ def test_a_pick_plans_around_a_branch_and_touches_no_wood(make_sim) -> None:
 def test_without_the_branches_in_its_scene_the_pick_hits_the_branch(make_sim,
                                                                     monkeypatch) -> None:
     world = _world([_branch_across_the_straight_path(make_sim)])
-    whole = pick_scene.tree_obstacles
-    monkeypatch.setattr(pick_scene, "tree_obstacles", lambda trees, base: [
-        rod for rod in whole(trees, base) if "/branch_" not in rod.name])
+    whole = pick_scene.world_obstacles
+    monkeypatch.setattr(pick_scene, "world_obstacles", lambda trees, obstacles, base: [
+        rod for rod in whole(trees, obstacles, base) if "/branch_" not in rod.name])
     _, figures = _pick(make_sim, world)
     assert figures["collisions"] >= 1
     wood = [e for e in figures["contacts"] if e["kind"] == "wood"]

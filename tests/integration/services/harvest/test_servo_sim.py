@@ -12,7 +12,7 @@ import description
 from description.kinematics import base_in_map, nominal_camera_in_tcp, tcp_in_base
 from services.harvest.config import DROP_JOINTS
 from services.harvest.pick.grasp_pose import solve_grasp
-from services.harvest.pick.scene import PlanningScene, map_to_arm_base, tree_obstacles
+from services.harvest.pick.scene import PlanningScene, map_to_arm_base, world_obstacles
 from services.harvest.pick.sequence import Picker
 from services.harvest.pick.servo import ServoSettings, Sighting, servo_view
 from services.perception.detector.inference import Detector
@@ -84,7 +84,7 @@ def setting(make_sim):
     tree = world.trees[0]
     stop = tree.nominal_stop
     sim = make_sim(world.model_copy(update={"robot_start": stop}))
-    scene = PlanningScene(tree_obstacles(world.trees, stop))
+    scene = PlanningScene(world_obstacles(world.trees, world.obstacles, stop))
     stow = np.array(description.STOW_JOINTS)
     for fruit in world.fruits:
         if fruit.tree_id != tree.id or fruit.placement != "front":

@@ -10,7 +10,7 @@ import pinocchio as pin
 import pytest
 
 import description
-from services.harvest.pick.scene import PlanningScene, map_to_arm_base, tree_obstacles
+from services.harvest.pick.scene import PlanningScene, map_to_arm_base, world_obstacles
 from services.sim.worldgen import generate_world
 
 STOW = np.array(description.STOW_JOINTS)
@@ -28,7 +28,7 @@ class Orchard:
 def orchard() -> Orchard:
     world = generate_world(11)
     tree = world.trees[0]
-    obstacles = tree_obstacles(world.trees, tree.nominal_stop)
+    obstacles = world_obstacles(world.trees, world.obstacles, tree.nominal_stop)
     front = [f.position for f in world.fruits if f.tree_id == tree.id and f.placement == "front"]
     return Orchard(PlanningScene(obstacles), PlanningScene(obstacles, padding_m=0.0),
                    map_to_arm_base(np.array(front), tree.nominal_stop))

@@ -35,7 +35,7 @@ def _trunk_at(x: float, y: float) -> Tree:
 
 
 def test_a_fruit_in_reach_passes_and_one_beyond_it_fails() -> None:
-    check = station_grasp_check([])
+    check = station_grasp_check([], [])
     assert check(BASE, _in_map(IN_REACH_LINK0, BASE))
     assert not check(BASE, _in_map(np.array([2.0, 0.0, 0.75]), BASE))
 
@@ -44,7 +44,7 @@ def test_a_trunk_in_the_arms_way_fails_the_grasp_at_its_station_only() -> None:
     link0 = _in_map(np.zeros(3), BASE)
     fruit = _in_map(IN_REACH_LINK0, BASE)
     between = (link0 + fruit) / 2
-    check = station_grasp_check([_trunk_at(between[0], between[1])])
+    check = station_grasp_check([_trunk_at(between[0], between[1])], [])
     assert not check(BASE, fruit)
     # the same fruit relative to a base far from that trunk: a scene of its own, without it
     assert check(ELSEWHERE, _in_map(IN_REACH_LINK0, ELSEWHERE))
