@@ -10,7 +10,7 @@ import pinocchio as pin
 import pytest
 
 import description
-from services.harvest.pick.scene import PlanningScene, map_to_arm_base, tree_obstacles
+from services.harvest.pick.scene import PlanningScene, map_to_arm_base, world_obstacles
 from services.sim.worldgen import generate_world
 
 STOW = np.array(description.STOW_JOINTS)
@@ -36,7 +36,7 @@ class Orchard:
 def orchard() -> Orchard:
     world = generate_world(PICK_WORLD_SEED)
     tree = world.trees[0]
-    obstacles = tree_obstacles(world.trees, tree.nominal_stop)
+    obstacles = world_obstacles(world.trees, world.obstacles, tree.nominal_stop)
     local = map_to_arm_base(np.array([f.position for f in world.fruits if f.tree_id == tree.id]),
                             tree.nominal_stop)
     shoulder = np.array([0.0, 0.0, description.SHOULDER_HEIGHT_IN_LINK0])
