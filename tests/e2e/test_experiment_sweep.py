@@ -15,9 +15,10 @@ import pytest
 from tests.e2e.conftest import ROOT, last_json, orchard
 
 pytestmark = pytest.mark.e2e
-# Table 1 on one world, one tree: its pass, the pass twice more (noise) and the two checks
+# Table 1 on one world, one tree, at one percentile: its pass, the pass twice more (noise) and
+# the two checks (RI and MI at the 50th: a grid of fewer than six configurations checks all)
 COMMAND = ("experiment", "run", "--tables", "1", "--seeds", "1", "--trees", "tree1",
-           "--percentiles", "40,50", "--workers", "2", "--json")
+           "--percentiles", "50", "--workers", "2", "--json")
 
 
 def _left_running(out) -> str:
