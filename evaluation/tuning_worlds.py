@@ -23,6 +23,8 @@ class TuningUse:
 
 
 TUNING_WORLDS: tuple[TuningUse, ...] = (
+    TuningUse(range(0, 100), "the near lane's driving line (1.35 m: clear of the farthest leaf, "
+              "wood and fruit the generator grew on them)", "services/sim/worldgen.py"),
     TuningUse(range(1, 2), "the station views' look poses and clearance (no path out near a "
               "trunk), the servo's gain (0.8 closed on nothing in wind), the localiser's band",
               "services/harvest/config.py, services/harvest/pick/servo.py, docs/perception.md"),
@@ -39,6 +41,9 @@ TUNING_WORLDS: tuple[TuningUse, ...] = (
               "tests/integration/evaluation/test_perception_eval.py"),
     TuningUse(range(11, 12), "the default orchard: the lane's padding, wind, perception, every "
               "harvest table since the start", "README.md, docs/simulation.md, docs/results/"),
+    TuningUse(range(14, 15), "the pick's tests and the wind demo's bars (its tree1 has fruit "
+              "an arm reaches from the stop)", "tests/unit/services/harvest/pick/conftest.py, "
+              "tests/e2e/test_demo_wind.py"),
     TuningUse(range(21, 22), "the weak-evidence rule and its score floor, the servo's "
               "seen-behind-foliage branch", "services/perception/evidence.py, "
               "services/perception/config.py, services/harvest/pick/servo.py"),
