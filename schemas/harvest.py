@@ -62,6 +62,7 @@ class SkipReason(StrEnum):
     BELOW_THRESHOLD = "below_threshold"  # its CRS is below the system's threshold
     OUTSIDE_WORKSPACE = "outside_workspace"  # beyond the arm's workspace boundary (basic)
     NO_GRASP = "no_grasp"  # the map passed it, the pick's model (with the trees) has no grasp
+    FALLEN = "fallen"  # it lies on the ground: a drop, not the crop (and the jaws would dig)
     ATTEMPTED_ALREADY = "attempted_already"  # tried at this tree before
     CANCELED = "canceled"  # the harvest was canceled before its turn
 

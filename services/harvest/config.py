@@ -70,6 +70,10 @@ class HarvestConfig(Strict):
     @property
     def criterion(self) -> MapCriterion:
         return MapCriterion(self.weights, self.percentile)
+    fallen_below_m: float = Field(
+        default=0.2, ge=0, description="A fruit whose centre the camera puts lower than this "
+        "above the ground has fallen: a drop is a cull, not the crop, and the jaws would strike "
+        "the ground (trees bear from about 0.3 m up; a fallen apple's centre lies at 0.04 m)")
     station_margin_m: float = Field(
         # rounded: 0.1 + 0.05 is 0.15000000000000002 in binary, and the resolved configuration
         # is printed at start-up

@@ -156,7 +156,8 @@ class HarvestService:
             lambda fruit: solve_grasp(picker.scene, fruit, arm.joints()) is not None)
         candidates = select(system, [f.id for f in fruits],
                             map_to_arm_base(points, base), tcp[0], self._maps.rmap,
-                            SHOULDER_IN_LINK0, self._radius, self._config.criterion, check)
+                            SHOULDER_IN_LINK0, self._radius, self._config.criterion, check,
+                            fallen=points[:, 2] < self._config.fallen_below_m)
         run = GoalRun(goal, {f.id: f.position_map for f in fruits}, len(candidates))
         for candidate in candidates:
             run.outcomes.append(self._attempt(run, candidate, picker, arm, spent))

@@ -49,9 +49,11 @@ def workspace_radius(rmap: ReachabilityMap, shoulder: np.ndarray) -> float:
 def select(system: str, ids: list[str], link0_points: np.ndarray, camera_link0: np.ndarray,
            rmap: ReachabilityMap, shoulder: np.ndarray, radius_m: float,
            criterion: MapCriterion,
-           grasp_check: Callable[[np.ndarray], bool] | None = None) -> list[Candidate]:
+           grasp_check: Callable[[np.ndarray], bool] | None = None,
+           fallen: np.ndarray | None = None) -> list[Candidate]:
     """Every fruit with its scores and whether `system` attempts it, nearest the camera first.
-    `grasp_check(link0 point)`: rm's and irm's further test of a fruit the map passed."""
+    `grasp_check(link0 point)`: rm's and irm's further test of a fruit the map passed;
+    `fallen`: which fruits lie on the ground, attempted by no system."""
     points = np.atleast_2d(np.asarray(link0_points, float)).reshape(-1, 3)
     scores = rmap.query(points) if len(points) else {
         name: np.zeros(0) for name in ("crs", "hi", "ri", "mi")}
@@ -62,7 +64,10 @@ def select(system: str, ids: list[str], link0_points: np.ndarray, camera_link0: 
     for i in order:
         indices = {name: float(scores[name][i]) for name in ("crs", "hi", "ri", "mi")}
         distance = float(np.linalg.norm(points[i] - shoulder))
-        if system == "basic":
+        if fallen is not None and fallen[i]:
+            attempt, skip = False, SkipReason.FALLEN
+            why = "on the ground: fallen fruit is not harvested"
+        elif system == "basic":
             attempt, skip = distance <= radius_m, SkipReason.OUTSIDE_WORKSPACE
             why = "" if attempt else (f"outside the workspace ({distance:.2f} m from the "
                                       f"shoulder, boundary {radius_m:.2f} m)")

@@ -156,3 +156,15 @@ def test_basic_asks_no_grasp_check() -> None:
     candidates = select("basic", ROW_IDS, ROW_POINTS, ROW_SHOULDER, _row_map(), ROW_SHOULDER,
                         ROW_RADIUS_M, CRS_40, grasp_check=refuse)
     assert _attempted(candidates) == ["v0", "v1", "v2", "v3", "v4"]
+
+
+@pytest.mark.parametrize("system", ["basic", "rm", "irm"])
+def test_no_system_attempts_a_fallen_fruit(system) -> None:
+    # v2 passes every system's test (inside the boundary, CRS 0.3 over 0.26): lying on the
+    # ground is the only thing against it
+    fallen = np.array([fruit == "v2" for fruit in ROW_IDS])
+    candidates = select(system, ROW_IDS, ROW_POINTS, ROW_SHOULDER, _row_map(), ROW_SHOULDER,
+                        ROW_RADIUS_M, CRS_40, fallen=fallen)
+    v2 = next(c for c in candidates if c.fruit_id == "v2")
+    assert not v2.attempt and v2.skip is SkipReason.FALLEN
+    assert "v4" in _attempted(candidates)
