@@ -7,6 +7,7 @@ from typing import Literal
 
 from pydantic import Field, field_validator
 
+from description import STOW_JOINTS
 from schemas.base import Strict
 from schemas.footprint import FOOTPRINT_MARGIN_M
 from services.harvest.pick.servo import ServoSettings
@@ -81,6 +82,10 @@ class HarvestConfig(Strict):
         description="Clearance of a station's footprint: navigation's margin and room to "
                     "turn out of it again (STATION_TURN_ROOM_M)")
     drop_joints: Joints = DROP_JOINTS
+    stow_joints: Joints = Field(default=STOW_JOINTS, description="Where the arm ends every "
+                                "harvest: folded over the base, so the base may drive and turn "
+                                "(an arm left at a failed grasp's retreat swept through the "
+                                "canopy as the base turned away)")
     look_joints: tuple[Joints, ...] = Field(default=LOOK_JOINTS, min_length=1,
                                             description="The views perceived from, in order")
     station_views: int = Field(

@@ -161,8 +161,17 @@ class HarvestService:
         run = GoalRun(goal, {f.id: f.position_map for f in fruits}, len(candidates))
         for candidate in candidates:
             run.outcomes.append(self._attempt(run, candidate, picker, arm, spent))
+        self._stow(picker, arm, spent)
         run.feedback("done", None)
         return spent.result(run.outcomes)
+
+    def _stow(self, picker: Picker, arm: FabricArm, spent: MissionClock) -> None:
+        """Fold the arm over the base, where the base may drive and turn."""
+        try:
+            spent.add(picker.move_to(arm, np.array(self._config.stow_joints)), 0.0, 0)
+        except (MotionPlanningError, ArmFailed) as exc:
+            raise Aborted(f"the arm could not fold for driving: {exc}",
+                          getattr(exc, "lost_to", None)) from exc
 
     def _attempt(self, run: GoalRun, c: Candidate, picker: Picker, arm: FabricArm,
                  spent: MissionClock) -> FruitOutcome:
