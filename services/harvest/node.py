@@ -44,9 +44,15 @@ from services.harvest.fabric_arm import FabricArm
 from services.harvest.fabric_eye import FabricEye
 from services.harvest.goal_run import GoalRun
 from services.harvest.mission_clock import MissionClock
+from services.harvest.pick.crop import CropScenes
 from services.harvest.pick.grasp_pose import solve_grasp
 from services.harvest.pick.motion import MotionPlanningError, MotionSettings
-from services.harvest.pick.scene import PlanningScene, map_to_arm_base, world_obstacles
+from services.harvest.pick.scene import (
+    PlanningScene,
+    fruit_obstacles,
+    map_to_arm_base,
+    world_obstacles,
+)
 from services.harvest.pick.sequence import ArmFailed, Canceled, Picker
 from services.harvest.placement.config import BasePlanConfig
 from services.harvest.placement.planner import PlanningMaps
@@ -119,9 +125,8 @@ class HarvestService:
         spent = MissionClock(self._config)
         base = self._settled_base(goal.goal.base_after_sim_s)
         arm = FabricArm(self._node, self._arm, self._robot, self._config, goal.cancel_requested)
-        scene = PlanningScene(world_obstacles(self._world.trees, self._world.obstacles, base))
-        picker = Picker(scene, np.array(self._config.drop_joints),
-                        MotionSettings(seed=self._config.plan_seed), self._config.servo)
+        fixed = world_obstacles(self._world.trees, self._world.obstacles, base)
+        picker = self._picker(PlanningScene(fixed))
         goal.publish_feedback(HarvestFeedback(phase="perceive", recognised=0, harvested=0,
                                               remaining=0))
         wanted, looks = goal.goal.fruit_ids, self._config.look_joints
@@ -152,18 +157,29 @@ class HarvestService:
         # at a station planned for them, its fruits are attempted as far as the arm reaches:
         # the planner chose the pose for their grasps, the map's threshold was for the stop
         system = "basic" if wanted is not None else goal.goal.system
+        crop = CropScenes(fixed, fruit_obstacles([f.id for f in fruits], points,
+                                                 [f.radius_m for f in fruits], base))
         check = None if self._config.decision == "map" else (
-            lambda fruit: solve_grasp(picker.scene, fruit, arm.joints()) is not None)
+            lambda fruit, point: solve_grasp(crop.picking(fruit), point, arm.joints())
+            is not None)
         candidates = select(system, [f.id for f in fruits],
                             map_to_arm_base(points, base), tcp[0], self._maps.rmap,
                             SHOULDER_IN_LINK0, self._radius, self._config.criterion, check,
                             fallen=points[:, 2] < self._config.fallen_below_m)
         run = GoalRun(goal, {f.id: f.position_map for f in fruits}, len(candidates))
         for candidate in candidates:
-            run.outcomes.append(self._attempt(run, candidate, picker, arm, spent))
-        self._stow(picker, arm, spent)
+            outcome = self._attempt(run, candidate, self._picker(crop.picking(candidate.fruit_id)),
+                                    arm, spent)
+            if outcome.outcome == "harvested":
+                crop.harvested(candidate.fruit_id)
+            run.outcomes.append(outcome)
+        self._stow(self._picker(crop.hanging()), arm, spent)
         run.feedback("done", None)
         return spent.result(run.outcomes)
+
+    def _picker(self, scene: PlanningScene) -> Picker:
+        return Picker(scene, np.array(self._config.drop_joints),
+                      MotionSettings(seed=self._config.plan_seed), self._config.servo)
 
     def _stow(self, picker: Picker, arm: FabricArm, spent: MissionClock) -> None:
         """Fold the arm over the base, where the base may drive and turn."""
@@ -201,6 +217,8 @@ class HarvestService:
         if result.lost_to is not None:  # the simulator (or perception) went under the pick
             raise Aborted(f"{c.fruit_id}: {result.reason}", result.lost_to)
         seconds = spent.add(result.motion_s, result.compute_s, result.grips, result.captures)
+        if result.phases == ["plan"]:  # no grasp to try: the arm never moved for it
+            return outcome("skipped", result.reason, seconds, skip=SkipReason.NO_GRASP)
         run.harvested += result.harvested
         kind = "harvested" if result.harvested else "failed"
         position = run.positions[c.fruit_id]

@@ -49,10 +49,11 @@ def workspace_radius(rmap: ReachabilityMap, shoulder: np.ndarray) -> float:
 def select(system: str, ids: list[str], link0_points: np.ndarray, camera_link0: np.ndarray,
            rmap: ReachabilityMap, shoulder: np.ndarray, radius_m: float,
            criterion: MapCriterion,
-           grasp_check: Callable[[np.ndarray], bool] | None = None,
+           grasp_check: Callable[[str, np.ndarray], bool] | None = None,
            fallen: np.ndarray | None = None) -> list[Candidate]:
     """Every fruit with its scores and whether `system` attempts it, nearest the camera first.
-    `grasp_check(link0 point)`: rm's and irm's further test of a fruit the map passed;
+    `grasp_check(fruit id, link0 point)`: rm's and irm's further test of a fruit the map
+    passed;
     `fallen`: which fruits lie on the ground, attempted by no system."""
     points = np.atleast_2d(np.asarray(link0_points, float)).reshape(-1, 3)
     scores = rmap.query(points) if len(points) else {
@@ -75,7 +76,7 @@ def select(system: str, ids: list[str], link0_points: np.ndarray, camera_link0: 
             attempt, skip = bool(harvestable[i]), SkipReason.BELOW_THRESHOLD
             why = "" if attempt else (f"score {score[i]:.3f} below {criterion.describe()} "
                                       f"({threshold:.3f})")
-            if attempt and grasp_check is not None and not grasp_check(points[i]):
+            if attempt and grasp_check is not None and not grasp_check(ids[i], points[i]):
                 attempt, skip = False, SkipReason.NO_GRASP
                 why = "no collision-free grasp from here among the surveyed trees"
         out.append(Candidate(ids[i], points[i], **indices, attempt=attempt, reason=why,

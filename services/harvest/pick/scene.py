@@ -6,9 +6,12 @@ the trees' trunks and branches and the world's obstacles (trellis posts, crates)
 reach are added as static obstacles against every arm body. Trunks are cylinders standing on the
 ground, branches capsules: round ends cover the simulator's flat-ended branch cylinders and close
 the gap where a branch leaves the trunk. Posts and crates are boxes turned by their yaw, as the
-simulator builds them. Foliage and fruit are soft (the arm pushes leaves aside and grasps fruit)
-and are left out. Each obstacle is grown by a padding for the survey's and the localisation's
-error and for the arm's travel between two checked states of a motion.
+simulator builds them. Foliage is soft (the arm pushes leaves aside) and left out. The fruits
+perception reports are balls a little smaller than themselves: a fruit yields a centimetre
+before it is knocked off its stem, so the arm may brush one but not sweep through it; the
+fruit being picked is left out of its own pick's scene. The wood and boxes are grown by a
+padding for the survey's and the localisation's error and for the arm's travel between two
+checked states of a motion.
 
 One configuration is checked at a time on the calling thread, stopping at the first hit: inside
 a planner that costs a few hundredths of a millisecond, where the parallel batch check pays
@@ -35,6 +38,9 @@ from services.harvest.arm.collision import collision_checker
 # a little more): an obstacle beyond this plus its radius cannot be touched.
 REACH_M = 1.6
 OBSTACLE_PADDING_M = 0.02
+# How far a fruit's ball is shrunk: what the arm may push a fruit (the simulator drops one
+# pushed 2 cm), less the travel between two checked states
+FRUIT_GIVE_M = 0.01
 
 
 @dataclass(frozen=True)
@@ -65,6 +71,18 @@ class Block:
     yaw: float
 
 
+@dataclass(frozen=True)
+class Ball:
+    """A perceived fruit in link0: its centre and radius."""
+
+    name: str
+    center: np.ndarray
+    radius: float
+
+
+SceneObstacle = Rod | Block | Ball
+
+
 def arm_base_to_map(points: np.ndarray, base: Pose2D) -> np.ndarray:
     """(N, 3) points in link0 of the arm on a base_link at `base` -> `map`."""
     mount = collision_checker().kinematics.base_in_root.translation
@@ -90,6 +108,14 @@ def world_obstacles(trees: Sequence[Tree], obstacles: Sequence[Obstacle], base: 
     """The trunks and branches of `trees` and the boxes of `obstacles` (in `map`) that the arm at
     `base` could touch, in link0."""
     return [*_rods(trees, base, reach_m), *_blocks(obstacles, base, reach_m)]
+
+
+def fruit_obstacles(fruit_ids: Sequence[str], points_map: np.ndarray, radii: Sequence[float],
+                    base: Pose2D) -> dict[str, Ball]:
+    """The perceived fruits (centres in `map`) as balls in link0 of the arm at `base`, by id."""
+    local = map_to_arm_base(np.asarray(points_map, float).reshape(-1, 3), base)
+    return {fruit: Ball(f"fruit/{fruit}", centre, float(radius))
+            for fruit, centre, radius in zip(fruit_ids, local, radii, strict=True)}
 
 
 def _rods(trees: Sequence[Tree], base: Pose2D, reach_m: float) -> list[Rod]:
@@ -129,7 +155,7 @@ def _blocks(obstacles: Sequence[Obstacle], base: Pose2D, reach_m: float) -> list
 class PlanningScene:
     """Validity of single arm configurations: joint limits, self, Husky, ground and obstacles."""
 
-    def __init__(self, obstacles: Sequence[Rod | Block] = (),
+    def __init__(self, obstacles: Sequence[SceneObstacle] = (),
                  padding_m: float = OBSTACLE_PADDING_M, urdf_path: Path = URDF_PATH) -> None:
         checker = collision_checker(Path(urdf_path))
         self.kinematics = checker.kinematics
@@ -192,9 +218,14 @@ def _bisection_order(count: int) -> list[int]:
     return order
 
 
-def _geometry(obstacle: Rod | Block, padding_m: float,
+def _geometry(obstacle: SceneObstacle, padding_m: float,
               root_from_link0: pin.SE3) -> pin.GeometryObject:
-    """The obstacle as a coal shape fixed to the root (base_link), grown by padding_m."""
+    """The obstacle as a coal shape fixed to the root (base_link): wood and boxes grown by
+    padding_m, a fruit shrunk by FRUIT_GIVE_M."""
+    if isinstance(obstacle, Ball):
+        ball = coal.Sphere(max(obstacle.radius - FRUIT_GIVE_M, 0.005))
+        return pin.GeometryObject(obstacle.name, 0, 0, root_from_link0 * pin.SE3(
+            np.eye(3), obstacle.center), ball)
     if isinstance(obstacle, Block):
         box = coal.Box(*(2.0 * (obstacle.half + padding_m)))
         turn = pin.rpy.rpyToMatrix(0.0, 0.0, obstacle.yaw)

@@ -126,6 +126,9 @@ def test_basic_harvests_the_fruits_in_reach_as_the_simulator_judges(fleet) -> No
     assert {"approach", "grasp", "retreat", "drop", "done"} <= set(phases)
     _shows_each_motion_and_outcome(shown, outcomes)
     assert result.result.sim_seconds > 0
+    # the harvest hands the base back with the arm folded over it, ready to drive
+    stowed = sim._on_loop(lambda: sim._sim.robot.arm_positions())
+    assert np.allclose(stowed, description.STOW_JOINTS, atol=0.01), stowed
     again = _send(_client(client), HarvestGoal(system="basic", tree_id="tree1"))
     assert all(o.outcome == "skipped" and o.reason == "attempted already"
                for o in again.result(timeout=60).result.outcomes)  # no fruit attempted twice

@@ -140,7 +140,7 @@ def test_a_fruit_the_map_passes_but_the_pick_cannot_grasp_is_not_attempted(syste
     blocked = ROW_POINTS[1]  # v1: CRS 0.5, the map's best
     candidates = select(system, ROW_IDS, ROW_POINTS, ROW_SHOULDER, _row_map(), ROW_SHOULDER,
                         ROW_RADIUS_M, CRS_40,
-                        grasp_check=lambda p: not np.allclose(p, blocked))
+                        grasp_check=lambda _, p: not np.allclose(p, blocked))
     assert _attempted(candidates) == ["v2", "v4"]
     v1 = next(c for c in candidates if c.fruit_id == "v1")
     assert v1.skip is SkipReason.NO_GRASP and "surveyed trees" in v1.reason
@@ -150,7 +150,7 @@ def test_a_fruit_the_map_passes_but_the_pick_cannot_grasp_is_not_attempted(syste
 
 
 def test_basic_asks_no_grasp_check() -> None:
-    def refuse(_):
+    def refuse(*_):
         raise AssertionError("basic attempts every fruit in the workspace")
 
     candidates = select("basic", ROW_IDS, ROW_POINTS, ROW_SHOULDER, _row_map(), ROW_SHOULDER,
