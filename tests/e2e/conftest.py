@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from collections.abc import Callable
@@ -81,10 +82,11 @@ def lane_irm_tree1(shared_dir: Path, default_world: Path) -> tuple[dict, Path]:
     return made["report"], Path(made["recording"])
 
 
-def orchard(*args: str, timeout: float = 120,
-            cwd: Path | None = None) -> subprocess.CompletedProcess:
+def orchard(*args: str, timeout: float = 120, cwd: Path | None = None,
+            env: dict[str, str] | None = None) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "cli", *args], cwd=cwd or ROOT,
-                          capture_output=True, text=True, timeout=timeout)
+                          capture_output=True, text=True, timeout=timeout,
+                          env=None if env is None else os.environ | env)
 
 
 def last_json(stdout: str) -> dict:
