@@ -26,8 +26,8 @@ RUN_DIR = Path("run")
 JOURNAL_FILE = "mission-journal.json"  # the mission executor's (services/control/journal.py)
 GUI_REAL_TIME_FACTOR = 1.0  # a window to watch: the world at its own pace
 # The simulator gets the launch's world file; the planners (and perception, for its canopy
-# record) only its surveyed part (no fruits).
-PLANNERS = ("navigation", "harvest", "control", "perception")
+# record, and the localiser, for its map and start) only its surveyed part (no fruits).
+PLANNERS = ("localise", "navigation", "harvest", "control", "perception")
 
 
 @dataclass(frozen=True)

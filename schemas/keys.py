@@ -83,7 +83,14 @@ class Keys:
 
     @property
     def base_state(self) -> str:
-        return self.of("sim", "base_state")
+        """The localiser's estimate of the base's pose (BaseState, with a covariance): what
+        every planner reads."""
+        return self.of("localise", "base_state")
+
+    @property
+    def localise_tf(self) -> str:
+        """The localiser's `map -> odom` (FrameTransforms)."""
+        return self.of("localise", "tf")
 
     @property
     def odom(self) -> str:
@@ -136,6 +143,12 @@ class Keys:
     def ground_truth(self) -> str:
         """Evaluation only: no planning service may read it."""
         return self.of("sim", "evaluation", "ground_truth")
+
+    @property
+    def base_truth(self) -> str:
+        """Evaluation only: the base's true pose (BaseState), for the judge's localisation
+        error."""
+        return self.of("sim", "evaluation", "base_state")
 
     @property
     def contacts_truth(self) -> str:

@@ -31,6 +31,8 @@ def _by_subject() -> dict[tuple[str, str], type[BaseModel]]:
     table: dict[str, type[BaseModel]] = {
         k.clock: sim.Clock,
         k.base_state: sim.BaseState,
+        k.localise_tf: sim.FrameTransforms,
+        k.base_truth: sim.BaseState,
         k.odom: sim.Odometry,
         k.joint_states: sim.JointState,
         k.scan: sim.LaserScan,

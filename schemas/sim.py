@@ -22,11 +22,15 @@ class Clock(Message):
 
 
 class BaseState(Message):
-    """The localised pose of base_link in `map`, with its velocity in base_link."""
+    """The pose of base_link in `map`, with its velocity in base_link: the localiser's estimate
+    (keys.base_state, with its covariance) or the simulator's truth (keys.base_truth, none)."""
 
     sim_time: float
     pose: Pose2D
     velocity: Twist2D
+    covariance: list[float] | None = Field(
+        default=None, min_length=9, max_length=9,
+        description="Row-major 3x3 covariance of (x, y, yaw) in m^2, m rad, rad^2")
 
 
 class Odometry(Message):

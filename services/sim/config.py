@@ -110,8 +110,11 @@ class SimConfig(Strict):
     cmd_timeout_s: float = Field(default=0.5, gt=0, description="Sim seconds; then the base stops")
     odom_noise: float = Field(default=0.01, ge=0,
                               description="Relative wheel-speed noise (1 sigma)")
-    localization_noise_m: float = Field(default=0.0, ge=0)
-    localization_noise_rad: float = Field(default=0.0, ge=0)
+    odom_wheel_bias: tuple[float, float] = Field(
+        default=(0.005, -0.005),
+        description="Relative error of the (left, right) wheel's radius as odometry believes it: "
+                    "a calibration's residual, which makes odom drift from map with every turn "
+                    "of the wheels (the localiser's job to correct)")
     seed: int = 0
     gui: bool = False
     camera: CameraConfig = CameraConfig()

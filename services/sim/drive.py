@@ -106,10 +106,12 @@ class WheelOdometry:
     """Dead reckoning in `odom` from wheel speeds each perturbed by relative Gaussian noise."""
 
     def __init__(self, relative_noise: float, rng: np.random.Generator,
-                 track: float = description.EFFECTIVE_TRACK) -> None:
+                 track: float = description.EFFECTIVE_TRACK,
+                 wheel_bias: tuple[float, float] = (0.0, 0.0)) -> None:
         self.pose = Pose2D(x=0.0, y=0.0, yaw=0.0)
         self.twist = Twist2D(linear=0.0, angular=0.0)
         self._noise = relative_noise
+        self._bias = 1.0 + np.asarray(wheel_bias, float)
         self._rng = rng
         self._track = track
 
@@ -118,7 +120,7 @@ class WheelOdometry:
             if self.twist.linear or self.twist.angular:
                 self.twist = Twist2D(linear=0.0, angular=0.0)
             return
-        scale = 1.0 + self._noise * self._rng.standard_normal(2)
+        scale = self._bias + self._noise * self._rng.standard_normal(2)
         left, right = wheel_left * scale[0], wheel_right * scale[1]
         linear, angular = (right + left) / 2, (right - left) / self._track
         self.twist = Twist2D(linear=linear, angular=angular)

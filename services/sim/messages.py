@@ -8,7 +8,7 @@ from typing import Any
 
 import description
 from schemas.base import Time
-from schemas.geometry import FrameTransform, Pose2D, Quaternion, Vector3
+from schemas.geometry import FrameTransform, Quaternion, Vector3
 from schemas.sim import ARM_JOINTS, FruitTruth
 from services.sim.frames import Transform, joint_origin, quaternion_product
 from services.sim.lidar import Scan
@@ -30,13 +30,10 @@ def static_transforms(stamp: Time) -> list[FrameTransform]:
             for j in description.urdf_joints().values() if j.type == "fixed"]
 
 
-def base_transforms(sim: Simulator, localized: Pose2D, stamp: Time) -> list[FrameTransform]:
-    """map -> odom (from the localised pose) and odom -> base_link."""
-    height = description.BASE_LINK_HEIGHT
-    odom_to_base = Transform.planar(sim.odometry.pose, height)
-    map_to_odom = Transform.planar(localized, height) * odom_to_base.inverse()
-    return [frame_transform(MAP, ODOM, map_to_odom, stamp),
-            frame_transform(ODOM, description.BASE_FRAME, odom_to_base, stamp)]
+def base_transforms(sim: Simulator, stamp: Time) -> list[FrameTransform]:
+    """odom -> base_link, from wheel odometry (map -> odom is the localiser's)."""
+    odom_to_base = Transform.planar(sim.odometry.pose, description.BASE_LINK_HEIGHT)
+    return [frame_transform(ODOM, description.BASE_FRAME, odom_to_base, stamp)]
 
 
 def arm_transforms(positions: list[float], stamp: Time) -> list[dict[str, Any]]:
@@ -70,8 +67,9 @@ def _arm_joints() -> tuple[tuple[str, str, dict[str, float], tuple[float, ...],
     return tuple(out)
 
 
-def base_state(sim: Simulator, localized: Pose2D) -> dict[str, Any]:
-    return {"sim_time": sim.time, "pose": localized, "velocity": sim.drive.twist}
+def base_truth(sim: Simulator) -> dict[str, Any]:
+    """The base's true pose and velocity: for the evaluation channel alone."""
+    return {"sim_time": sim.time, "pose": sim.drive.pose, "velocity": sim.drive.twist}
 
 
 def odometry(sim: Simulator) -> dict[str, Any]:

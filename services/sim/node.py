@@ -240,25 +240,25 @@ class SimService:
     def _publish_state(self, thin: bool) -> None:
         """`thin`: the loop runs fast; repeats of a still state go out less often."""
         sim, keys, publish, still = self._sim, self._keys, self._node.publish, self._still
-        localized = sim.localized_pose()
-        base, odometry = messages.base_state(sim, localized), messages.odometry(sim)
+        truth, odometry = messages.base_truth(sim), messages.odometry(sim)
         joints = messages.joint_state(sim)
-        # the base state first: a follower's answer to it is under way while the rest goes out
-        # a follower waits for every base state, moving or not: never thinned while it drives
-        if still.send("base", (base["pose"], base["velocity"]), sim.time,
+        # odometry first: the localiser's estimate from it is what a follower answers, under
+        # way while the rest goes out; a follower waits for every one, moving or not, so it is
+        # never thinned while one drives
+        if still.send("odom", (odometry["pose"], odometry["twist"]), sim.time,
                       thin and not self._lockstep.engaged):
-            publish(keys.base_state, BaseState, **base)
+            publish(keys.odom, Odometry, **odometry)
             self._lockstep.state_published(sim.time)
+        if still.send("truth", (truth["pose"], truth["velocity"]), sim.time, thin):
+            publish(keys.base_truth, BaseState, express=False, **truth)
         publish(keys.clock, Clock, express=False, sim_time=sim.time,
                 real_time_factor=self._stats.achieved_factor)
-        if still.send("odom", (odometry["pose"], odometry["twist"]), sim.time, thin):
-            publish(keys.odom, Odometry, express=False, **odometry)
         if still.send("joints", (joints["position"], joints["velocity"]), sim.time, thin):
             publish(keys.joint_states, JointState, express=False, **joints)
         # tf carries what changed: a transform is the same until its frame moves
         stamp, transforms = Time.now(), []
-        if still.send("tf_base", (localized, odometry["pose"]), sim.time, thin):
-            transforms += messages.base_transforms(sim, localized, stamp)
+        if still.send("tf_base", odometry["pose"], sim.time, thin):
+            transforms += messages.base_transforms(sim, stamp)
         if still.send("tf_arm", joints["position"], sim.time, thin):
             transforms += messages.arm_transforms(joints["position"], stamp)
         if transforms:

@@ -17,7 +17,7 @@ import pybullet
 from pybullet_utils.bullet_client import BulletClient
 
 import description
-from schemas.geometry import Pose2D, Vector3, wrap_angle
+from schemas.geometry import Pose2D, Vector3
 from schemas.sim import Contact, TrajectoryPoint
 from schemas.world import World
 from services.sim.bumper import Bumper
@@ -82,11 +82,13 @@ class Simulator:
         self._touch_m = max(0.02, 2 * config.physics_step_s
                             * (lim.max_linear + lim.max_angular * corner))
         # spawned children are fixed by their index: a new stream goes last
-        odom_seed, localization_seed, truth_seed, noise_seed, wind_seed = (
+        # index 1 was a noisy "localised" truth's, retired (services/localise estimates the
+        # pose): still spawned so that the streams after it draw as they did
+        odom_seed, _, truth_seed, noise_seed, wind_seed = (
             np.random.SeedSequence(config.seed).spawn(5))
         self._odometry_rng = np.random.default_rng(odom_seed)
-        self.odometry = WheelOdometry(config.odom_noise, self._odometry_rng)
-        self._localization_rng = np.random.default_rng(localization_seed)
+        self.odometry = WheelOdometry(config.odom_noise, self._odometry_rng,
+                                      wheel_bias=config.odom_wheel_bias)
         # the camera as built: drawn once from the seed; depth noise from a stream of its own
         self.camera_truth = draw_truth(config.camera, np.random.default_rng(truth_seed))
         self.lens = Lens(config.camera, self.camera_truth, np.random.default_rng(noise_seed))
@@ -225,16 +227,6 @@ class Simulator:
     # --- base
     def command_base(self, linear: float, angular: float) -> None:
         self.drive.command(linear, angular, self.time)
-
-    def localized_pose(self) -> Pose2D:
-        """The true pose plus the configured localisation noise."""
-        truth = self.drive.pose
-        c = self.config
-        if c.localization_noise_m == 0 and c.localization_noise_rad == 0:
-            return truth
-        dx, dy = self._localization_rng.normal(0.0, c.localization_noise_m, 2)
-        dyaw = self._localization_rng.normal(0.0, c.localization_noise_rad)
-        return Pose2D(x=truth.x + dx, y=truth.y + dy, yaw=wrap_angle(truth.yaw + dyaw))
 
     # --- arm
     def start_arm(self, waypoints: Sequence[Sequence[float] | TrajectoryPoint]) -> ArmMotion:
