@@ -27,6 +27,9 @@ class LiDARModel(Strict):
         default=0.5, gt=0, description="The distance field's cap: farther is equally unlikely")
     field_resolution_m: float = Field(default=0.02, gt=0, le=0.2)
     max_beams: int = Field(default=90, ge=3, description="Returns used per scan, evenly spread")
+    inlier_m: float = Field(
+        default=0.15, gt=0, description="Registration: returns farther from any solid are "
+                                        "clutter")
 
 
 class LocaliseConfig(Strict):
@@ -46,6 +49,9 @@ class LocaliseConfig(Strict):
         default=0.005, ge=0, description="Spread added at each resampling, so a base standing "
                                          "still keeps a cloud that can still move")
     jitter_rad: float = Field(default=0.003, ge=0)
+    register_below_m: float = Field(
+        default=0.1, ge=0, description="Refine the cloud's mean by scan-to-map registration "
+                                       "once its spread (1 sigma) is below this; 0: never")
     motion: MotionNoise = MotionNoise()
     lidar: LiDARModel = LiDARModel()
     odometry_history: int = Field(

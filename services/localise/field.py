@@ -26,6 +26,8 @@ class LikelihoodField:
         self._y0 = grid.origin_y + grid.resolution / 2
         distance = ndimage.distance_transform_edt(~solid, sampling=grid.resolution)
         self.distance = np.minimum(distance, max_distance_m)
+        # d distance / d y and / d x, for scan-to-map registration's steps
+        self._gradient = np.gradient(self.distance, grid.resolution)
 
     @classmethod
     def of_world(cls, world: World, resolution_m: float, max_distance_m: float) -> LikelihoodField:
@@ -33,9 +35,18 @@ class LikelihoodField:
 
     def at(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """The distance at each point (any shape); off the map, the cap."""
+        return self._sample(self.distance, x, y, self.max_distance_m)
+
+    def gradient_at(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The distance's slope (d/dx, d/dy) at each point; off the map, flat."""
+        return (self._sample(self._gradient[1], x, y, 0.0),
+                self._sample(self._gradient[0], x, y, 0.0))
+
+    def _sample(self, values: np.ndarray, x: np.ndarray, y: np.ndarray,
+                outside: float) -> np.ndarray:
         rows = (np.asarray(y) - self._y0) / self._resolution
         cols = (np.asarray(x) - self._x0) / self._resolution
         flat = np.vstack([rows.ravel(), cols.ravel()])
-        values = ndimage.map_coordinates(self.distance, flat, order=1, mode="constant",
-                                         cval=self.max_distance_m, prefilter=False)
-        return values.reshape(np.shape(rows))
+        sampled = ndimage.map_coordinates(values, flat, order=1, mode="constant", cval=outside,
+                                          prefilter=False)
+        return sampled.reshape(np.shape(rows))

@@ -24,7 +24,8 @@ from schemas.world import load_world
 from services.localise.config import LocaliseConfig
 from services.localise.field import LikelihoodField
 from services.localise.odometry import OdometryTrack
-from services.localise.particles import Estimate, ParticleFilter, compose, relative
+from services.localise.particles import Estimate, ParticleFilter, compose, relative, wrap
+from services.localise.registration import register
 from worldmap.grid import scan_points
 
 log = logging.getLogger(__name__)
@@ -65,6 +66,7 @@ class LocaliseService:
         rng = np.random.default_rng(config.seed)
         start = initial_estimate(world.robot_start, config.initial_error_m,
                                  config.initial_error_rad, rng)
+        self._field = field
         self._filter = ParticleFilter(field, lidar, config.motion, rng)
         self._spread = np.array([max(config.initial_error_m, MIN_SPREAD_M)] * 2
                                 + [max(config.initial_error_rad, MIN_SPREAD_RAD)])
@@ -146,8 +148,18 @@ class LocaliseService:
             raise ValueError("ranges and angles do not pair up")
         keep = np.unique(np.linspace(0, len(x) - 1, min(len(x), self._config.lidar.max_beams))
                          .astype(int)) if len(x) else np.zeros(0, int)
-        pf.update(np.column_stack([x[keep], y[keep]]), self._mount)
+        points = np.column_stack([x[keep], y[keep]])
+        pf.update(points, self._mount)
         estimate = pf.estimate()
+        spread = float(np.sqrt(np.linalg.eigvalsh(estimate.covariance[:2, :2]).max()))
+        if spread < self._config.register_below_m and len(points):
+            in_base = compose(self._mount, np.column_stack([points, np.zeros(len(points))]))
+            pose = register(self._field, in_base[:, :2], estimate.pose,
+                            self._config.lidar.inlier_m)
+            delta = pose - estimate.pose
+            delta[2] = wrap(delta[2])
+            pf.shift(delta)
+            estimate = Estimate(pose, estimate.covariance)
         if pf.effective_count() < self._config.resample_share * len(pf.weights):
             pf.resample(self._jitter)
         return estimate

@@ -80,6 +80,11 @@ class ParticleFilter:
         weights = np.exp(log_weights - log_weights.max())
         self.weights = weights / weights.sum()
 
+    def shift(self, delta: np.ndarray) -> None:
+        """Move the whole cloud by `delta` (x, y, yaw in map): onto a registration's pose."""
+        self.poses = self.poses + delta
+        self.poses[:, 2] = wrap(self.poses[:, 2])
+
     def effective_count(self) -> float:
         return float(1.0 / np.sum(self.weights ** 2))
 

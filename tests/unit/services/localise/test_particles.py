@@ -79,7 +79,8 @@ def test_a_known_offset_is_recovered_from_the_scan(field) -> None:
 
 
 def test_prediction_moves_the_cloud_by_the_odometry(field) -> None:
-    pf = ParticleFilter(field, LiDARModel(), MotionNoise(per_metre_m=0, per_radian_rad=0, per_metre_rad=0), np.random.default_rng(0))
+    exact = MotionNoise(per_metre_m=0, per_radian_rad=0, per_metre_rad=0)
+    pf = ParticleFilter(field, LiDARModel(), exact, np.random.default_rng(0))
     pf.initialise(TRUE, np.zeros(3), 5)
     step = relative(np.array([0, 0, 0.0]), np.array([0.3, 0.1, 0.2]))
     pf.predict(step)
