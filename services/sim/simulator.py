@@ -452,8 +452,7 @@ class Simulator:
                         sim_time=self.time, base_pose=self.drive.pose,
                         odom_pose=self.odometry.pose,
                         arm_positions=self.robot.arm_positions().tolist(), fruits=fruits,
-                        rng={"odometry": self._odometry_rng.bit_generator.state,
-                             "localization": self._localization_rng.bit_generator.state})
+                        rng={"odometry": self._odometry_rng.bit_generator.state})
 
     def restore(self, state: SimState, time_ahead_s: float = 0.0) -> None:
         """Put the robot, its odometry and the fruits where `state` has them, at rest, and set
@@ -492,13 +491,11 @@ class Simulator:
         self._carried_placed = True
         self._swayed_at = None
         self._fruit_contacts = []
-        for name, rng in (("odometry", self._odometry_rng),
-                          ("localization", self._localization_rng)):
-            if name in state.rng:
-                try:
-                    rng.bit_generator.state = state.rng[name]
-                except (TypeError, ValueError, KeyError):
-                    log.warning("the saved %s noise stream does not fit: reseeded", name)
+        if "odometry" in state.rng:
+            try:
+                self._odometry_rng.bit_generator.state = state.rng["odometry"]
+            except (TypeError, ValueError, KeyError):
+                log.warning("the saved odometry noise stream does not fit: reseeded")
         self._fruits_version += 1
         self.scene_version += 1
 

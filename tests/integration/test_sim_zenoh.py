@@ -103,7 +103,7 @@ def test_clock_runs_at_the_configured_factor(sim_client) -> None:
 
 def test_cmd_vel_moves_the_base_and_silence_stops_it(sim_client) -> None:
     client, _ = sim_client
-    state = Latest(client, client.keys.base_state, BaseState)
+    state = Latest(client, client.keys.base_truth, BaseState)
     start = state.wait_for(lambda m: True).pose
     deadline = time.monotonic() + 10
     while state.message.pose.x < start.x + 0.5 and time.monotonic() < deadline:
@@ -122,7 +122,8 @@ def test_tf_carries_the_arm_chain_and_tf_static_the_fixed_joints(sim_client) -> 
     joints.wait_for(lambda m: True)
     dynamic = {(t.parent_frame_id, t.child_frame_id): t
                for t in tf.wait_for(lambda m: True).transforms}
-    assert {("map", "odom"), ("odom", "base_link"), ("link5", "link6")} <= set(dynamic)
+    assert {("odom", "base_link"), ("link5", "link6")} <= set(dynamic)
+    assert ("map", "odom") not in dynamic  # the localiser's estimate, not the simulator's
     fixed = {(t.parent_frame_id, t.child_frame_id): t
              for t in tf_static.wait_for(lambda m: True).transforms}
     assert {("base_link", "link0"), ("link6", "tcp"), ("link6", "camera_link"),
@@ -270,7 +271,7 @@ def test_a_simulator_killed_and_restarted_puts_the_robot_back(make_node, zenoh_e
     state_file = tmp_path / "sim-state-{robot}.json"
     config = {"world": str(world_file), "real_time_factor": 5, "state_file": str(state_file)}
     client = make_node("client")
-    state = Latest(client, client.keys.base_state, BaseState)
+    state = Latest(client, client.keys.base_truth, BaseState)
     clock = Latest(client, client.keys.clock, Clock)
     process = _start_service(zenoh_endpoint, config)
     try:
@@ -292,7 +293,7 @@ def test_a_simulator_killed_and_restarted_puts_the_robot_back(make_node, zenoh_e
     assert written.exists(), "kill -9 must leave the state file"
 
     clocks_after = Latest(client, client.keys.clock, Clock)
-    after_state = Latest(client, client.keys.base_state, BaseState)
+    after_state = Latest(client, client.keys.base_truth, BaseState)
     process = _start_service(zenoh_endpoint, config)
     try:
         after = after_state.wait_for(lambda m: True, timeout=30)

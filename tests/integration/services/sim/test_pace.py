@@ -23,6 +23,7 @@ from schemas.sim import (
     BaseCommand,
     BaseState,
     JointState,
+    Odometry,
     TrajectoryPoint,
 )
 from services.sim.config import SimConfig
@@ -91,7 +92,7 @@ def test_the_watchdog_stops_the_base_after_half_a_second_of_sim_time(sim_at,
                                                                       factor: float) -> None:
     service, client = sim_at(factor)
     states: list[BaseState] = []
-    client.subscribe(client.keys.base_state, BaseState, states.append)
+    client.subscribe(client.keys.base_truth, BaseState, states.append)
     wait_for(lambda: states, timeout=5, what="base states")
     client.publish(client.keys.cmd_vel, BaseCommand, twist=Twist2D(linear=0.3, angular=0.0))
     wait_for(lambda: any(s.velocity.linear > 0 for s in states), timeout=5, what="the drive")
@@ -106,19 +107,20 @@ def test_the_watchdog_stops_the_base_after_half_a_second_of_sim_time(sim_at,
 
 
 def test_unpaced_a_followers_command_applies_before_the_next_state(sim_at) -> None:
-    """A follower that answers every base state, slowly (50 ms, many steps' worth unpaced even
+    """A follower that answers every odometry message (as it does through the localiser's
+    estimate, stamped with its time), slowly (50 ms, many steps' worth unpaced even
     on a loaded machine), with a speed that flips between states: the simulator waits for each
     answer, so by the next state the base has sped up or slowed down toward it."""
     service, client = sim_at(0.0)
     answered: dict[float, float] = {}  # state time -> the speed commanded in answer
     speeds: dict[float, float] = {}  # state time -> the base's speed then
     stop = threading.Event()
-    heard: queue.SimpleQueue[BaseState] = queue.SimpleQueue()
+    heard: queue.SimpleQueue[Odometry] = queue.SimpleQueue()
 
-    def follow(state: BaseState) -> None:
+    def follow(state: Odometry) -> None:
         # the in-memory fabric delivers on the publisher's thread: the answer is thought out on
         # the follower's own, as over Zenoh, so the simulator's loop truly has to wait for it
-        speeds[round(state.sim_time, 4)] = state.velocity.linear
+        speeds[round(state.sim_time, 4)] = state.twist.linear
         heard.put(state)
 
     def answer() -> None:
@@ -137,7 +139,7 @@ def test_unpaced_a_followers_command_applies_before_the_next_state(sim_at) -> No
 
     follower = threading.Thread(target=answer, name="follower")
     follower.start()
-    client.subscribe(client.keys.base_state, BaseState, follow)
+    client.subscribe(client.keys.odom, Odometry, follow)
     wait_for(lambda: len(answered) >= 40, timeout=20, what="forty answers")
     timeouts = service._lockstep.timeouts  # before the follower goes quiet
     waits = service._stats.lockstep_waits
@@ -168,8 +170,9 @@ class _ExpressLog(MemoryTransport):
 
 
 def test_what_a_follower_waits_for_goes_express_and_the_rest_is_batched(tmp_path) -> None:
-    """The base state (the follower's lockstep) and the scan go at once; the clock, odometry,
-    joints and transforms, which nobody waits for, ride with them (a fifth of a put's cost)."""
+    """Odometry (the follower's lockstep, through the localiser) and the scan go at once; the
+    clock, the true base state, joints and transforms, which nobody waits for, ride with them
+    (a fifth of a put's cost)."""
     world = tmp_path / "world.json"
     world.write_text(one_tree_world(fruits=[]).model_dump_json())
     transport = _ExpressLog()
@@ -185,6 +188,6 @@ def test_what_a_follower_waits_for_goes_express_and_the_rest_is_batched(tmp_path
     finally:
         node.shutdown.set()
         thread.join(10)
-    assert transport.express["base_state"] == {True} and transport.express["scan"] == {True}
-    for key in ("clock", "odom", "joint_states", "tf"):
+    assert transport.express["odom"] == {True} and transport.express["scan"] == {True}
+    for key in ("clock", "base_state", "joint_states", "tf"):
         assert transport.express[key] == {False}, key

@@ -52,9 +52,7 @@ def test_nothing_but_the_truth_and_the_images_changes_with_the_wind(make_sim) ->
     calm, windy = (_stepped(make_sim, 3.0, wind=level, seed=5) for level in ("none", "moderate"))
     for sim in (calm, windy):
         sim.place_bodies()
-    localized = calm.localized_pose()
-    assert windy.localized_pose() == localized
-    assert messages.base_state(calm, localized) == messages.base_state(windy, localized)
+    assert messages.base_truth(calm) == messages.base_truth(windy)
     assert messages.odometry(calm) == messages.odometry(windy)
     assert messages.joint_state(calm) == messages.joint_state(windy)
     assert messages.laser_scan(calm, calm.scan()) == messages.laser_scan(windy, windy.scan())
