@@ -1,8 +1,9 @@
 """The judge of a mission in simulation: the fruits' truth before and after it (the simulator's
 evaluation channel) and the grasp oracle make the report's harvested, success, precision and
 recall_vs_oracle; the robot's contacts on the same channel, its collisions and foliage
-contacts. Attached only where that channel exists: `orchard demo`, which starts the simulator,
-and `orchard run --judge`. A robot in an orchard has no such channel, and `orchard run` there
+contacts; the base's true pose there, the localisation error over the mission. Attached only
+where that channel exists: `orchard demo`, which starts the simulator, and `orchard run
+--judge`. A robot in an orchard has no such channel, and `orchard run` there
 reports what the robot itself believes, without waiting for one."""
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from pathlib import Path
 
 from evaluation.contact_events import watch_contacts
 from evaluation.fruit_truth import FruitTruthWatch, MissionTruth, load_fruits, save_fruits
+from evaluation.localisation_error import watch_localisation
 from fabric.node import Node
 from schemas.mission import MissionGoal, MissionResult
 from schemas.world import World
@@ -28,10 +30,12 @@ class Judge:
     def __init__(self, node: Node, run_dir: Path | None) -> None:
         self._truth = FruitTruthWatch(node)
         self._contacts = watch_contacts(node)
+        self._localisation = watch_localisation(node)
         self._path = None if run_dir is None else Path(run_dir) / TRUTH_BEFORE_FILE
         self._before = None
 
     def started(self, goal: MissionGoal) -> None:
+        self._localisation.restart()
         # the first message the watch hears, within a second of sim time (1 Hz), long before
         # the mission's first grasp (it drives and looks first): the mission need not wait
         if goal.resume and self._path is not None and self._path.exists():
@@ -45,7 +49,10 @@ class Judge:
         if self._before is None or result.kind != "harvest":
             return None
         after = self._truth.after(time.monotonic())
-        return MissionTruth(self._before, after, self._contacts.events()) if after else None
+        if not after:
+            return None
+        return MissionTruth(self._before, after, self._contacts.events(),
+                            self._localisation.figures())
 
 
 def judging(run_dir: Path | None) -> Callable[[Node], Judge]:
@@ -67,6 +74,7 @@ def judged_report(report: dict, result: MissionResult, truth: MissionTruth | Non
     judged = harvest_report(result, truth.before, truth.after, oracle, truth.contacts)
     report = report | {k: v for k, v in judged.items() if k != "sim_seconds"}
     report["mission_seconds"] = judged["sim_seconds"]
+    report["localisation"] = truth.localisation
     # the paper's mission time is the robot's: what it spent moving, sensing and holding
     report["robot_seconds"] = round(judged["sim_seconds"] - judged["compute_seconds"], 2)
     return report

@@ -9,7 +9,8 @@ connection without valid credentials, and its access control (default deny) lets
 - a service (user `service-<name>`): publish, serve queries, reply and declare liveliness tokens
   on its own keys `orchard/<robot>/<name>/**`, and be asked only there; subscribe to, watch and
   ask about the fleet's liveliness tokens and keys except the simulator's evaluation and
-  calibration keys (the recorder: everything, it keeps the run); query only the services it
+  calibration keys (the recorder: everything, it keeps the run; the localiser: only odometry,
+  the scan and the tokens, READS); query only the services it
   drives (QUERIES: the mission executor asks navigation, harvest, perception and the simulator;
   harvest the simulator and perception; perception the simulator; of the simulator, never its
   evaluation and calibration keys), never the supervisor;
@@ -66,6 +67,9 @@ REMOTE_USERS = (CLI_USER, REPLAY_USER)  # who may use a LAN listener
 QUERIES = {"control": ("navigation", "sim", "perception", "harvest"), "perception": ("sim",),
            "harvest": ("sim", "perception")}
 RECORDER = "recorder"  # subscribes to everything: the recording is for evaluation too
+# The services that read less than every planning key: the localiser, only what its estimate is
+# made of (wheel odometry and the scan) and who is alive.
+READS = {"localise": lambda keys: [keys.alive_any, keys.odom, keys.scan]}
 
 # What a client sends (ingress) and what the router hands it (egress), by Zenoh ACL message kind.
 WRITE = ["put", "delete", "declare_queryable", "reply", "liveliness_token"]
@@ -232,7 +236,7 @@ def access_control(robot: str, services: Iterable[str]) -> dict[str, Any]:
         own = [keys.of(name, "**")]
         grants[service_user(name)] = [
             ("ingress", WRITE, own),
-            ("ingress", READ, [ALL] if name == RECORDER else _planning_keys(keys, services)),
+            ("ingress", READ, _readable(keys, name, services)),
             ("egress", DELIVER, [ALL]),
             ("egress", ["query"], own),
         ]
@@ -264,6 +268,14 @@ def access_control(robot: str, services: Iterable[str]) -> dict[str, Any]:
         policies.append({"id": user, "rules": ids, "subjects": [user]})
     return {"enabled": True, "default_permission": "deny", "rules": rules,
             "subjects": subjects, "policies": policies}
+
+
+def _readable(keys: Keys, name: str, services: Sequence[str]) -> list[str]:
+    if name == RECORDER:
+        return [ALL]
+    if name in READS:
+        return READS[name](keys)
+    return _planning_keys(keys, services)
 
 
 def _planning_keys(keys: Keys, services: Sequence[str]) -> list[str]:

@@ -25,11 +25,12 @@ TRUTH_WAIT_S = 5.0
 class MissionTruth:
     """What the judge saw of a harvest: the fruits before and after it, and the robot's
     contact events (those this session heard: a resumed mission's from before are not
-    counted)."""
+    counted), and the localisation error over it (evaluation/localisation_error.py)."""
 
     before: list[FruitTruth]
     after: list[FruitTruth]
     contacts: list[ContactEvent]
+    localisation: dict | None = None
 
 
 class FruitTruthWatch:

@@ -26,8 +26,8 @@ PACKAGES = (*LIBRARIES, "services", "cli", "evaluation", "benchmarks")
 RUNTIME = (*LIBRARIES, "services", "cli")
 # The truth's keys and messages: the contract defines them (schemas.keys, schemas.sim), the
 # recorder's registry decodes them, the router's access control names who may read them.
-TRUTH_NAMES = {"ground_truth", "camera_truth", "contacts_truth", "GroundTruth", "CameraTruth",
-               "FruitTruth"}
+TRUTH_NAMES = {"ground_truth", "camera_truth", "contacts_truth", "base_truth", "GroundTruth",
+               "CameraTruth", "FruitTruth"}
 TRUTH_CONTRACT = {"schemas.keys", "schemas.sim", "schemas.registry", "deploy.access"}
 # The simulator as a whole, which a CLI command may start (offline calibration), and the world
 # author whose files it reads; every other module of it is the simulator's inside.
@@ -161,6 +161,7 @@ def test_the_truth_rule_sees_a_reader() -> None:
     assert {"ground_truth", "GroundTruth"} <= _reads_truth("evaluation.fruit_truth")
     assert "camera_truth" in _reads_truth("evaluation.calibration")
     assert "contacts_truth" in _reads_truth("evaluation.contact_events")
+    assert "base_truth" in _reads_truth("evaluation.localisation_error")
     assert "services.sim.simulator" in _reads_truth("evaluation.labelled_views")
 
 

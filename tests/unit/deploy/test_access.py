@@ -25,7 +25,7 @@ from deploy.access import (
 from fabric.credentials import CredentialsError, load_credentials
 
 ENDPOINT = "tcp/127.0.0.1:7447"
-SERVICES = ("recorder", "sim", "perception", "navigation", "harvest", "control")
+SERVICES = ("recorder", "sim", "localise", "perception", "navigation", "harvest", "control")
 
 
 def _mode(path: Path) -> int:
@@ -102,6 +102,9 @@ def test_access_control_denies_by_default_and_allows_each_user_its_own() -> None
         subscribable = _keys(rules, "ingress", "declare_subscriber")
         if name == "recorder":
             assert subscribable == {"orchard/**"}  # the recording keeps everything
+        elif name == "localise":  # what its estimate is made of, never the truth
+            assert subscribable == {"orchard/husky1/*/alive", "orchard/husky1/sim/odom",
+                                    "orchard/husky1/sim/scan"}
         else:  # ground truth and calibration are for the judge alone
             assert "orchard/husky1/sim/*" in subscribable and "orchard/**" not in subscribable
             assert not any("evaluation" in k or "calibration" in k or k.endswith("sim/**")

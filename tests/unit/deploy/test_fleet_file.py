@@ -22,10 +22,11 @@ max_restarts = 2
 
 def test_real_fleet_starts_recorder_first_with_its_policies() -> None:
     fleet = load_fleet(default_fleet_path())
-    assert list(fleet.services) == ["recorder", "sim", "perception", "navigation", "harvest",
-                                    "control"]
+    assert list(fleet.services) == ["recorder", "sim", "localise", "perception", "navigation",
+                                    "harvest", "control"]
     policies = {name: spec.restart for name, spec in fleet.services.items()}
-    assert policies == {"recorder": "always", "sim": "on-failure", "perception": "always",
+    assert policies == {"recorder": "always", "sim": "on-failure", "localise": "always",
+                        "perception": "always",
                         "navigation": "always", "harvest": "on-failure",
                         "control": "on-failure"}
     assert all(spec.module == f"services.{name}" for name, spec in fleet.services.items())
