@@ -36,12 +36,12 @@ from schemas.sim import (
     ArmTrajectoryFeedback,
     ArmTrajectoryGoal,
     ArmTrajectoryResult,
-    BaseState,
     CalibrationBoardRequest,
     CalibrationBoardResponse,
     CameraFrame,
     CameraRequest,
     JointState,
+    Odometry,
     TrajectoryPoint,
 )
 from schemas.world import Bounds, Canopy, Tree, Trunk, World
@@ -156,10 +156,12 @@ class SimSession:
         self._kinematics = arm_kinematics()
         self._lock = threading.Condition()
         self._joints: JointState | None = None
-        self._base: BaseState | None = None
+        self._base: Odometry | None = None
         keys = node.keys
         node.subscribe(keys.joint_states, JointState, self._on("_joints"))
-        node.subscribe(keys.base_state, BaseState, self._on("_base"))
+        # no localiser runs here: the base starts at the map's origin (calibration_world) and
+        # never drives, so its odometry, which starts there, is its pose in map
+        node.subscribe(keys.odom, Odometry, self._on("_base"))
         self._arm = ActionClient(node, keys.arm, ArmTrajectoryGoal, ArmTrajectoryFeedback,
                                  ArmTrajectoryResult)
         mount = description.urdf_joints()["arm_mount"]

@@ -80,7 +80,8 @@ def paper_table(report: dict) -> Table:
 def judged_table(report: dict) -> Table:
     """What the paper's Table 3 does not count (a table of its own: both fit 80 columns): the
     decision's precision, collisions (contact events with wood, posts and crates), fruits on
-    the ground at the end, and contact events with foliage and with fruits."""
+    the ground at the end, and contact events with foliage and with fruits; the localisation
+    error over the mission beneath."""
     table = Table(title="and what it does not count")
     for column in ("precision", "collisions", "dropped", "foliage", "fruit contacts"):
         table.add_column(column, justify="right")
@@ -88,6 +89,12 @@ def judged_table(report: dict) -> Table:
     table.add_row("-" if precision is None else f"{precision:.1%}",
                   *(_count(report.get(key))
                     for key in ("collisions", "dropped", "foliage_contacts", "fruit_contacts")))
+    localisation = report.get("localisation")
+    if localisation:
+        table.caption = (f"localisation error: RMS {localisation['position_rms_m'] * 100:.1f} cm"
+                         f" {localisation['yaw_rms_deg']:.2f}°, max "
+                         f"{localisation['position_max_m'] * 100:.1f} cm "
+                         f"{localisation['yaw_max_deg']:.2f}°")
     return table
 
 
