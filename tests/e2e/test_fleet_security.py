@@ -221,21 +221,23 @@ def test_no_planning_service_may_read_ground_truth(fleet: RunningFleet) -> None:
     other service's credentials."""
     heard: dict[str, list[str]] = {}
     opened = []
-    for name in ("navigation", "control", "recorder"):
+    for name in ("navigation", "control", "localise", "recorder"):
         transport = ZenohTransport(zenoh_config(
             connect=[fleet.endpoint], credentials=fleet.credentials(service_user(name))))
         opened.append(transport)
         heard[name] = []
-        # a refused declaration is as good as one that never hears
-        with contextlib.suppress(Exception):
-            transport.subscribe(KEYS.ground_truth, lambda key, _, n=name: heard[n].append(key))
+        for key in (KEYS.ground_truth, KEYS.base_truth):  # the fruits' and the base's
+            # a refused declaration is as good as one that never hears
+            with contextlib.suppress(Exception):
+                transport.subscribe(key, lambda k, _, n=name: heard[n].append(k))
     try:
-        wait_for(lambda: heard["recorder"], 10.0, "ground truth at the recorder")
-        time.sleep(1.0)  # the simulator publishes it several times a second
+        wait_for(lambda: {KEYS.ground_truth, KEYS.base_truth} <= set(heard["recorder"]), 10.0,
+                 "both truths at the recorder")
+        time.sleep(1.0)  # the simulator publishes them several times a second
     finally:
         for transport in opened:
             transport.close()
-    assert heard["navigation"] == [] and heard["control"] == []
+    assert heard["navigation"] == [] and heard["control"] == [] and heard["localise"] == []
 
 
 def test_no_service_listens_on_a_port_of_its_own(fleet: RunningFleet) -> None:

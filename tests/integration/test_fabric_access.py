@@ -24,7 +24,7 @@ from tests.waiting import wait_for
 pytestmark = pytest.mark.integration
 
 ROBOT = "acl"
-SERVICES = ("recorder", "sim", "navigation", "control")
+SERVICES = ("recorder", "sim", "localise", "navigation", "control")
 KEYS = Keys(ROBOT)
 
 
@@ -124,7 +124,7 @@ def test_each_service_publishes_only_its_own_keys(fleet: Fleet) -> None:
     sim, navigation, recorder = (fleet.service(n) for n in ("sim", "navigation", "recorder"))
     at_sim = Inbox(sim, KEYS.cmd_vel)
     at_recorder = Inbox(recorder, "orchard/**")  # the recorder's default key
-    delivered(lambda: sim.publish(KEYS.base_state, b"pose"), at_recorder, b"pose")
+    delivered(lambda: sim.publish(KEYS.odom, b"pose"), at_recorder, b"pose")
     # sessions of their own: a session hands its own publications to its own subscribers
     for name in ("recorder", "control", "sim"):
         fleet.service(name).publish(KEYS.cmd_vel, b"spoofed")
@@ -133,6 +133,26 @@ def test_each_service_publishes_only_its_own_keys(fleet: Fleet) -> None:
     wait_for(lambda: b"legit" in at_recorder, 5, "the recorder's copy")
     time.sleep(0.3)
     assert b"spoofed" not in at_sim and b"spoofed" not in at_recorder
+
+
+def test_the_true_pose_reaches_the_recorder_and_no_planner(fleet: Fleet) -> None:
+    """The simulator's true pose is the judge's; the localiser, whose estimate every planner
+    reads, reads only odometry and the scan."""
+    sim, navigation, recorder = (fleet.service(n) for n in ("sim", "navigation", "recorder"))
+    localise, control = fleet.service("localise"), fleet.service("control")
+    truth_at = {name: Inbox(fleet.service(name), KEYS.base_truth)
+                for name in ("localise", "navigation", "control")}
+    at_recorder, odom_at_localise = Inbox(recorder, KEYS.base_truth), Inbox(localise, KEYS.odom)
+    path_at_localise = Inbox(localise, KEYS.path)
+    estimate_at = [Inbox(navigation, KEYS.base_state), Inbox(control, KEYS.base_state)]
+    delivered(lambda: sim.publish(KEYS.base_truth, b"truth"), at_recorder, b"truth")
+    delivered(lambda: sim.publish(KEYS.odom, b"odom"), odom_at_localise, b"odom")
+    for inbox in estimate_at:
+        delivered(lambda: localise.publish(KEYS.base_state, b"estimate"), inbox, b"estimate")
+    navigation.publish(KEYS.path, b"path")
+    time.sleep(0.3)
+    assert not any(b"truth" in inbox for inbox in truth_at.values())
+    assert b"path" not in path_at_localise
 
 
 def test_each_service_serves_only_its_own_queryables(fleet: Fleet) -> None:

@@ -16,7 +16,8 @@ def test_the_planners_world_has_everything_but_the_fruits(tmp_path) -> None:
     configs = {child.name: child.config for child in supervisor._children}
     assert load_world(configs["sim"]["world"]).fruits == generate_world(3).fruits
     readers = [name for name, config in configs.items() if "world" in config]
-    assert sorted(readers) == ["control", "harvest", "navigation", "perception", "sim"]
+    assert sorted(readers) == ["control", "harvest", "localise", "navigation", "perception",
+                              "sim"]
     for name in ("navigation", "harvest", "control", "perception"):
         surveyed = load_world(configs[name]["world"])
         assert surveyed.fruits == []
