@@ -75,7 +75,7 @@ def cross_track_errors(recording: Path) -> np.ndarray:
     errors = []
     with recording.open("rb") as stream:
         for _, channel, message in make_reader(stream).iter_messages(
-                topics=["orchard/husky1/navigation/path", "orchard/husky1/sim/base_state"]):
+                topics=["orchard/husky1/navigation/path", "orchard/husky1/localise/base_state"]):
             data = json.loads(message.data)
             if channel.topic.endswith("path"):
                 path = np.array([[p["x"], p["y"]] for p in data["poses"]])

@@ -22,6 +22,6 @@ class FailureCode(StrEnum):
     UNKNOWN_GOAL = "unknown_goal"  # an action server does not know the goal (it restarted)
     SERVER_LOST = "server_lost"  # an action client lost the server running its goal
     SIM_RESTARTED = "sim_restarted"  # the simulator restarted under a goal
-    NO_BASE_STATE = "no_base_state"  # no base state from the simulator (yet, or for too long)
+    NO_BASE_STATE = "no_base_state"  # no base state from the localiser (yet, or for too long)
     NOT_REACHABLE = "not_reachable"  # a navigation goal off the map, blocked, or with no path
     LOST_FROM_VIEW = "lost_from_view"  # the camera saw no fruit where it looked on the approach

@@ -102,7 +102,8 @@ def test_a_goal_refused_for_want_of_a_base_state_is_sent_again(fleet, code, sent
     sim.announce()
     navigation.announce()
     scripted = ScriptedNavigation(navigation, failures=0, code=code, refusals=1,
-                                  reason="no base state received yet on orchard/r/sim/base_state")
+                                  reason="no base state received yet on "
+                                         "orchard/r/localise/base_state")
     stop = _tour(client, ["tree1"]).stops[0]
     assert stop.reached is sent_again and scripted.goals == int(sent_again)
     if not sent_again:

@@ -46,7 +46,7 @@ def refusal(nav: NavigationService, x: float, y: float, yaw: float = 0.0) -> Rej
 def test_validate_names_each_problem(tmp_path) -> None:
     nav, _, sim = navigation(tmp_path)
     no_state = refusal(nav, 3.5, -1.3, math.pi / 2)
-    assert str(no_state) == "no base state received yet on orchard/r/sim/base_state"
+    assert str(no_state) == "no base state received yet on orchard/r/localise/base_state"
     assert no_state.code is FailureCode.NO_BASE_STATE  # the mission executor retries on it
     publish_base(sim)
     nav._validate(NavigateGoal(target=Pose2D(x=3.5, y=-1.3, yaw=math.pi / 2)))
