@@ -52,6 +52,9 @@ class LocaliseConfig(Strict):
     register_below_m: float = Field(
         default=0.1, ge=0, description="Refine the cloud's mean by scan-to-map registration "
                                        "once its spread (1 sigma) is below this; 0: never")
+    settled_m: float = Field(
+        default=0.03, ge=0, description="While the base stands still, scans update the filter "
+                                        "only until its spread (1 sigma) is below this")
     motion: MotionNoise = MotionNoise()
     lidar: LiDARModel = LiDARModel()
     odometry_history: int = Field(

@@ -131,38 +131,57 @@ class LocaliseService:
         except ValueError as exc:  # a malformed scan: the next one may do
             log.warning("dropped the scan at %.2f s: %s", scan.sim_time, exc)
             return
+        if estimate is None:
+            return
         with self._lock:
             self._correction = compose(estimate.pose, inverse(odom))
             self._covariance = estimate.covariance
         self._publish_tf(self._correction)
 
-    def _filter_scan(self, scan: LaserScan, odom: np.ndarray) -> Estimate:
+    def _filter_scan(self, scan: LaserScan, odom: np.ndarray) -> Estimate | None:
+        """The filter's estimate with this scan; None where the base stood still since the last
+        one and the estimate had settled: it then holds (AMCL's update_min_d), so what a stop's
+        pictures and picks are placed by does not jitter with each scan."""
         pf = self._filter
         if self._filtered_at is None:
             pf.initialise(compose(self._correction, odom), self._spread, self._config.particles)
         else:
-            pf.predict(relative(self._filtered_at, odom))
+            motion = relative(self._filtered_at, odom)
+            if not motion.any() and self._spread_of(pf.estimate()) < self._config.settled_m:
+                return None
+            pf.predict(motion)
         self._filtered_at = odom
+        points = self._returns(scan)
+        pf.update(points, self._mount)
+        estimate = pf.estimate()
+        if self._spread_of(estimate) < self._config.register_below_m and len(points):
+            estimate = self._registered(estimate, points)
+        if pf.effective_count() < self._config.resample_share * len(pf.weights):
+            pf.resample(self._jitter)
+        return estimate
+
+    def _returns(self, scan: LaserScan) -> np.ndarray:
+        """Up to `max_beams` of the scan's returns, evenly spread, (x, y) in the laser's frame."""
         x, y = scan_points(scan, Pose2D(x=0.0, y=0.0, yaw=0.0))
         if len(x) != len(y):
             raise ValueError("ranges and angles do not pair up")
         keep = np.unique(np.linspace(0, len(x) - 1, min(len(x), self._config.lidar.max_beams))
                          .astype(int)) if len(x) else np.zeros(0, int)
-        points = np.column_stack([x[keep], y[keep]])
-        pf.update(points, self._mount)
-        estimate = pf.estimate()
-        spread = float(np.sqrt(np.linalg.eigvalsh(estimate.covariance[:2, :2]).max()))
-        if spread < self._config.register_below_m and len(points):
-            in_base = compose(self._mount, np.column_stack([points, np.zeros(len(points))]))
-            pose = register(self._field, in_base[:, :2], estimate.pose,
-                            self._config.lidar.inlier_m)
-            delta = pose - estimate.pose
-            delta[2] = wrap(delta[2])
-            pf.shift(delta)
-            estimate = Estimate(pose, estimate.covariance)
-        if pf.effective_count() < self._config.resample_share * len(pf.weights):
-            pf.resample(self._jitter)
-        return estimate
+        return np.column_stack([x[keep], y[keep]])
+
+    def _registered(self, estimate: Estimate, points: np.ndarray) -> Estimate:
+        """The estimate refined by registration, the cloud moved with it."""
+        in_base = compose(self._mount, np.column_stack([points, np.zeros(len(points))]))
+        pose = register(self._field, in_base[:, :2], estimate.pose, self._config.lidar.inlier_m)
+        delta = pose - estimate.pose
+        delta[2] = wrap(delta[2])
+        self._filter.shift(delta)
+        return Estimate(pose, estimate.covariance)
+
+    @staticmethod
+    def _spread_of(estimate: Estimate) -> float:
+        """The cloud's position spread, 1 sigma along its widest axis."""
+        return float(np.sqrt(np.linalg.eigvalsh(estimate.covariance[:2, :2]).max()))
 
     def _publish_tf(self, correction: np.ndarray) -> None:
         x, y, yaw = correction

@@ -39,7 +39,12 @@ class Poses:
 
     def __init__(self) -> None:
         self.estimates: dict[float, Pose2D] = {}
+        self.covariances: dict[float, list[float]] = {}
         self.truths: dict[float, Pose2D] = {}
+
+    def on_estimate(self, message: BaseState) -> None:
+        self.estimates[message.sim_time] = message.pose
+        self.covariances[message.sim_time] = message.covariance
 
     def errors(self, after_s: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
         """Position and yaw error at every sim time both were heard, from `after_s` on."""
@@ -63,8 +68,7 @@ def localised(make_node, tmp_path) -> Iterator:
         sim_node, localise_node, client = (make_node(n) for n in ("sim", "localise", "client"))
         nodes.extend([sim_node, localise_node])
         poses = Poses()
-        client.subscribe(client.keys.base_state, BaseState,
-                         lambda m: poses.estimates.__setitem__(m.sim_time, m.pose))
+        client.subscribe(client.keys.base_state, BaseState, poses.on_estimate)
         client.subscribe(client.keys.base_truth, BaseState,
                          lambda m: poses.truths.__setitem__(m.sim_time, m.pose))
         if withhold_scans:  # the localiser's node subscribes to everything but the scan
@@ -103,6 +107,10 @@ def test_the_estimate_absorbs_the_initial_error_and_follows_the_truth(localised)
     first, _ = poses.errors()
     assert first[0] == pytest.approx(0.3, abs=0.01)  # the estimate starts where it was put
     wait_for(lambda: max(poses.truths) > 3.0, what="three sim seconds")  # standing, scanning
+    settled = [p for t, p in sorted(poses.estimates.items()) if 2.0 <= t <= 3.0]
+    assert len(settled) > 2 and all(p == settled[0] for p in settled)  # standing, it holds
+    spread = np.array(poses.covariances[max(poses.covariances)]).reshape(3, 3)
+    assert np.all(np.linalg.eigvalsh(spread[:2, :2]) < 0.03 ** 2)
     drive(client, poses, DRIVE_M)
     position, yaw = poses.errors(after_s=3.0)
     assert len(position) > 50
