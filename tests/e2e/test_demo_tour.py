@@ -30,5 +30,5 @@ def test_demo_tour_reaches_every_stop_and_records_every_service(tmp_path) -> Non
     assert summary.returncode == 0, summary.stderr
     channels = last_json(summary.stdout)["channels"]
     services = {c["topic"].split("/")[2] for c in channels if c["count"] > 0}
-    assert {"sim", "navigation", "control"} <= services
+    assert {"sim", "localise", "navigation", "control"} <= services
     assert all(c["schema_encoding"] == "jsonschema" for c in channels)
