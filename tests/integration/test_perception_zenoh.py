@@ -54,16 +54,20 @@ def fleet(make_node, zenoh_endpoint, tmp_path):
     sim = _start("services.sim", zenoh_endpoint, {
         "world": str(tmp_path / "world.json"), "state_file": None,
         "camera": {"frame_interval_s": 0.0, "max_render_share": 1.0}})
+    # the base's pose is the localiser's: started where the world says (the test is of the eye)
+    localise = _start("services.localise", zenoh_endpoint, {
+        "world": str(tmp_path / "world.json"), "initial_error_m": 0.0, "initial_error_rad": 0.0})
     perception = _start("services.perception", zenoh_endpoint, {})
+    processes = (perception, localise, sim)
     client = make_node("client")
     try:
         for key in (client.keys.arm.send_goal, client.keys.fruits):
             _wait_for(client, key, seconds=90)  # the processes load the URDF, world, model
         yield client
     finally:
-        for process in (perception, sim):
+        for process in processes:
             process.send_signal(signal.SIGINT)
-        for process in (perception, sim):
+        for process in processes:
             try:
                 process.wait(20)
             except subprocess.TimeoutExpired:
