@@ -32,6 +32,7 @@ from services.harvest.node import HarvestService
 from services.sim.config import SimConfig
 from services.sim.frames import Transform
 from services.sim.node import SimService
+from tests.localiser import localiser_at_start
 from tests.sim_worlds import one_tree_world
 from tests.waiting import wait_for
 
@@ -79,11 +80,12 @@ def fleet(tmp_path, request):
     surveyed = tmp_path / "surveyed.json"
     surveyed.write_text(world.model_copy(update={"fruits": []}).model_dump_json())
     nodes = [Node(name, "test", MemoryTransport(bus))
-             for name in ("sim", "harvest", "perception", "client")]
+             for name in ("sim", "harvest", "perception", "client", "localise")]
     sim = SimService(nodes[0], SimConfig(world=str(tmp_path / "world.json"), state_file=None,
                                          real_time_factor=real_time_factor))
     # built before the simulator runs: its loop at 20x starves a constructor of the GIL (~20 s)
     harvest = HarvestService(nodes[1], HarvestConfig(world=str(surveyed)))
+    localiser_at_start(nodes[4], surveyed)
     threading.Thread(target=sim.run, daemon=True).start()
     threading.Thread(target=harvest.run, daemon=True).start()
     _fruit_service(nodes[2])

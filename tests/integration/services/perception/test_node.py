@@ -30,6 +30,7 @@ from services.perception.node import PerceptionService
 from services.sim.config import SimConfig
 from services.sim.node import SimService
 from tests.integration.test_perception_zenoh import FRUITS, LOOK_AHEAD
+from tests.localiser import localiser_at_start
 from tests.sim_worlds import one_tree_world
 from tests.waiting import wait_for
 
@@ -61,6 +62,8 @@ def fleet(tmp_path):
     world = one_tree_world(fruits=FRUITS, start=Pose2D(x=2.0, y=-2.2, yaw=math.pi / 2))
     (tmp_path / "world.json").write_text(world.model_dump_json())
     sim_node = Node("sim", "test", MemoryTransport(bus))
+    localise_node = Node("localise", "test", MemoryTransport(bus))
+    localiser_at_start(localise_node, tmp_path / "world.json")
     sim = SimService(sim_node, SimConfig(world=str(tmp_path / "world.json"), state_file=None,
                                          real_time_factor=10.0))
     threading.Thread(target=sim.run, daemon=True).start()
@@ -70,7 +73,7 @@ def fleet(tmp_path):
     threading.Thread(target=perception.run, daemon=True).start()
     client = Node("client", "test", MemoryTransport(bus))
     yield client, recording
-    for node in (perception_node, sim_node, client):
+    for node in (perception_node, sim_node, localise_node, client):
         node.shutdown.set()
         node.close()
 
