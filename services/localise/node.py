@@ -32,6 +32,9 @@ log = logging.getLogger(__name__)
 MAP, ODOM = "map", "odom"
 MIN_SPREAD_M, MIN_SPREAD_RAD = 0.02, 0.01  # a first cloud never narrower: the start is surveyed
 SCAN_WAIT_S = 0.1  # wall seconds the filter's thread sleeps when no scan came
+# a still base's estimate has settled once a scan moves it less than this (and its cloud is
+# narrow): the fit has stopped improving, and further scans of the same view only add jitter
+SETTLED_STEP_M, SETTLED_STEP_RAD = 0.002, 0.002
 
 
 def initial_estimate(start: Pose2D, error_m: float, error_rad: float,
@@ -75,6 +78,8 @@ class LocaliseService:
         # odom starts at the base's start: map -> odom is the start pose until corrected
         self._correction, self._covariance = start, np.diag(self._spread ** 2)
         self._filtered_at: np.ndarray | None = None  # odom pose of the filter's last update
+        self._last: Estimate | None = None  # the filter's last estimate
+        self._settled = False
         self._track = OdometryTrack(config.odometry_history)
         self._lock = threading.Lock()  # the correction, the track and the pending scan
         self._wake = threading.Event()
@@ -145,12 +150,25 @@ class LocaliseService:
         pf = self._filter
         if self._filtered_at is None:
             pf.initialise(compose(self._correction, odom), self._spread, self._config.particles)
+            self._settled = False
         else:
             motion = relative(self._filtered_at, odom)
-            if not motion.any() and self._spread_of(pf.estimate()) < self._config.settled_m:
+            if not motion.any() and self._settled:
                 return None
             pf.predict(motion)
         self._filtered_at = odom
+        estimate = self._corrected(scan)
+        if self._last is not None:
+            step = relative(self._last.pose, estimate.pose)
+            self._settled = bool(self._spread_of(estimate) < self._config.settled_m
+                                 and np.hypot(step[0], step[1]) < SETTLED_STEP_M
+                                 and abs(step[2]) < SETTLED_STEP_RAD)
+        self._last = estimate
+        return estimate
+
+    def _corrected(self, scan: LaserScan) -> Estimate:
+        """The scan's update of the predicted cloud, registered once narrow, then resampled."""
+        pf = self._filter
         points = self._returns(scan)
         pf.update(points, self._mount)
         estimate = pf.estimate()

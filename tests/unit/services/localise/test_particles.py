@@ -29,23 +29,30 @@ def two_trunk_world() -> World:
                  robot_start=Pose2D(x=0, y=-1.5, yaw=0), trees=trees)
 
 
-def cast(base: np.ndarray, beams: int = 271) -> np.ndarray:
-    """The returns (x, y) in the laser's frame, by the ray-circle quadratic; misses dropped."""
+BEAMS = np.linspace(-3 * math.pi / 4, 3 * math.pi / 4, 271)  # the laser's bearings
+MISS = 21.0  # range_max + 1: no return
+
+
+def cast_ranges(base: np.ndarray) -> np.ndarray:
+    """Each beam's range from the base at `base`, by the ray-circle quadratic; MISS for none."""
     laser = compose(base, MOUNT)
-    points = []
-    for angle in np.linspace(-3 * math.pi / 4, 3 * math.pi / 4, beams):
-        heading = laser[2] + angle
-        ux, uy = math.cos(heading), math.sin(heading)
-        nearest = math.inf
+    ranges = np.full(len(BEAMS), MISS)
+    for i, angle in enumerate(BEAMS):
+        ux, uy = math.cos(laser[2] + angle), math.sin(laser[2] + angle)
         for cx, cy, r in TRUNKS:
             fx, fy = laser[0] - cx, laser[1] - cy
             b = fx * ux + fy * uy
             disc = b * b - (fx * fx + fy * fy - r * r)
             if disc >= 0 and -b - math.sqrt(disc) > 0:
-                nearest = min(nearest, -b - math.sqrt(disc))
-        if nearest < 20.0:
-            points.append((nearest * math.cos(angle), nearest * math.sin(angle)))
-    return np.array(points)
+                ranges[i] = min(ranges[i], -b - math.sqrt(disc))
+    return ranges
+
+
+def cast(base: np.ndarray) -> np.ndarray:
+    """The returns (x, y) in the laser's frame; misses dropped."""
+    ranges = cast_ranges(base)
+    hit = ranges < MISS
+    return np.column_stack([ranges[hit] * np.cos(BEAMS[hit]), ranges[hit] * np.sin(BEAMS[hit])])
 
 
 @pytest.fixture(scope="module")
