@@ -25,7 +25,7 @@ class LiDARModel(Strict):
         default=0.3, ge=0, lt=1, description="Share of returns taken as unmapped clutter")
     max_distance_m: float = Field(
         default=0.5, gt=0, description="The distance field's cap: farther is equally unlikely")
-    field_resolution_m: float = Field(default=0.02, gt=0, le=0.2)
+    field_resolution_m: float = Field(default=0.01, gt=0, le=0.2)
     max_beams: int = Field(default=90, ge=3, description="Returns used per scan, evenly spread")
     inlier_m: float = Field(
         default=0.15, gt=0, description="Registration: returns farther from any solid are "
