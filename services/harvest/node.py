@@ -28,7 +28,7 @@ from schemas.harvest import (
     HarvestResult,
     SkipReason,
 )
-from schemas.perception import FruitList, FruitQuery, SceneUpdate
+from schemas.perception import FruitList, FruitQuery, PerceivedFruit, SceneUpdate
 from schemas.sim import (
     ArmTrajectoryFeedback,
     ArmTrajectoryGoal,
@@ -126,46 +126,18 @@ class HarvestService:
         base = self._settled_base(goal.goal.base_after_sim_s)
         arm = FabricArm(self._node, self._arm, self._robot, self._config, goal.cancel_requested)
         fixed = world_obstacles(self._world.trees, self._world.obstacles, base)
-        picker = self._picker(PlanningScene(fixed))
         goal.publish_feedback(HarvestFeedback(phase="perceive", recognised=0, harvested=0,
                                               remaining=0))
-        wanted, looks = goal.goal.fruit_ids, self._config.look_joints
-        adaptive = goal.goal.views is None and wanted is None and self._config.views.adaptive
-        if goal.goal.views is not None:
-            views = tuple(looks[i] for i in goal.goal.views)
-        elif adaptive:
-            views = tuple(looks[i] for i in self._config.views.first_views)
-        else:
-            views = looks if wanted is None else station_views(
-                looks, wanted, self._known, base, self._config.station_views)
-        afresh = goal.goal.new_tree or goal.goal.retry
         try:
-            if afresh:
-                self._tried.clear()
-            self._empty_gripper(picker, arm, spent)
-            captured = self._look_from(views, afresh, spent, picker, arm)
-            if adaptive:
-                more = self._next_best_views(goal.goal.tree_id, base, spent)
-                captured += self._look_from(more, afresh and not captured, spent, picker, arm)
-            perceived = self._fused(captured)
+            fruits = self._perceive(goal.goal, base, self._picker(PlanningScene(fixed)), arm,
+                                    spent)
         except Canceled:
             return spent.result([])
-        fruits = [f for f in perceived.fruits if wanted is None or f.id in wanted]
         points = np.array([[f.position_map.x, f.position_map.y, f.position_map.z]
                            for f in fruits]).reshape(-1, 3)
-        tcp, _ = arm_kinematics().tool_pose(arm.joints()[None])  # the camera rides beside it
-        # at a station planned for them, its fruits are attempted as far as the arm reaches:
-        # the planner chose the pose for their grasps, the map's threshold was for the stop
-        system = "basic" if wanted is not None else goal.goal.system
         crop = CropScenes(fixed, fruit_obstacles([f.id for f in fruits], points,
                                                  [f.radius_m for f in fruits], base))
-        check = None if self._config.decision == "map" else (
-            lambda fruit, point: solve_grasp(crop.picking(fruit), point, arm.joints())
-            is not None)
-        candidates = select(system, [f.id for f in fruits],
-                            map_to_arm_base(points, base), tcp[0], self._maps.rmap,
-                            SHOULDER_IN_LINK0, self._radius, self._config.criterion, check,
-                            fallen=points[:, 2] < self._config.fallen_below_m)
+        candidates = self._choose(goal.goal, [f.id for f in fruits], points, base, arm, crop)
         run = GoalRun(goal, {f.id: f.position_map for f in fruits}, len(candidates))
         for candidate in candidates:
             outcome = self._attempt(run, candidate, self._picker(crop.picking(candidate.fruit_id)),
@@ -176,6 +148,43 @@ class HarvestService:
         self._stow(self._picker(crop.hanging()), arm, spent)
         run.feedback("done", None)
         return spent.result(run.outcomes)
+
+    def _perceive(self, goal: HarvestGoal, base: Pose2D, picker: Picker, arm: FabricArm,
+                  spent: MissionClock) -> list[PerceivedFruit]:
+        """Look from the goal's views and return the fruits perception fused (the goal's own,
+        at a station planned for some). Raises Canceled."""
+        wanted, looks = goal.fruit_ids, self._config.look_joints
+        adaptive = goal.views is None and wanted is None and self._config.views.adaptive
+        if goal.views is not None:
+            views = tuple(looks[i] for i in goal.views)
+        elif adaptive:
+            views = tuple(looks[i] for i in self._config.views.first_views)
+        else:
+            views = looks if wanted is None else station_views(
+                looks, wanted, self._known, base, self._config.station_views)
+        afresh = goal.new_tree or goal.retry
+        if afresh:
+            self._tried.clear()
+        self._empty_gripper(picker, arm, spent)
+        captured = self._look_from(views, afresh, spent, picker, arm)
+        if adaptive:
+            more = self._next_best_views(goal.tree_id, base, spent)
+            captured += self._look_from(more, afresh and not captured, spent, picker, arm)
+        return [f for f in self._fused(captured).fruits if wanted is None or f.id in wanted]
+
+    def _choose(self, goal: HarvestGoal, ids: list[str], points: np.ndarray, base: Pose2D,
+                arm: FabricArm, crop: CropScenes) -> list[Candidate]:
+        """Which of the fruits (centres in `map`) the goal's system attempts, in order."""
+        tcp, _ = arm_kinematics().tool_pose(arm.joints()[None])  # the camera rides beside it
+        # at a station planned for them, its fruits are attempted as far as the arm reaches:
+        # the planner chose the pose for their grasps, the map's threshold was for the stop
+        system = "basic" if goal.fruit_ids is not None else goal.system
+        check = None if self._config.decision == "map" else (
+            lambda fruit, point: solve_grasp(crop.picking(fruit), point, arm.joints())
+            is not None)
+        return select(system, ids, map_to_arm_base(points, base), tcp[0], self._maps.rmap,
+                      SHOULDER_IN_LINK0, self._radius, self._config.criterion, check,
+                      fallen=points[:, 2] < self._config.fallen_below_m)
 
     def _picker(self, scene: PlanningScene) -> Picker:
         return Picker(scene, np.array(self._config.drop_joints),
