@@ -29,8 +29,9 @@ def test_irm_harvests_a_tree_as_the_simulator_judges(tmp_path) -> None:
     assert believed == tree["harvested"] == report["harvested"]
     assert report["attempts"] == tree["attempts"] >= tree["harvested"]
     assert report["system"] == "irm" and report["mission_seconds"] > 0
-    # no arm or base touched wood or a post (measured: none in eight runs; a planted fault
-    # shows the judge would see them: test_demo_planted_fault.py)
+    # no arm or base touched wood or a post (measured: none in five runs since the arm folds
+    # for driving, 0 and 2 before; a planted fault shows the judge would see them:
+    # test_demo_planted_fault.py)
     assert report["collisions"] == 0, [c for c in report["contacts"] if c["kind"] != "fruit"]
     # round the row's end to the far lane, and the tree seen from there too
     sides = [(stop["side"], stop["reached"]) for stop in report["stops"] if not stop["station"]]
